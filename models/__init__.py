@@ -1,0 +1,1 @@
+"""MJCF models of the test rig (package data; see README.md in this folder)."""

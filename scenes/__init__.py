@@ -1,0 +1,1 @@
+"""Runnable MJCF scenes (package data)."""
