@@ -1,0 +1,308 @@
+"""The quarter-car test rig: parameters, MJCF loading with MjSpec, and the static operating point.
+
+``models/hybrid_corner.xml`` is the model; :class:`RigParams` holds the parameters that users
+change, with their source. :func:`build_rig` loads the MJCF with :class:`mujoco.MjSpec`, applies
+the parameters, solves the static operating point at design height and writes it into the model
+(spring preload, ram plate height, weight compensation) and into the ``static`` keyframe.
+
+The operating point (see ``models/README.md``): the seed's cylinder pressure ``p_c0 = 67 bar`` on
+its piston area carries about 3.2 kN, but a 500 kg body on a strut with a transmission ratio of
+0.63 needs about 7.4 kN. By default the rig frame carries the difference as a constant weight
+compensation (an ideal zero-rate support, MuJoCo's ``gravcomp`` on the chassis body), chosen so
+that the static pressure is exactly ``p_c0``. Set ``weight_compensation_N=0`` and the strut carries
+the whole load: the static pressure then follows from statics (about 157 bar).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy.linalg import null_space
+
+from hybridsusp_mj.hydraulics import HydraulicParams
+from hybridsusp_mj.resources import model_path
+
+__all__ = ["RigParams", "Rig", "StaticOperatingPoint", "build_rig", "closure_jacobian", "GRAVITY"]
+
+GRAVITY = 9.81
+"""Gravitational acceleration (m/s^2), seed Table 1."""
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"rig parameter {name} must be a finite number > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Parameters of the quarter-car rig (SI units). Defaults equal the values in the MJCF.
+
+    Sources: "seed" = the technical report, "assumption" = a plausible value for a BMW 7 series
+    corner where the seed gives none (see models/README.md).
+    """
+
+    chassis_mass: float = 487.0
+    """Chassis body (kg). With strut housing and rod the sprung mass is 498.9 kg (seed: ~500)."""
+    upright_mass: float = 56.0
+    """Upright, hub, brake, wheel and tire (kg); assumption giving ~70 kg effective unsprung."""
+    lower_arm_mass: float = 7.0
+    """Lower control arm (kg), assumption."""
+    upper_arm_mass: float = 3.0
+    """Upper control arm (kg), assumption."""
+    strut_housing_mass: float = 2.0
+    """Cylinder housing on the top mount (kg), assumption."""
+    damper_tube_mass: float = 3.5
+    """Damper tube and lower spring seat (kg), assumption."""
+    spring_rate: float = 82_000.0
+    """Primary spring (N/m), assumption: wheel rate ~32.5 kN/m at ratio 0.63."""
+    strut_damping: float = 4_000.0
+    """Linear passive strut damping (N s/m) used when no damper model is attached; assumption."""
+    tire_stiffness: float = 2.7e5
+    """Tire vertical stiffness (N/m), assumption (physics.md section 4)."""
+    tire_damping: float = 100.0
+    """Tire vertical damping (N s/m), assumption: light damping."""
+    tire_radius: float = 0.335
+    """Unloaded tire radius (m), assumption (245/50 R18 class tire)."""
+    actuator_operating_point: float = 0.0859 / 2
+    """Static actuator extension x_r0 (m), assumption: mid-stroke, +-43 mm either way."""
+    weight_compensation_N: float | None = None
+    """Constant upward force of the rig on the chassis (N). None: chosen so that the static
+    cylinder pressure equals ``hydraulics.p_c0``; 0: the strut carries the whole load."""
+    timestep: float = 0.0005
+    """Physics step (s)."""
+    hydraulics: HydraulicParams = field(default_factory=HydraulicParams)
+    """Hydraulic actuator parameters (seed Table 1); the piston area and p_c0 are used here."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "chassis_mass",
+            "upright_mass",
+            "lower_arm_mass",
+            "upper_arm_mass",
+            "strut_housing_mass",
+            "damper_tube_mass",
+            "spring_rate",
+            "tire_stiffness",
+            "tire_radius",
+            "timestep",
+        ):
+            _positive(name, getattr(self, name))
+        for name in ("strut_damping", "tire_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"rig parameter {name} must be a finite number >= 0, got {value!r}")
+        stroke = self.hydraulics.stroke
+        if not (0.0 < self.actuator_operating_point < stroke):
+            raise ValueError(
+                "rig parameter actuator_operating_point must lie inside the stroke "
+                f"(0, {stroke}) m, got {self.actuator_operating_point!r}"
+            )
+        w = self.weight_compensation_N
+        if w is not None and not (math.isfinite(w) and w >= 0):
+            raise ValueError(f"rig parameter weight_compensation_N must be None or >= 0, got {w!r}")
+        if self.timestep > 0.002:
+            raise ValueError(f"rig parameter timestep must be <= 0.002 s, got {self.timestep!r}")
+
+    def with_overrides(self, **overrides: object) -> "RigParams":
+        """A copy with some fields replaced; unknown names raise ValueError."""
+        unknown = set(overrides) - set(self.__dataclass_fields__)
+        if unknown:
+            raise ValueError(
+                f"unknown rig parameter(s) {sorted(unknown)}; "
+                f"known: {sorted(self.__dataclass_fields__)}"
+            )
+        return replace(self, **overrides)
+
+
+@dataclass(frozen=True)
+class StaticOperatingPoint:
+    """Forces at rest at design height (N, Pa) as solved by :func:`build_rig`."""
+
+    spring_force: float
+    """Primary spring compression force."""
+    tire_force: float
+    """Static wheel load on the ram plate."""
+    cylinder_pressure: float
+    """Cylinder pressure p_c that holds the spring (Pa)."""
+    weight_compensation: float
+    """Upward force of the rig frame on the chassis."""
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A compiled rig: the MuJoCo model, its parameters and its static operating point."""
+
+    model: mujoco.MjModel
+    params: RigParams
+    static: StaticOperatingPoint
+    qpos_static: np.ndarray
+    ctrl_static: np.ndarray
+    design_wheel_height: float
+    """Wheel centre height above the chassis frame at design height (m)."""
+
+    def make_data(self) -> mujoco.MjData:
+        """New MjData at the static keyframe (forward dynamics evaluated)."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, data, self.model.key("static").id)
+        mujoco.mj_forward(self.model, data)
+        return data
+
+    @property
+    def sprung_mass(self) -> float:
+        """Mass moving with the chassis: chassis, strut housing and actuator rod (kg)."""
+        p = self.params
+        return p.chassis_mass + p.strut_housing_mass + p.hydraulics.m_r
+
+
+def _apply_params(spec: mujoco.MjSpec, p: RigParams) -> None:
+    masses = {
+        "chassis": p.chassis_mass,
+        "upright": p.upright_mass,
+        "lower_arm": p.lower_arm_mass,
+        "upper_arm": p.upper_arm_mass,
+        "strut_housing": p.strut_housing_mass,
+        "damper_tube": p.damper_tube_mass,
+        "actuator_rod": p.hydraulics.m_r,
+    }
+    for body, mass in masses.items():
+        b = spec.body(body)
+        b.inertia = b.inertia * (mass / b.mass)
+        b.mass = mass
+    spec.tendon("primary_spring").stiffness[0] = p.spring_rate
+    spec.joint("strut").damping[0] = p.strut_damping
+    spec.joint("actuator").damping[0] = p.hydraulics.d_r
+    spec.joint("actuator").range = [0.0, p.hydraulics.stroke]
+    spec.actuator("tire").biasprm[1:3] = [-p.tire_stiffness, -p.tire_damping]
+    spec.option.timestep = p.timestep
+    patch = spec.site("contact_patch")
+    centre = spec.site("wheel_center")
+    patch.pos = [centre.pos[0], centre.pos[1], centre.pos[2] - p.tire_radius]
+
+
+def _solve_statics(model: mujoco.MjModel, p: RigParams) -> StaticOperatingPoint:
+    """Forces that hold the rig at rest at design height, by virtual work on the null space of
+    the loop-closure constraints (ram fixed)."""
+    data = mujoco.MjData(model)
+    x0 = p.actuator_operating_point
+    data.qpos[model.joint("actuator").qposadr[0]] = x0
+    mujoco.mj_forward(model, data)
+    dof = {name: model.joint(name).dofadr[0] for name in ("heave", "ram", "actuator", "strut")}
+    free = [i for i in range(model.nv) if i != dof["ram"]]
+    jac = closure_jacobian(model, data)[1][:, free]
+    basis = null_space(jac, rcond=1e-9)
+    if basis.shape[1] != 3:
+        raise RuntimeError(f"rig linkage should have 3 free motions at rest, found {basis.shape[1]}")
+
+    def on_free(v: np.ndarray) -> np.ndarray:
+        return basis.T @ v[free]
+
+    unit = np.zeros(model.nv)
+    spring = unit.copy()
+    spring[dof["strut"]], spring[dof["actuator"]] = 1.0, -1.0
+    cylinder = unit.copy()
+    cylinder[dof["actuator"]] = p.hydraulics.A
+    heave = unit.copy()
+    heave[dof["heave"]] = 1.0
+    moment = _vertical_force_moment(model, data, "contact_patch", "ram_plate_top")
+    gravity = on_free(data.qfrc_bias)
+    columns = [on_free(spring), on_free(moment)]
+    if p.weight_compensation_N is None:
+        columns.append(on_free(heave))
+        rhs = gravity - p.hydraulics.p_c0 * on_free(cylinder)
+        f_spring, f_tire, f_comp = np.linalg.solve(np.column_stack(columns), rhs)
+        pressure = p.hydraulics.p_c0
+    else:
+        columns.append(on_free(cylinder))
+        rhs = gravity - p.weight_compensation_N * on_free(heave)
+        f_spring, f_tire, pressure = np.linalg.solve(np.column_stack(columns), rhs)
+        f_comp = p.weight_compensation_N
+    if f_comp < 0:
+        raise ValueError(
+            f"the cylinder pressure {p.hydraulics.p_c0 / 1e5:.1f} bar lifts the chassis on its own "
+            "(negative weight compensation); lower hydraulics.p_c0 or the spring preload"
+        )
+    if not p.hydraulics.p_T < pressure < p.hydraulics.p_V:
+        raise ValueError(
+            f"static cylinder pressure {pressure / 1e5:.1f} bar lies outside tank..supply "
+            f"({p.hydraulics.p_T / 1e5:.0f}..{p.hydraulics.p_V / 1e5:.0f} bar); "
+            "raise weight_compensation_N"
+        )
+    return StaticOperatingPoint(
+        spring_force=float(f_spring),
+        tire_force=float(f_tire),
+        cylinder_pressure=float(pressure),
+        weight_compensation=float(f_comp),
+    )
+
+
+def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
+    """Load the rig MJCF, apply ``params`` and set up its static operating point."""
+    p = params or RigParams()
+    spec = mujoco.MjSpec.from_file(str(xml or model_path("hybrid_corner.xml")))
+    _apply_params(spec, p)
+    for key in list(spec.keys):
+        spec.delete(key)
+    model = spec.compile()
+    static = _solve_statics(model, p)
+
+    x0 = p.actuator_operating_point
+    spring = spec.tendon("primary_spring")
+    spring.springlength = [static.spring_force / p.spring_rate - x0] * 2
+    patch_z = _site_z(model, "contact_patch", x0)
+    plate = spec.body("ram_plate")
+    plate.pos = [plate.pos[0], plate.pos[1], patch_z + static.tire_force / p.tire_stiffness]
+    spec.body("chassis").gravcomp = static.weight_compensation / (p.chassis_mass * GRAVITY)
+    spec.equality("actuator_lock").data[0] = x0
+
+    model = spec.compile()
+    qpos = model.qpos0.copy()
+    qpos[model.joint("actuator").qposadr[0]] = x0
+    ctrl = np.zeros(model.nu)
+    ctrl[model.actuator("cylinder").id] = static.cylinder_pressure * p.hydraulics.A
+    spec.add_key(name="static", qpos=qpos, ctrl=ctrl)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    wheel_z = float(data.site("wheel_center").xpos[2] - data.body("chassis").xpos[2])
+    return Rig(
+        model=model,
+        params=p,
+        static=static,
+        qpos_static=qpos,
+        ctrl_static=ctrl,
+        design_wheel_height=wheel_z,
+    )
+
+
+CLOSURES = ("upper_ball_joint", "strut_bottom_mount")
+"""Equality constraints that close the linkage loops (the actuator lock is not one)."""
+
+
+def closure_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals and Jacobian (rows x nv) of the loop-closure constraints, from MuJoCo's
+    constraint rows (``efc_pos``, ``efc_J``) after ``mj_forward``."""
+    ids = [model.equality(name).id for name in CLOSURES]
+    n = data.nefc
+    rows = (data.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & np.isin(data.efc_id[:n], ids)
+    jac = data.efc_J[: n * model.nv].reshape(n, model.nv)[rows]
+    return data.efc_pos[:n][rows].copy(), jac.copy()
+
+
+def _vertical_force_moment(model: mujoco.MjModel, data: mujoco.MjData, site: str, ref: str) -> np.ndarray:
+    """Generalized force of a unit upward force on ``site`` reacting on ``ref`` (the tire)."""
+    jac_site, jac_ref = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jac_site, None, model.site(site).id)
+    mujoco.mj_jacSite(model, data, jac_ref, None, model.site(ref).id)
+    return jac_site[2] - jac_ref[2]
+
+
+def _site_z(model: mujoco.MjModel, site: str, actuator_x: float) -> float:
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("actuator").qposadr[0]] = actuator_x
+    mujoco.mj_kinematics(model, data)
+    return float(data.site(site).xpos[2])
