@@ -47,7 +47,7 @@ class RigParams:
 
     chassis_mass: float = 487.0
     """Chassis body (kg). With strut housing and rod the sprung mass is 498.9 kg (seed: ~500)."""
-    upright_mass: float = 56.0
+    upright_mass: float = 64.5
     """Upright, hub, brake, wheel and tire (kg); assumption giving ~70 kg effective unsprung."""
     lower_arm_mass: float = 7.0
     """Lower control arm (kg), assumption."""
@@ -251,7 +251,9 @@ def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
 
     x0 = p.actuator_operating_point
     spring = spec.tendon("primary_spring")
-    spring.springlength = [static.spring_force / p.spring_rate - x0] * 2
+    free_length = static.spring_force / p.spring_rate - x0
+    # Deadband above the free length: the coil sits loose in its seats and never pulls.
+    spring.springlength = [free_length, free_length + SPRING_SLACK_RANGE]
     patch_z = _site_z(model, "contact_patch", x0)
     plate = spec.body("ram_plate")
     plate.pos = [plate.pos[0], plate.pos[1], patch_z + static.tire_force / p.tire_stiffness]
@@ -278,6 +280,10 @@ def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
         design_wheel_height=wheel_z,
     )
 
+
+SPRING_SLACK_RANGE = 1.0
+"""Extension (m) beyond the free length over which the primary spring stays slack: the coil
+sits in its seats and can lose contact at full rebound, but never pulls."""
 
 CLOSURES = ("upper_ball_joint", "strut_bottom_mount")
 """Equality constraints that close the linkage loops (the actuator lock is not one)."""

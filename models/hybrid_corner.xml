@@ -46,6 +46,9 @@
   </asset>
 
   <worldbody>
+    <!-- Rig frame: vertical guide of the sprung mass (visual only). -->
+    <geom name="guide_column" type="box" pos="0 -0.12 0.45" size="0.06 0.04 0.8" material="chassis"
+          contype="0" conaffinity="0" group="2"/>
     <body name="chassis" childclass="rig">
       <joint name="heave" type="slide" axis="0 0 1"/>
       <inertial pos="0 0.3 0.75" mass="487.0" diaginertia="40 40 40"/>
@@ -70,7 +73,7 @@
 
         <body name="upright" pos="0 0.49 -0.02">
           <joint name="lower_ball_joint" class="pivot"/>
-          <inertial pos="0 0.05 0.175" mass="56.0" diaginertia="1.2 0.9 0.9"/>
+          <inertial pos="0 0.05 0.175" mass="64.5" diaginertia="1.2 0.9 0.9"/>
           <geom name="knuckle" class="visual" type="capsule" fromto="0 0 0 0 -0.04 0.42" size="0.025"
                 material="upright"/>
           <geom name="tire" class="visual" type="cylinder" pos="0 0.06 0.175" zaxis="0 1 0"
@@ -129,7 +132,7 @@
       <inertial pos="0 0 -0.05" mass="50" diaginertia="1 1 1"/>
       <geom name="ram_plate" class="visual" type="box" pos="0 0 -0.015" size="0.2 0.2 0.015"
             material="ram" group="2" contype="0" conaffinity="0" density="0"/>
-      <geom name="ram_piston" class="visual" type="cylinder" fromto="0 0 -0.03 0 0 -0.4"
+      <geom name="ram_piston" class="visual" type="cylinder" fromto="0 0 -0.03 0 0 -0.36"
             size="0.05" material="rod" group="2" contype="0" conaffinity="0" density="0"/>
       <site name="ram_plate_top" pos="0 0 0" size="0.02"/>
     </body>

@@ -1,0 +1,8 @@
+<mujoco model="semi_active">
+  <!-- Quarter-car rig, semi-active suspension configuration (see README.md, "Scenes"). -->
+  <include file="../models/hybrid_corner.xml"/>
+  <include file="../models/stage.xml"/>
+  <custom>
+    <text name="configuration" data="semi_active"/>
+  </custom>
+</mujoco>

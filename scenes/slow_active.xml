@@ -1,0 +1,8 @@
+<mujoco model="slow_active">
+  <!-- Quarter-car rig, slow-active suspension configuration (see README.md, "Scenes"). -->
+  <include file="../models/hybrid_corner.xml"/>
+  <include file="../models/stage.xml"/>
+  <custom>
+    <text name="configuration" data="slow_active"/>
+  </custom>
+</mujoco>
