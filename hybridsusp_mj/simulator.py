@@ -27,6 +27,7 @@ import numpy as np
 
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.rig import GRAVITY, Rig
+from hybridsusp_mj.roads import ZeroRoad
 
 __all__ = ["Simulator", "SimulationDiverged", "RoadInput", "Recording", "ELEMENT_ACTUATORS"]
 
@@ -79,7 +80,7 @@ class Simulator:
         self.rig = rig
         self.model = rig.model
         self.data = rig.make_data()
-        self.road = road
+        self.road = road if road is not None else ZeroRoad()
         self.elements = list(elements)
         self.controller = controller
         h = self.model.opt.timestep
@@ -152,8 +153,6 @@ class Simulator:
 
     # -- stepping ----------------------------------------------------------------------------
     def _prescribe_ram(self) -> None:
-        if self.road is None:
-            return
         t = float(self.data.time)
         self.data.qpos[self._ram_qpos] = self.road.displacement(t)
         self.data.qvel[self._ram_dof] = self.road.velocity(t)
