@@ -1,0 +1,173 @@
+"""The ``hybridsusp`` command line.
+
+Every user mistake (unknown scene, bad road spec, bad number) ends in one line on stderr and exit
+code 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+EXIT_USAGE = 2
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hybridsusp",
+        description=(
+            "Simulate the hybrid suspension quarter-car test rig (MuJoCo): a continuously "
+            "variable damper and a slow hydraulic actuator in series with the spring."
+        ),
+        epilog="Start with 'hybridsusp demo'. Each command has its own --help.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("kinematics", help="transmission ratio, wheel rate, camber over wheel travel")
+    p.add_argument("--json", action="store_true", help="print the curves as JSON to stdout")
+    p.add_argument("--points", type=_positive_int, default=33, help="number of travel points (33)")
+    p.add_argument("--plot", type=Path, help="also write a PNG plot of the curves here")
+
+    p = sub.add_parser("run", help="run a scene and write its result folder")
+    p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
+    p.add_argument("--road", default="iso:C:20", help="road spec, e.g. iso:C:20, step:0.05 (iso:C:20)")
+    p.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the road's)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+
+    p = sub.add_parser("render", help="render a scene offscreen to an MP4 video")
+    p.add_argument("scene", help="scene name or MJCF file")
+    p.add_argument("--out", type=Path, required=True, help="video file (.mp4)")
+    p.add_argument("--road", default="bump:height=0.05,length=0.5,speed=5", help="road spec")
+    p.add_argument("--duration", type=_positive_float, default=2.0, help="simulated seconds (2)")
+    p.add_argument("--camera", default="corner", help="camera name (corner, wheel, strut, wide)")
+    p.add_argument("--fps", type=_positive_float, default=30.0, help="frames per second (30)")
+    p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed, <1 = slow motion")
+    p.add_argument("--width", type=_positive_int, default=640)
+    p.add_argument("--height", type=_positive_int, default=480)
+
+    sub.add_parser("scenes", help="list the runnable scenes")
+    return parser
+
+
+def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.kinematics import corner_kinematics
+    from hybridsusp_mj.rig import build_rig
+
+    kin = corner_kinematics(build_rig(), n=args.points)
+    if args.plot:
+        from hybridsusp_mj.plots import plot_kinematics
+
+        plot_kinematics(kin, args.plot)
+    if args.json:
+        json.dump(kin.to_dict(), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    print(f"{'travel mm':>10} {'ratio':>7} {'wheel rate N/mm':>16} {'strut mm':>9} {'camber deg':>11}")
+    for s, i, k, length, c in zip(
+        kin.wheel_travel_m, kin.transmission_ratio, kin.wheel_rate_N_per_m, kin.strut_length_m, kin.camber_deg
+    ):
+        print(f"{s * 1e3:10.1f} {i:7.4f} {k / 1e3:16.2f} {length * 1e3:9.1f} {c:11.3f}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.scenario import Scenario, run_scenario
+
+    scenario = Scenario(scene=args.scene, road=args.road, duration=args.duration)
+    result = run_scenario(scenario, out_root=args.out)
+    if args.json:
+        json.dump(result.metrics, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(f"results written to {result.folder}")
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.render import RenderError, VideoSettings, render_video
+    from hybridsusp_mj.scenario import Scenario
+
+    settings = VideoSettings(
+        camera=args.camera, width=args.width, height=args.height, fps=args.fps, speed=args.speed
+    )
+    if args.out.suffix.lower() != ".mp4":
+        raise ValueError(f"--out {args.out} must end in .mp4")
+    sim = Scenario(scene=args.scene, road=args.road, duration=args.duration).make_simulator()
+    try:
+        frames = render_video(sim, args.duration, args.out, settings)
+    except RenderError as exc:
+        if os.environ.get("MUJOCO_GL", "egl") == "egl" and not os.environ.get("HYBRIDSUSP_GL_RETRY"):
+            print(f"hybridsusp: {exc}; retrying with OSMesa", file=sys.stderr)
+            env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", HYBRIDSUSP_GL_RETRY="1")
+            return subprocess.call([sys.executable, "-m", "hybridsusp_mj.cli", *sys.argv[1:]], env=env)
+        raise RenderError(f"{exc}. Install EGL (libegl1) or OSMesa (libosmesa6) for offscreen rendering")
+    print(f"wrote {frames} frames to {args.out}")
+    return 0
+
+
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.resources import list_scenes
+
+    print("\n".join(list_scenes()))
+    return 0
+
+
+COMMANDS = {
+    "kinematics": _cmd_kinematics,
+    "run": _cmd_run,
+    "render": _cmd_render,
+    "scenes": _cmd_scenes,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``hybridsusp`` console script."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        print("hybridsusp: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, KeyError, OSError, RuntimeError) as exc:
+        # User mistakes, missing files, diverging simulations, rendering: one line each.
+        if args.debug:
+            raise
+        from hybridsusp_mj.simulator import SimulationDiverged
+
+        kind = "simulation diverged" if isinstance(exc, SimulationDiverged) else "error"
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"hybridsusp: {kind}: {message}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

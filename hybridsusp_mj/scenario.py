@@ -1,0 +1,119 @@
+"""A scenario: which scene, road, duration and rig overrides to run; and running it into a result
+folder (signals, metrics, the scenario as run, plots).
+
+A result folder is written under ``<out_root>/<scene>-<timestamp>.partial`` and renamed to its
+final name only when complete, so an interrupted run leaves a folder clearly marked partial.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hybridsusp_mj.resources import scene_path
+from hybridsusp_mj.rig import Rig, RigParams, build_rig
+from hybridsusp_mj.roads import Road, parse_road_spec
+from hybridsusp_mj.simulator import Recording, Simulator
+
+__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything needed to reproduce one run."""
+
+    scene: str = "hybrid"
+    road: str = "iso:C:20"
+    duration: float | None = None
+    """Simulated seconds; None takes the road's own duration."""
+    rig: dict[str, Any] = field(default_factory=dict)
+    """Overrides of :class:`RigParams` fields by name."""
+    control_period: float = 0.001
+    discard: float = 1.0
+    """Initial transient (s) left out of the metrics."""
+
+    def __post_init__(self) -> None:
+        if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"scenario duration must be a finite number > 0 s, got {self.duration!r}")
+
+    def make_road(self) -> Road:
+        return parse_road_spec(self.road)
+
+    def make_rig(self) -> Rig:
+        return build_rig(RigParams().with_overrides(**self.rig), xml=scene_path(self.scene))
+
+    def make_simulator(self) -> Simulator:
+        return Simulator(self.make_rig(), road=self.make_road(), control_period=self.control_period)
+
+    def run_duration(self) -> float:
+        return self.duration if self.duration is not None else float(self.make_road().duration)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    folder: Path
+    recording: Recording
+    metrics: dict[str, float]
+
+
+def ride_metrics(recording: Recording, rig: Rig, discard: float) -> dict[str, float]:
+    """Ride metrics of a recording (see :class:`hybridsusp_mj.metrics.RideMetrics`)."""
+    from hybridsusp_mj.kinematics import travel_limits
+    from hybridsusp_mj.metrics import RideMetrics
+
+    signals: dict[str, Any] = {
+        "time": recording.time,
+        "body_acc": recording["body_acc"],
+        "wheel_load": recording["tire_force"],
+        "static_wheel_load": rig.static.tire_force,
+        "deflection": recording["wheel_travel"],
+        "actuator_stroke": recording["actuator_pos"],
+    }
+    lo, hi = travel_limits(rig)
+    signals["deflection_min"], signals["deflection_max"] = lo + 1e-3, hi - 1e-3
+    for name in ("valve_voltage", "hydraulic_power", "damper_power", "active_power"):
+        if name in recording.signals:
+            signals[name] = recording[name]
+    usable = max(0.0, min(discard, 0.5 * float(recording.time[-1] - recording.time[0])))
+    return RideMetrics.from_signals(signals, discard=usable).to_dict()
+
+
+def write_signals(recording: Recording, folder: Path) -> None:
+    """Signals as CSV (one column per signal, SI units) and as compressed numpy."""
+    names = sorted(recording.signals)
+    table = np.column_stack([recording.time] + [recording.signals[n] for n in names])
+    header = ",".join(["time"] + names)
+    np.savetxt(folder / "signals.csv", table, delimiter=",", header=header, comments="", fmt="%.9g")
+    np.savez_compressed(folder / "signals.npz", time=recording.time, **recording.signals)
+
+
+def run_scenario(scenario: Scenario, out_root: Path | None = Path("results")) -> RunResult:
+    """Run a scenario; with ``out_root`` also write its result folder."""
+    sim = scenario.make_simulator()
+    folder = None
+    if out_root is not None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        name = f"{Path(scenario.scene).stem}-{stamp}"
+        folder = Path(out_root) / name
+        partial = folder.with_name(name + ".partial")
+        partial.mkdir(parents=True, exist_ok=False)
+        (partial / "scenario.json").write_text(json.dumps(asdict(scenario), indent=1))
+    recording = sim.run(scenario.run_duration())
+    metrics = ride_metrics(recording, sim.rig, scenario.discard)
+    if folder is not None:
+        write_signals(recording, partial)
+        (partial / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        from hybridsusp_mj.plots import plot_time_histories
+
+        plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png")
+        if folder.exists():
+            shutil.rmtree(folder)
+        partial.rename(folder)
+    return RunResult(folder=folder, recording=recording, metrics=metrics)
