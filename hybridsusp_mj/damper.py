@@ -1,0 +1,701 @@
+"""Continuously variable damper (seed 2.2, 3.3): static map, its inverse, the lagged element.
+
+Sign convention, used throughout: the strut velocity ``v > 0`` is extension (rebound), ``v < 0``
+compression. The damper force ``F_d > 0`` resists extension, so a passive damper has
+``F_d * v >= 0``. On the rig's strut slide joint (``q`` = strut length, positive = extension) the
+generalized force is ``-F_d``. The compression valve current ``i_c`` acts for ``v < 0``, the
+rebound valve current ``i_r`` for ``v > 0``; zero current is the hardest characteristic (the
+fail-safe), more current is softer.
+
+The seed models the damper as ``F_d = G_m(s) F_ds(v, i_d)`` and ``i_d = G_el(s) u``: a static
+nonlinear map ``F_ds`` between two first-order lags. The seed gives no numbers; every default here
+is an assumption of ``shared/design/physics.md`` section 3, to be replaced by a measured map
+(:class:`TabulatedDamperMap` reads one from CSV).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import PchipInterpolator
+
+from hybridsusp_mj.forces import StepForce
+
+__all__ = [
+    "DigressiveCurve",
+    "DamperMapParams",
+    "DamperMap",
+    "DamperCommand",
+    "ParametricDamperMap",
+    "TabulatedDamperMap",
+    "DamperDynamicsParams",
+    "ContinuouslyVariableDamper",
+]
+
+_CSV_HEADER = ("velocity_mps", "current_A", "force_N")
+
+
+def _finite_in(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    """Raise ValueError naming ``name`` unless ``value`` is finite and in the range."""
+    ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if lo_open else "["
+        raise ValueError(f"{name} must be in {bracket}{lo}, {hi}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class DigressiveCurve:
+    """One force-velocity curve magnitude ``M(s)``, ``s = |v|``: a smooth blow-off (knee) form.
+
+    ``M(s) = c_high s + (c_low - c_high) v_knee tanh(s / v_knee)``: slope ``c_low`` at ``s = 0``
+    blending into the lower high-speed slope ``c_high`` above the knee, which lies near the
+    blow-off force ``(c_low - c_high) v_knee``. ``M`` is odd-extendable, analytic, increasing and
+    concave (digressive) for ``c_low >= c_high >= 0``, and it grows with each of the three
+    parameters, so one curve lies above another when its parameters are all at least as large.
+    """
+
+    c_low: float
+    """Low-speed damping slope at v = 0 (N s/m)."""
+    c_high: float
+    """High-speed slope above the knee (N s/m), 0 <= c_high <= c_low."""
+    v_knee: float
+    """Knee (blow-off) velocity (m/s)."""
+
+    def __post_init__(self) -> None:
+        _finite_in("c_low", self.c_low, 0.0, 1e9, lo_open=True)
+        _finite_in("c_high", self.c_high, 0.0, self.c_low)
+        _finite_in("v_knee", self.v_knee, 0.0, 10.0, lo_open=True)
+
+    def magnitude(self, speed: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Force magnitude (N) at the speed ``|v|`` (m/s)."""
+        return self.c_high * speed + (self.c_low - self.c_high) * self.v_knee * np.tanh(
+            speed / self.v_knee
+        )
+
+    def slope(self, speed: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``dM/ds`` (N s/m) at the speed ``|v|``; at least ``c_high``."""
+        th = np.tanh(speed / self.v_knee)
+        return self.c_high + (self.c_low - self.c_high) * (1.0 - th * th)
+
+    def scaled(self, factor: float) -> DigressiveCurve:
+        """The same shape with both slopes multiplied by ``factor``."""
+        return replace(self, c_low=self.c_low * factor, c_high=self.c_high * factor)
+
+
+@dataclass(frozen=True)
+class DamperMapParams:
+    """Parameters of :class:`ParametricDamperMap`.
+
+    Source: all values are assumptions of physics.md section 3 (the seed gives no numbers):
+    0..1.6 A per valve, digressive curves, rebound twice as hard as compression, at 0.5 m/s about
+    5.0 kN rebound hard (0 A) and 0.80 kN rebound soft (1.6 A); compression 2.5 kN / 0.40 kN.
+
+    Between the hard (0 A) and soft (``i_max``) curve of a direction the force blends as
+    ``M = M_soft + w(i) (M_hard - M_soft)`` with the weight
+    ``w(i) = (exp(-k i/i_max) - exp(-k)) / (1 - exp(-k))`` (``k = current_shape``; ``k = 0`` is
+    linear): ``w(0) = 1``, ``w(i_max) = 0``, strictly decreasing, so the force is strictly
+    decreasing in current for ``v != 0``; ``k > 0`` makes the first milliamperes count most, as
+    in proportional pilot valves.
+    """
+
+    i_max: float = 1.6
+    """Maximum valve current (A), the softest setting; 0 A is the hardest."""
+    current_shape: float = 1.0
+    """Curvature ``k`` of the current weight (-), 0 = linear, in [0, 20]."""
+    rebound_hard: DigressiveCurve = DigressiveCurve(c_low=25_000.0, c_high=3_000.0, v_knee=0.16)
+    """Rebound (v > 0) curve at 0 A."""
+    rebound_soft: DigressiveCurve = DigressiveCurve(c_low=3_500.0, c_high=800.0, v_knee=0.15)
+    """Rebound curve at ``i_max``."""
+    compression_hard: DigressiveCurve = DigressiveCurve(
+        c_low=12_500.0, c_high=1_500.0, v_knee=0.16
+    )
+    """Compression (v < 0) curve at 0 A."""
+    compression_soft: DigressiveCurve = DigressiveCurve(c_low=1_750.0, c_high=400.0, v_knee=0.15)
+    """Compression curve at ``i_max``."""
+
+    def __post_init__(self) -> None:
+        _finite_in("i_max", self.i_max, 0.0, 10.0, lo_open=True)
+        _finite_in("current_shape", self.current_shape, 0.0, 20.0)
+        for name, hard, soft in (
+            ("rebound", self.rebound_hard, self.rebound_soft),
+            ("compression", self.compression_hard, self.compression_soft),
+        ):
+            if not (
+                hard.c_low > soft.c_low
+                and hard.c_high >= soft.c_high
+                and hard.v_knee >= soft.v_knee
+            ):
+                raise ValueError(
+                    f"{name}_hard must be harder than {name}_soft: need c_low greater, c_high and "
+                    f"v_knee at least as large; got hard={hard}, soft={soft}"
+                )
+
+    def scaled(self, factor: float) -> DamperMapParams:
+        """All four curves with their slopes times ``factor`` (e.g. a much harder damper)."""
+        _finite_in("factor", factor, 0.0, 1e6, lo_open=True)
+        return replace(
+            self,
+            rebound_hard=self.rebound_hard.scaled(factor),
+            rebound_soft=self.rebound_soft.scaled(factor),
+            compression_hard=self.compression_hard.scaled(factor),
+            compression_soft=self.compression_soft.scaled(factor),
+        )
+
+
+@dataclass(frozen=True)
+class DamperCommand:
+    """Result of :meth:`DamperMap.inverse`: valve currents for a desired force.
+
+    Arrays when the inputs were arrays, scalars otherwise. ``reason`` is one of ``"ok"``,
+    ``"wrong_sign"`` (``F_des * v < 0``: softest force), ``"too_hard"`` (beyond the 0 A curve),
+    ``"too_soft"`` (below the ``i_max`` curve, includes ``F_des = 0`` while moving) and
+    ``"zero_velocity"`` (``v = 0`` and ``F_des != 0``: only 0 N is possible, both valves soft).
+    The valve of the inactive direction is set to ``i_max`` (soft), so a wrong velocity sign in
+    the estimate gives the least force of the unwanted sign.
+    """
+
+    i_c: float | NDArray[np.float64]
+    """Compression valve current (A)."""
+    i_r: float | NDArray[np.float64]
+    """Rebound valve current (A)."""
+    force_achievable: float | NDArray[np.float64]
+    """Static force (N) these currents give at ``v_est``."""
+    saturated: bool | NDArray[np.bool_]
+    """True where the desired force is outside the damper's feasible set."""
+    reason: str | NDArray[np.str_]
+    """Why, see the class docstring."""
+
+
+@runtime_checkable
+class DamperMap(Protocol):
+    """Static damper characteristic ``F_ds(v, i_c, i_r)`` (sign convention: module docstring)."""
+
+    i_max: float
+    """Maximum valve current (A); currents are clipped to [0, i_max]."""
+
+    def force(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> NDArray[np.float64]:
+        """Static damper force (N), vectorised with broadcasting."""
+
+    def dforce_dv(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> NDArray[np.float64]:
+        """Slope ``dF_ds/dv`` (N s/m, >= 0); at ``v = 0`` the larger one-sided slope.
+
+        The damper element uses it at ``v = 0``, where the secant ``F_ds / v`` is undefined.
+        """
+
+    def force_range(self, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(lowest, highest) static force (N) the damper can produce at ``v``."""
+
+    def inverse(self, force_des: ArrayLike, v_est: ArrayLike) -> DamperCommand:
+        """Currents giving ``force_des`` at ``v_est``, clipped to the feasible set."""
+
+
+def _out(x: NDArray) -> NDArray:
+    """0-d arrays to numpy scalars, others unchanged."""
+    return x[()] if x.ndim == 0 else x
+
+
+class _MapBase:
+    """Direction dispatch, clipping, feasible set and inverse shared by the damper maps.
+
+    A subclass supplies, per direction (``rebound`` True for v > 0), the force magnitude
+    ``_magnitude(rebound, speed, i)``, its slope in speed and ``_current_for(rebound, speed, m)``,
+    the active-valve current giving the magnitude ``m`` (which lies within the feasible range).
+    """
+
+    i_max: float
+
+    def _magnitude(self, rebound: bool, speed: NDArray, i: NDArray) -> NDArray:
+        raise NotImplementedError
+
+    def _magnitude_slope(self, rebound: bool, speed: NDArray, i: NDArray) -> NDArray:
+        raise NotImplementedError
+
+    def _current_for(self, rebound: bool, speed: NDArray, m: NDArray) -> NDArray:
+        raise NotImplementedError
+
+    def _inputs(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> tuple[NDArray, ...]:
+        v_, ic, ir = np.broadcast_arrays(
+            np.asarray(v, dtype=float), np.asarray(i_c, dtype=float), np.asarray(i_r, dtype=float)
+        )
+        return v_, np.clip(ic, 0.0, self.i_max), np.clip(ir, 0.0, self.i_max)
+
+    def _signed(self, v: NDArray, i_c: NDArray, i_r: NDArray) -> NDArray:
+        out = np.where(np.isnan(v), np.nan, 0.0)
+        up, down = v > 0, v < 0
+        if up.any():
+            out[up] = self._magnitude(True, v[up], i_r[up])
+        if down.any():
+            out[down] = -self._magnitude(False, -v[down], i_c[down])
+        return out
+
+    def force(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> NDArray[np.float64]:
+        """Static damper force (N); exactly 0 at ``v = 0``; currents clipped to [0, i_max]."""
+        return _out(self._signed(*self._inputs(v, i_c, i_r)))
+
+    def dforce_dv(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> NDArray[np.float64]:
+        """Slope ``dF_ds/dv`` (N s/m); at ``v = 0`` the larger one-sided slope (conservative)."""
+        v_, ic, ir = self._inputs(v, i_c, i_r)
+        speed = np.abs(v_)
+        up = self._magnitude_slope(True, speed, ir)
+        down = self._magnitude_slope(False, speed, ic)
+        return _out(np.where(v_ > 0, up, np.where(v_ < 0, down, np.maximum(up, down))))
+
+    def force_range(self, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(lowest, highest) force (N) over all currents at ``v``: the 0 A and i_max curves."""
+        v_ = np.asarray(v, dtype=float)
+        hard = self._signed(v_, np.zeros(v_.shape), np.zeros(v_.shape))
+        soft = self._signed(v_, np.full(v_.shape, self.i_max), np.full(v_.shape, self.i_max))
+        return _out(np.minimum(hard, soft)), _out(np.maximum(hard, soft))
+
+    def inverse(self, force_des: ArrayLike, v_est: ArrayLike) -> DamperCommand:
+        """Valve currents for ``force_des`` (N) at ``v_est`` (m/s), see :class:`DamperCommand`."""
+        f, v = np.broadcast_arrays(np.asarray(force_des, dtype=float), np.asarray(v_est, float))
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(v))):
+            raise ValueError("force_des and v_est must be finite")
+        zeros, full = np.zeros(v.shape), np.full(v.shape, self.i_max)
+        hard = np.abs(self._signed(v, zeros, zeros))
+        soft = np.abs(self._signed(v, full, full))
+        mag = np.abs(f)
+        moving = v != 0
+        wrong = f * v < 0
+        zero_v = ~moving & (f != 0)
+        too_hard = moving & ~wrong & (mag > hard)
+        too_soft = moving & ~wrong & (mag < soft)
+        ok = moving & ~(wrong | too_hard | too_soft)
+        active = full.copy()
+        active[too_hard] = 0.0
+        for rebound, sel in ((True, ok & (v > 0)), (False, ok & (v < 0))):
+            if sel.any():
+                active[sel] = self._current_for(rebound, np.abs(v[sel]), mag[sel])
+        i_r = np.where(v > 0, active, self.i_max)
+        i_c = np.where(v < 0, active, self.i_max)
+        reason = np.select(
+            [zero_v, wrong, too_hard, too_soft],
+            ["zero_velocity", "wrong_sign", "too_hard", "too_soft"],
+            "ok",
+        )
+        return DamperCommand(
+            i_c=_out(i_c),
+            i_r=_out(i_r),
+            force_achievable=_out(self._signed(v, i_c, i_r)),
+            saturated=_out(~ok & ~(~moving & (f == 0))),
+            reason=_out(reason),
+        )
+
+
+class ParametricDamperMap(_MapBase):
+    """Analytic damper map from :class:`DamperMapParams`: smooth, passive, closed-form inverse."""
+
+    def __init__(self, params: DamperMapParams = DamperMapParams()) -> None:
+        self.params = params
+        self.i_max = params.i_max
+
+    def _curves(self, rebound: bool) -> tuple[DigressiveCurve, DigressiveCurve]:
+        p = self.params
+        return (p.rebound_hard, p.rebound_soft) if rebound else (p.compression_hard,
+                                                                  p.compression_soft)
+
+    def weight(self, i: ArrayLike) -> NDArray[np.float64]:
+        """Current weight ``w(i)`` in [0, 1]: 1 at 0 A (hard), 0 at ``i_max`` (soft)."""
+        x = np.clip(np.asarray(i, dtype=float), 0.0, self.i_max) / self.i_max
+        k = self.params.current_shape
+        if k == 0.0:
+            return _out(1.0 - x)
+        return _out((np.expm1(-k * x) - math.expm1(-k)) / -math.expm1(-k))
+
+    def _weight_inverse(self, w: NDArray) -> NDArray:
+        k = self.params.current_shape
+        w = np.clip(w, 0.0, 1.0)
+        x = 1.0 - w if k == 0.0 else -np.log1p(-w * math.expm1(-k) + math.expm1(-k)) / k
+        return np.clip(x, 0.0, 1.0) * self.i_max
+
+    def _magnitude(self, rebound: bool, speed: NDArray, i: NDArray) -> NDArray:
+        hard, soft = self._curves(rebound)
+        m_soft = soft.magnitude(speed)
+        return m_soft + self.weight(i) * (hard.magnitude(speed) - m_soft)
+
+    def _magnitude_slope(self, rebound: bool, speed: NDArray, i: NDArray) -> NDArray:
+        hard, soft = self._curves(rebound)
+        s_soft = soft.slope(speed)
+        return s_soft + self.weight(i) * (hard.slope(speed) - s_soft)
+
+    def _current_for(self, rebound: bool, speed: NDArray, m: NDArray) -> NDArray:
+        hard, soft = self._curves(rebound)
+        m_soft = soft.magnitude(speed)
+        return self._weight_inverse((m - m_soft) / (hard.magnitude(speed) - m_soft))
+
+
+@dataclass(frozen=True)
+class _DirectionTable:
+    """One direction of a tabulated map: magnitudes on a speed x current grid, PCHIP in speed."""
+
+    speeds: NDArray[np.float64]
+    """Speed nodes (m/s), starting at 0."""
+    currents: NDArray[np.float64]
+    """Current nodes (A), starting at 0, strictly increasing."""
+    magnitudes: NDArray[np.float64]
+    """Force magnitudes (N), shape (speeds, currents), row 0 all zero."""
+    interp: PchipInterpolator = field(init=False, repr=False)
+    slope_end: NDArray[np.float64] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "interp", PchipInterpolator(self.speeds, self.magnitudes, axis=0))
+        object.__setattr__(self, "slope_end", self.interp(self.speeds[-1], 1))
+
+    def columns(self, speed: NDArray) -> NDArray:
+        """Magnitudes of every current column at ``speed``; linear beyond the last node."""
+        s_end = self.speeds[-1]
+        inside = self.interp(np.minimum(speed, s_end))
+        extra = np.maximum(speed - s_end, 0.0)[..., None] * self.slope_end
+        return inside + extra
+
+    def column_slopes(self, speed: NDArray) -> NDArray:
+        """``dM/ds`` of every current column at ``speed``."""
+        s_end = self.speeds[-1]
+        return np.where((speed > s_end)[..., None], self.slope_end,
+                        self.interp(np.minimum(speed, s_end), 1))
+
+    def blend(self, cols: NDArray, i: NDArray) -> NDArray:
+        """Linear interpolation of per-column values in current."""
+        c = self.currents
+        j = np.clip(np.searchsorted(c, i, side="right") - 1, 0, len(c) - 2)
+        t = (i - c[j]) / (c[j + 1] - c[j])
+        lo = np.take_along_axis(cols, j[..., None], axis=-1)[..., 0]
+        hi = np.take_along_axis(cols, (j + 1)[..., None], axis=-1)[..., 0]
+        return lo + t * (hi - lo)
+
+    def current_for(self, speed: NDArray, m: NDArray) -> NDArray:
+        """Current giving magnitude ``m``: exact inverse of the linear blend (columns decrease)."""
+        cols = self.columns(speed)
+        c = self.currents
+        j = np.clip(np.sum(cols > m[..., None], axis=-1) - 1, 0, len(c) - 2)
+        lo = np.take_along_axis(cols, j[..., None], axis=-1)[..., 0]
+        hi = np.take_along_axis(cols, (j + 1)[..., None], axis=-1)[..., 0]
+        t = np.clip((lo - m) / (lo - hi), 0.0, 1.0)
+        return c[j] + t * (c[j + 1] - c[j])
+
+
+class TabulatedDamperMap(_MapBase):
+    """Damper map from a measured grid: PCHIP in velocity, linear in current.
+
+    PCHIP keeps each current's curve monotone in velocity and passes exactly through 0 N at
+    ``v = 0``; linear interpolation in current keeps the order of the curves at the nodes; the
+    constructor also checks the order between velocity nodes. Beyond the last velocity node the
+    curves continue linearly with their end slope; currents are clipped to [0, i_max].
+
+    CSV layout (long format, one file for both directions)::
+
+        # comment lines start with '#'
+        velocity_mps,current_A,force_N
+        -0.5,0.0,-2503.2
+        ...
+        0.5,1.6,803.9
+
+    Rows with ``v > 0`` are rebound (current = ``i_r``), ``v < 0`` compression (current = ``i_c``);
+    rows may come in any order; per direction the rows must form a full velocity x current grid
+    whose currents start at 0 A, with the same largest current in both directions. Rows at
+    ``v = 0`` are optional and must have ``force_N = 0``. The table must be finite, passive
+    (``F v >= 0``), non-decreasing in velocity and strictly decreasing in current.
+    """
+
+    def __init__(
+        self,
+        velocity: ArrayLike,
+        current: ArrayLike,
+        force: ArrayLike,
+        *,
+        row_ids: Sequence[str] | None = None,
+        source: str = "table",
+    ) -> None:
+        """Build from long-format columns; errors name ``source`` and ``row_ids`` (default
+        ``"row 1"``, ``"row 2"``, ...)."""
+        v, i, f = (np.asarray(a, dtype=float).ravel() for a in (velocity, current, force))
+        if not len(v) == len(i) == len(f):
+            raise ValueError(f"{source}: velocity, current and force must have equal lengths")
+        ids = list(row_ids) if row_ids is not None else [f"row {k + 1}" for k in range(len(v))]
+        if len(ids) != len(v):
+            raise ValueError(f"{source}: row_ids must name every row")
+        self.source = source
+
+        def where(k: int) -> str:
+            return f"{ids[k]} (v={float(v[k])!r} m/s, i={float(i[k])!r} A, F={float(f[k])!r} N)"
+
+        for k in range(len(v)):
+            if not (np.isfinite(v[k]) and np.isfinite(i[k]) and np.isfinite(f[k])):
+                raise ValueError(f"{source} {where(k)}: values must be finite")
+            if i[k] < 0:
+                raise ValueError(f"{source} {where(k)}: current must be >= 0 A")
+            if v[k] == 0 and f[k] != 0:
+                raise ValueError(f"{source} {where(k)}: force must be 0 N at v = 0")
+            if f[k] * v[k] < 0:
+                raise ValueError(f"{source} {where(k)}: not passive, force must have the sign "
+                                 f"of v")
+        tables = []
+        for rebound in (True, False):
+            sel = np.flatnonzero(v > 0 if rebound else v < 0)
+            name = "rebound (v > 0)" if rebound else "compression (v < 0)"
+            if len(sel) == 0:
+                raise ValueError(f"{source}: no {name} rows")
+            tables.append(self._direction(name, np.abs(v[sel]), i[sel], np.abs(f[sel]),
+                                          [where(k) for k in sel], source))
+        self._rebound, self._compression = tables
+        if self._rebound.currents[-1] != self._compression.currents[-1]:
+            raise ValueError(
+                f"{source}: largest current differs between rebound "
+                f"({self._rebound.currents[-1]} A) and compression "
+                f"({self._compression.currents[-1]} A)"
+            )
+        self.i_max = float(self._rebound.currents[-1])
+
+    @staticmethod
+    def _direction(name: str, speed: NDArray, cur: NDArray, mag: NDArray, rows: list[str],
+                   source: str) -> _DirectionTable:
+        speeds, currents = np.unique(speed), np.unique(cur)
+        if len(currents) < 2 or currents[0] != 0.0:
+            raise ValueError(f"{source}: {name} currents must start at 0 A and have at least two "
+                             f"values, got {currents.tolist()}")
+        grid = np.full((len(speeds), len(currents)), np.nan)
+        row_at: dict[tuple[int, int], int] = {}
+        for k in range(len(speed)):
+            a, b = np.searchsorted(speeds, speed[k]), np.searchsorted(currents, cur[k])
+            if (a, b) in row_at:
+                raise ValueError(f"{source} {rows[k]}: duplicates {rows[row_at[(a, b)]]}")
+            row_at[(a, b)] = k
+            grid[a, b] = mag[k]
+        missing = np.argwhere(np.isnan(grid))
+        if len(missing):
+            a, b = missing[0]
+            raise ValueError(f"{source}: {name} grid incomplete, no row for "
+                             f"|v|={float(speeds[a])!r} m/s at i={float(currents[b])!r} A "
+                             f"({len(missing)} missing)")
+        for a in range(len(speeds)):
+            for b in range(len(currents)):
+                here = f"{source} {rows[row_at[(a, b)]]}"
+                if a > 0 and grid[a, b] < grid[a - 1, b]:
+                    raise ValueError(f"{here}: force magnitude decreases with speed, below "
+                                     f"{rows[row_at[(a - 1, b)]]}")
+                if b > 0 and grid[a, b] >= grid[a, b - 1]:
+                    raise ValueError(f"{here}: force magnitude must decrease strictly with "
+                                     f"current, not below {rows[row_at[(a, b - 1)]]}")
+        table = _DirectionTable(np.concatenate([[0.0], speeds]), currents,
+                                np.vstack([np.zeros(len(currents)), grid]))
+        fine = np.linspace(0.0, table.speeds[-1], 16 * len(table.speeds))[1:]
+        cols = table.columns(fine)
+        bad = np.argwhere(np.diff(cols, axis=-1) >= 0)
+        if len(bad):
+            s, b = bad[0]
+            raise ValueError(f"{source}: {name} interpolated curves for "
+                             f"i={float(currents[b])!r} A and {float(currents[b + 1])!r} A cross "
+                             f"near |v|={fine[s]:.4g} m/s; add velocity nodes there")
+        return table
+
+    def _table(self, rebound: bool) -> _DirectionTable:
+        return self._rebound if rebound else self._compression
+
+    def _magnitude(self, rebound: bool, speed: NDArray, i: NDArray) -> NDArray:
+        t = self._table(rebound)
+        return t.blend(t.columns(speed), i)
+
+    def _magnitude_slope(self, rebound: bool, speed: NDArray, i: NDArray) -> NDArray:
+        t = self._table(rebound)
+        return np.maximum(t.blend(t.column_slopes(speed), i), 0.0)
+
+    def _current_for(self, rebound: bool, speed: NDArray, m: NDArray) -> NDArray:
+        return self._table(rebound).current_for(speed, m)
+
+    def rows(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Long-format (velocity, current, force) of the grid nodes, compression first."""
+        out = []
+        for rebound in (False, True):
+            t = self._table(rebound)
+            sign = 1.0 if rebound else -1.0
+            order = slice(1, None) if rebound else slice(len(t.speeds) - 1, 0, -1)
+            sp, cu = np.meshgrid(t.speeds[order], t.currents, indexing="ij")
+            out.append((sign * sp.ravel(), cu.ravel(), sign * t.magnitudes[order].ravel()))
+        return tuple(np.concatenate(parts) for parts in zip(*out))  # type: ignore[return-value]
+
+    @classmethod
+    def sample(cls, damper_map: DamperMap, velocities: ArrayLike,
+               currents: ArrayLike) -> TabulatedDamperMap:
+        """Tabulate ``damper_map`` at speeds ``velocities`` (> 0, used for both directions)."""
+        sp = np.asarray(velocities, dtype=float).ravel()
+        cu = np.asarray(currents, dtype=float).ravel()
+        if not np.all(sp > 0):
+            raise ValueError("velocities must be speeds > 0 m/s (both directions are sampled)")
+        v = np.concatenate([-sp[::-1], sp])
+        vv, ii = np.meshgrid(v, cu, indexing="ij")
+        return cls(vv.ravel(), ii.ravel(), damper_map.force(vv, ii, ii).ravel(),
+                   source=f"sample of {type(damper_map).__name__}")
+
+    def to_csv(self, path: Path | str) -> None:
+        """Write the grid in the CSV layout of the class docstring (full float precision)."""
+        with open(path, "w", newline="") as fh:
+            fh.write("# hybridsusp_mj damper map: v > 0 rebound (current = i_r), "
+                     "v < 0 compression (current = i_c); SI units\n")
+            w = csv.writer(fh)
+            w.writerow(_CSV_HEADER)
+            for row in zip(*self.rows()):
+                w.writerow([repr(float(x)) for x in row])
+
+    @classmethod
+    def from_csv(cls, path: Path | str) -> TabulatedDamperMap:
+        """Read and validate a map in the CSV layout; errors name the file line."""
+        cols: list[list[float]] = [[], [], []]
+        lines: list[str] = []
+        header_seen = False
+        with open(path, newline="") as fh:
+            for n, row in enumerate(csv.reader(fh), start=1):
+                if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+                    continue
+                cells = [c.strip() for c in row]
+                if not header_seen:
+                    if tuple(cells) != _CSV_HEADER:
+                        raise ValueError(f"{path} line {n}: header must be "
+                                         f"{','.join(_CSV_HEADER)}, got {','.join(cells)}")
+                    header_seen = True
+                    continue
+                if len(cells) != 3:
+                    raise ValueError(f"{path} line {n}: expected 3 columns, got {len(cells)}")
+                try:
+                    values = [float(c) for c in cells]
+                except ValueError:
+                    raise ValueError(f"{path} line {n}: not a number in {row}") from None
+                for col, x in zip(cols, values):
+                    col.append(x)
+                lines.append(f"line {n}")
+        if not header_seen:
+            raise ValueError(f"{path}: no header line {','.join(_CSV_HEADER)}")
+        return cls(*cols, row_ids=lines, source=str(path))
+
+
+@dataclass(frozen=True)
+class DamperDynamicsParams:
+    """Time constants of the damper's lags (seed eq. 16-17).
+
+    Source: assumptions of physics.md section 3 (the seed identifies them but gives no values).
+    """
+
+    T_el: float = 0.012
+    """Electrical time constant of G_el: valve current response to its command (s)."""
+    T_mech: float = 0.008
+    """Mechanical time constant of G_m: damper force response to the static force (s)."""
+
+    def __post_init__(self) -> None:
+        _finite_in("T_el", self.T_el, 0.0, 1.0, lo_open=True)
+        _finite_in("T_mech", self.T_mech, 0.0, 1.0, lo_open=True)
+
+
+class ContinuouslyVariableDamper:
+    """The damper as a :class:`~hybridsusp_mj.forces.JointForceElement` on the strut joint.
+
+    Inputs: valve current commands ``i_c*, i_r*`` (A, clipped to [0, i_max]); the power
+    electronics' voltage inputs are proportional to the currents, so commanding the current is
+    the same up to that gain. States: the two valve currents (``G_el``), the damper force
+    ``F_d`` (``G_m`` acting on ``F_ds(v, i)``). Starts unpowered: 0 A (hardest), ``F_d = 0``.
+
+    Step from ``t`` to ``t + h`` (``a = h / T_mech``):
+
+    * currents: exact zero-order-hold solution ``i+ = i* + (i - i*) exp(-h / T_el)``;
+    * force: implicit Euler ``F+ = (F + a F_ds(v+, i+)) / (1 + a)``. :meth:`prepare` linearises
+      ``F_ds(v+) ~ F_ds(v) + c (v+ - v)`` with the secant slope ``c = F_ds(v, i+) / v >= 0``
+      (``dF_ds/dv`` at ``v = 0``). The joint force is then
+      ``-F+ = force - damping v+`` with ``force = -(F + a (F_ds(v) - c v)) / (1 + a)
+      = -F / (1 + a)`` and ``damping = a c / (1 + a) >= 0``, which MuJoCo integrates
+      implicitly, so the hardest setting on a light rod is stable at ``h = 0.5 ms`` and beyond.
+      :meth:`commit` then evaluates ``F+`` with the actual new velocity.
+    * ``lag=False`` (no ``G_m``, the limit ``a -> inf``): ``F+ = F_ds(v+, i+)``, so
+      ``force = 0``, ``damping = c``.
+
+    Why the secant and not the tangent ``dF_ds/dv``: a digressive curve is concave in ``|v|``,
+    so the tangent line has an intercept ``F_ds - c v`` of the sign of ``v``. When stiff damping
+    on a light mass reverses the velocity within one step, that line gives a force of the wrong
+    sign and pumps energy in (a +-1 m/s limit cycle with a 100x harder map at 0.5 ms). The
+    secant passes through the origin, so the force over every step is passive; the two differ
+    by ``O(h)`` per step, the order of implicit Euler itself.
+
+    The lag stores energy like the spring of a Maxwell element: right after a velocity reversal
+    ``F_d v`` is briefly negative; the static map itself is passive.
+    """
+
+    def __init__(
+        self,
+        damper_map: DamperMap,
+        dynamics: DamperDynamicsParams = DamperDynamicsParams(),
+        *,
+        joint: str = "strut",
+        lag: bool = True,
+    ) -> None:
+        self.map = damper_map
+        self.dynamics = dynamics
+        self.joint = joint
+        self.lag = lag
+        self._i = np.zeros(2)  # (i_c, i_r), A
+        self._cmd = np.zeros(2)
+        self._f = 0.0  # F_d, N
+        self._v = 0.0  # strut velocity at the last commit, m/s
+
+    def set_command(self, i_c: float, i_r: float) -> None:
+        """Set the valve current commands (A), clipped to [0, i_max]; held until changed."""
+        cmd = np.array([i_c, i_r], dtype=float)
+        if not np.all(np.isfinite(cmd)):
+            raise ValueError(f"valve current commands must be finite, got {cmd.tolist()}")
+        self._cmd = np.clip(cmd, 0.0, self.map.i_max)
+
+    def _currents_after(self, h: float) -> NDArray[np.float64]:
+        _finite_in("h", h, 0.0, 1.0, lo_open=True)
+        return self._cmd + (self._i - self._cmd) * math.exp(-h / self.dynamics.T_el)
+
+    def prepare(self, t: float, h: float, q: float, qd: float) -> StepForce:
+        """Linearised joint force ``-F_d`` over the step (see the class docstring)."""
+        i_c, i_r = self._currents_after(h)
+        if qd != 0.0:
+            c = float(self.map.force(qd, i_c, i_r)) / qd
+        else:
+            c = float(self.map.dforce_dv(qd, i_c, i_r))
+        if not self.lag:
+            return StepForce(force=0.0, damping=c)
+        a = h / self.dynamics.T_mech
+        return StepForce(force=-self._f / (1.0 + a), damping=a * c / (1.0 + a))
+
+    def commit(self, t: float, h: float, q: float, qd: float) -> None:
+        """Advance currents and ``F_d`` to ``t + h`` with the new strut velocity ``qd``."""
+        self._i = self._currents_after(h)
+        f_s = float(self.map.force(qd, *self._i))
+        if self.lag:
+            a = h / self.dynamics.T_mech
+            self._f = (self._f + a * f_s) / (1.0 + a)
+        else:
+            self._f = f_s
+        self._v = float(qd)
+
+    def signals(self) -> dict[str, float]:
+        """F_d, F_ds (N), i_c, i_r and their commands (A), v (m/s), P_diss = F_d v (W)."""
+        return {
+            "F_d": self._f,
+            "F_ds": float(self.map.force(self._v, *self._i)),
+            "i_c": float(self._i[0]),
+            "i_r": float(self._i[1]),
+            "i_c_cmd": float(self._cmd[0]),
+            "i_r_cmd": float(self._cmd[1]),
+            "v": self._v,
+            "P_diss": self._f * self._v,
+        }
+
+    def get_state(self) -> tuple[float, ...]:
+        """(i_c, i_r, F_d, v, i_c_cmd, i_r_cmd)."""
+        return (float(self._i[0]), float(self._i[1]), self._f, self._v,
+                float(self._cmd[0]), float(self._cmd[1]))
+
+    def set_state(self, state: tuple[float, ...]) -> None:
+        """Restore a tuple from :meth:`get_state`."""
+        if len(state) != 6 or not all(math.isfinite(x) for x in state):
+            raise ValueError(f"state must be 6 finite numbers (see get_state), got {state!r}")
+        self._i = np.array(state[0:2], dtype=float)
+        self._f, self._v = float(state[2]), float(state[3])
+        self._cmd = np.array(state[4:6], dtype=float)
