@@ -877,3 +877,37 @@ def plot_iso_road_psd(road: IsoRoad, t_end: float | None = None, fs: float | Non
            ylabel="Gd(n) (m^3)", title=f"ISO 8608 class {road.road_class} at {road.speed:g} m/s")
     ax.legend()
     return ax
+
+
+@dataclass(frozen=True)
+class FadeIn(Road):
+    """``road`` faded in from zero over ``fade`` seconds with a half-cosine window, so that a run
+    that starts at rest on the ram sees no jump in displacement or velocity."""
+
+    road: Road
+    fade: float = 0.5
+    kind: ClassVar[str] = "fade"
+
+    def __post_init__(self) -> None:
+        _positive("fade", self.fade)
+
+    @property
+    def duration(self) -> float:  # type: ignore[override]
+        return self.road.duration
+
+    def spec(self) -> str:
+        return self.road.spec()
+
+    def _window(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.clip(t / self.fade, 0.0, 1.0)
+        w = 0.5 * (1.0 - np.cos(np.pi * s))
+        dw = np.where((t > 0) & (t < self.fade), 0.5 * np.pi / self.fade * np.sin(np.pi * s), 0.0)
+        return w, dw
+
+    def _displacement(self, t: np.ndarray) -> np.ndarray:
+        w, _ = self._window(t)
+        return w * self.road.displacement(t)
+
+    def _velocity(self, t: np.ndarray) -> np.ndarray:
+        w, dw = self._window(t)
+        return w * self.road.velocity(t) + dw * self.road.displacement(t)

@@ -15,14 +15,31 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
+from hybridsusp_mj.configurations import Suspension, SuspensionSettings
 from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
-from hybridsusp_mj.roads import Road, parse_road_spec
+from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
 from hybridsusp_mj.simulator import Recording, Simulator
 
 __all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals"]
+
+
+ROAD_FADE_IN = 0.5
+"""Seconds over which a road fades in from the rig's rest position (no jolt at t = 0)."""
+
+
+def scene_configuration(rig: Rig) -> str:
+    """The suspension configuration a scene declares in its ``<custom><text name="configuration">``."""
+    model = rig.model
+    tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, "configuration")
+    if tid < 0:
+        return "passive"
+    start = model.text_adr[tid]
+    raw = model.text_data[start : start + model.text_size[tid] - 1]
+    return bytes(raw).decode() if not isinstance(raw, str) else raw
 
 
 @dataclass(frozen=True)
@@ -35,6 +52,11 @@ class Scenario:
     """Simulated seconds; None takes the road's own duration."""
     rig: dict[str, Any] = field(default_factory=dict)
     """Overrides of :class:`RigParams` fields by name."""
+    configuration: str | None = None
+    """Suspension configuration; None takes the scene's own (its ``configuration`` text)."""
+    controller: str | None = None
+    """Controller name or ``file.py:Class``; None takes the configuration's default."""
+    actuator_mode: str = "hydraulic"
     control_period: float = 0.001
     discard: float = 1.0
     """Initial transient (s) left out of the metrics."""
@@ -50,7 +72,21 @@ class Scenario:
         return build_rig(RigParams().with_overrides(**self.rig), xml=scene_path(self.scene))
 
     def make_simulator(self) -> Simulator:
-        return Simulator(self.make_rig(), road=self.make_road(), control_period=self.control_period)
+        rig = self.make_rig()
+        settings = SuspensionSettings(
+            configuration=self.configuration or scene_configuration(rig), actuator_mode=self.actuator_mode
+        )
+        suspension = Suspension(rig, settings, controller=self.controller, control_period=self.control_period)
+        sim = Simulator(
+            rig,
+            road=FadeIn(self.make_road(), ROAD_FADE_IN),
+            elements=suspension.elements,
+            controller=suspension,
+            control_period=self.control_period,
+            signal_sources=[suspension.signals],
+        )
+        suspension.attach(sim)
+        return sim
 
     def run_duration(self) -> float:
         return self.duration if self.duration is not None else float(self.make_road().duration)

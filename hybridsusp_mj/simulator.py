@@ -17,6 +17,7 @@ computes the force, so a stiff Python force stays stable at the default step.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -76,13 +77,17 @@ class Simulator:
         elements: Sequence[JointForceElement] = (),
         controller: Callable[[float, "Simulator"], None] | None = None,
         control_period: float = 0.001,
+        signal_sources: Sequence[Callable[[], dict[str, float]]] = (),
     ) -> None:
         self.rig = rig
-        self.model = rig.model
-        self.data = rig.make_data()
+        # Own copy: the simulator edits actuator bias and lock data in its model each step.
+        self.model = copy.deepcopy(rig.model)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("static").id)
         self.road = road if road is not None else ZeroRoad()
         self.elements = list(elements)
         self.controller = controller
+        self.signal_sources = list(signal_sources)
         h = self.model.opt.timestep
         ratio = control_period / h
         if control_period <= 0 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
@@ -143,8 +148,8 @@ class Simulator:
             "tire_force": float(sensor("tire_force")[0]),
             "road": float(self.data.qpos[self._ram_qpos]),
         }
-        for element, *_ in self._element_slots:
-            out.update(element.signals())
+        for source in self.signal_sources:
+            out.update(source())
         return out
 
     @property

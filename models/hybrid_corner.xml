@@ -182,6 +182,8 @@
   <sensor>
     <framelinacc name="body_acc" objtype="site" objname="body_imu"/>
     <framelinacc name="wheel_acc" objtype="site" objname="wheel_center"/>
+    <framelinvel name="body_vel" objtype="site" objname="body_imu"/>
+    <framelinvel name="wheel_vel" objtype="site" objname="wheel_center"/>
     <framepos name="wheel_rel_pos" objtype="site" objname="wheel_center" reftype="xbody"
               refname="chassis"/>
     <jointpos name="actuator_pos" joint="actuator"/>

@@ -1,0 +1,129 @@
+"""Built-in suspension controllers (see :mod:`hybridsusp_mj.control` for the interface).
+
+Sign conventions: ``F_d > 0`` resists strut extension; with transmission ratio ``i`` it acts on
+the body as ``-i F_d`` (downwards) and on the wheel as ``+i F_d``. A parallel active force
+``F_a > 0`` extends the strut and lifts the body by ``i F_a``. Extending the series actuator by
+``dx`` compresses the spring and lifts the body by about ``i k dx``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hybridsusp_mj.control import Commands, Measurements, RigDescription
+
+__all__ = ["Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook"]
+
+
+class _Base:
+    rig: RigDescription
+
+    def reset(self, rig: RigDescription) -> None:
+        self.rig = rig
+
+    def _damper_force(self, c_sky: float, c_ground: float, y: Measurements) -> float:
+        """Skyhook/groundhook mix as a strut damper force demand (N)."""
+        i = self.rig.transmission_ratio
+        return (c_sky * y.body_vel - c_ground * y.wheel_vel) / i
+
+
+class Passive(_Base):
+    """No control: damper at its passive current, actuator held at its operating point."""
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        return Commands()
+
+
+@dataclass
+class SkyhookDamper(_Base):
+    """Semi-active skyhook: demand ``c_sky`` times body velocity, through the inverse map."""
+
+    c_sky: float = 4000.0
+    """Skyhook damping at the wheel (N s/m)."""
+    c_ground: float = 0.0
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        return Commands(damper_force=self._damper_force(self.c_sky, self.c_ground, y))
+
+
+@dataclass
+class GroundhookDamper(SkyhookDamper):
+    """Semi-active groundhook: damping of the wheel's absolute velocity (wheel-load control)."""
+
+    c_sky: float = 0.0
+    c_ground: float = 3000.0
+
+
+@dataclass
+class ActuatorSkyhook(_Base):
+    """Slow active body control through the series actuator, within its bandwidth and stroke.
+
+    The reference extends the actuator to (a) cancel the spring-force change from wheel travel
+    (``k_comp`` of it, which makes the spring look softer to the body at low frequency) and
+    (b) produce a skyhook force ``-c_sky v_body``.
+    """
+
+    c_sky: float = 6000.0
+    k_comp: float = 0.5
+    margin: float = 0.004
+    """Distance (m) kept from the end stops."""
+
+    def actuator_reference(self, y: Measurements, weight: float = 1.0) -> float:
+        r = self.rig
+        i = r.transmission_ratio
+        spring_rate = r.wheel_rate / i**2
+        dx = -self.k_comp * i * y.wheel_travel - self.c_sky * y.body_vel / (i * spring_rate)
+        lo = self.margin
+        hi = r.actuator_stroke - self.margin
+        return min(max(r.actuator_operating_point + weight * dx, lo), hi)
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        return Commands(actuator_reference=self.actuator_reference(y))
+
+
+@dataclass
+class HybridSkyhook(ActuatorSkyhook):
+    """Hybrid: the actuator does the low-frequency body control, the damper the rest, and both
+    shift from comfort to safety as the wheel travel or the dynamic wheel load approach limits
+    (an adaptive blend in the spirit of the seed's references [4, 5])."""
+
+    c_sky_damper: float = 2500.0
+    c_ground: float = 2500.0
+    travel_threshold: float = 0.6
+    """Share of the travel to the stops where the shift to safety begins."""
+    load_threshold: float = 0.5
+    """Share of the static wheel load (dynamic part) where the shift to safety begins."""
+
+    def reset(self, rig: RigDescription) -> None:
+        super().reset(rig)
+        self.safety = 0.0
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        r = self.rig
+        lo, hi = r.travel_limits
+        travel_use = y.wheel_travel / hi if y.wheel_travel > 0 else y.wheel_travel / lo
+        load_estimate = abs(r.sprung_mass * y.body_acc + r.unsprung_mass * y.wheel_acc) / r.static_wheel_load
+        demand = max(
+            (travel_use - self.travel_threshold) / (1.0 - self.travel_threshold),
+            (load_estimate - self.load_threshold) / (1.0 - self.load_threshold),
+        )
+        target = min(max(demand, 0.0), 1.0)
+        # Fast attack, slow release (0.5 s), so the blend does not chatter.
+        release = r.control_period / 0.5
+        self.safety = target if target > self.safety else self.safety + (target - self.safety) * release
+        w = self.safety
+        force = self._damper_force((1 - w) * self.c_sky_damper, w * self.c_ground, y)
+        return Commands(actuator_reference=self.actuator_reference(y, 1.0 - w), damper_force=force)
+
+
+@dataclass
+class ActiveSkyhook(_Base):
+    """Fully active reference: ideal parallel force ``-c_sky v_body / i`` plus groundhook
+    damping of the wheel, within the force limit (applied by the rig)."""
+
+    c_sky: float = 6000.0
+    c_ground: float = 1000.0
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        i = self.rig.transmission_ratio
+        return Commands(active_force=-(self.c_sky * y.body_vel + self.c_ground * y.wheel_vel) / i)

@@ -1,0 +1,255 @@
+"""Suspension configurations of the seed's Fig. 1 on the same rig, and the plumbing between a
+controller's commands and the rig's actuators.
+
+=============  ==================  ==========================  ==============================
+configuration  damper (CVD)        series actuator             parallel force actuator
+=============  ==================  ==========================  ==============================
+passive        fixed current       locked (locking valve)      -
+semi_active    controlled          locked                      -
+slow_active    fixed current       controlled                  -
+hybrid         controlled          controlled                  -
+fully_active   fixed current       locked                      ideal, 25 Hz lag, force limit
+=============  ==================  ==========================  ==============================
+
+The series actuator runs either as the seed's nonlinear hydraulics with its position controller
+(``actuator_mode="hydraulic"``) or as the seed's closed-loop model eq. 14-15 imposed on the joint
+(``"servo"``, cheap for long runs).
+
+Velocity estimator (what controllers get as ``body_vel`` and ``wheel_vel``): each accelerometer
+is integrated through a first-order high-pass at 0.2 Hz (a leaky integrator), as a rig without
+absolute velocity sensors would; ``true_states=True`` hands the controller MuJoCo's velocities
+instead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hybridsusp_mj.actuator_control import ActuatorControlParams, ActuatorPositionController
+from hybridsusp_mj.control import Commands, Controller, Measurements, RigDescription, load_controller
+from hybridsusp_mj.damper import ContinuouslyVariableDamper, DamperMapParams, ParametricDamperMap
+from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicCylinder
+from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
+from hybridsusp_mj.rig import Rig
+
+__all__ = ["CONFIGURATIONS", "SuspensionSettings", "Suspension"]
+
+CONFIGURATIONS = {
+    "passive": "passive",
+    "semi_active": "skyhook",
+    "slow_active": "actuator-skyhook",
+    "hybrid": "hybrid-skyhook",
+    "fully_active": "active-skyhook",
+}
+"""Configuration name -> its default controller."""
+
+ESTIMATOR_CUTOFF_HZ = 0.2
+
+
+@dataclass(frozen=True)
+class SuspensionSettings:
+    """Choices that define a configuration's hardware (SI units; sources in README)."""
+
+    configuration: str = "hybrid"
+    actuator_mode: str = "hydraulic"
+    """"hydraulic" (seed model + controller) or "servo" (seed eq. 14-15)."""
+    actuator_bandwidth_hz: float = 5.0
+    """Reference low-pass of the actuator controller (seed default 5 Hz, 1..20 Hz)."""
+    passive_current: float = 0.6
+    """Damper current (A) of a damper that is not controlled; assumption."""
+    active_bandwidth_hz: float = 25.0
+    """Fully active force actuator bandwidth (seed: > 20 Hz)."""
+    active_force_limit: float = 4000.0
+    """Fully active force limit at the strut (N), assumption."""
+    true_states: bool = False
+
+    def __post_init__(self) -> None:
+        if self.configuration not in CONFIGURATIONS:
+            raise ValueError(
+                f"unknown configuration {self.configuration!r}; one of {', '.join(CONFIGURATIONS)}"
+            )
+        if self.actuator_mode not in ("hydraulic", "servo"):
+            raise ValueError(f"actuator_mode must be 'hydraulic' or 'servo', got {self.actuator_mode!r}")
+        if not 1.0 <= self.actuator_bandwidth_hz <= 20.0:
+            raise ValueError(f"actuator_bandwidth_hz must lie in 1..20 Hz, got {self.actuator_bandwidth_hz}")
+        if not 0.0 <= self.passive_current <= 1.6:
+            raise ValueError(f"passive_current must lie in 0..1.6 A, got {self.passive_current}")
+        if not (self.active_bandwidth_hz >= 20.0 and math.isfinite(self.active_bandwidth_hz)):
+            raise ValueError(f"active_bandwidth_hz must be >= 20 Hz, got {self.active_bandwidth_hz}")
+        if not (self.active_force_limit > 0 and math.isfinite(self.active_force_limit)):
+            raise ValueError(f"active_force_limit must be > 0 N, got {self.active_force_limit}")
+
+    @property
+    def damper_controlled(self) -> bool:
+        return self.configuration in ("semi_active", "hybrid")
+
+    @property
+    def actuator_controlled(self) -> bool:
+        return self.configuration in ("slow_active", "hybrid")
+
+
+class Suspension:
+    """Builds a configuration's force elements and runs its controller at each control tick."""
+
+    def __init__(
+        self,
+        rig: Rig,
+        settings: SuspensionSettings = SuspensionSettings(),
+        controller: Controller | str | None = None,
+        control_period: float = 0.001,
+    ) -> None:
+        self.rig = rig
+        self.settings = settings
+        self.control_period = control_period
+        p = rig.params
+        self.damper = ContinuouslyVariableDamper(ParametricDamperMap(DamperMapParams()))
+        self.damper.set_command(settings.passive_current, settings.passive_current)
+        self.elements = [self.damper]
+        self.cylinder: HydraulicCylinder | None = None
+        self.position_controller: ActuatorPositionController | None = None
+        self.servo: ClosedLoopActuatorModel | None = None
+        x0 = p.actuator_operating_point
+        if settings.actuator_controlled and settings.actuator_mode == "hydraulic":
+            load = rig.static.cylinder_pressure * p.hydraulics.A
+            self.cylinder = HydraulicCylinder.equilibrium(x0, load, p.hydraulics)
+            self.elements.append(self.cylinder)
+            control = ActuatorControlParams.from_hydraulics(
+                p.hydraulics, bandwidth_hz=settings.actuator_bandwidth_hz
+            )
+            self.position_controller = ActuatorPositionController(control, dt=control_period)
+            self.position_controller.reset(x0)
+        elif settings.actuator_controlled:
+            self.servo = ClosedLoopActuatorModel(bandwidth_hz=settings.actuator_bandwidth_hz)
+            self.servo.reset(x0)
+        name = controller if controller is not None else CONFIGURATIONS[settings.configuration]
+        self.controller = load_controller(name) if isinstance(name, str) else name
+        self.description = self._describe()
+        self.controller.reset(self.description)
+        self._est = [0.0, 0.0]
+        self._a_est = math.exp(-2 * math.pi * ESTIMATOR_CUTOFF_HZ * control_period)
+        self._active = 0.0
+        self._a_active = math.exp(-2 * math.pi * settings.active_bandwidth_hz * control_period)
+        self._command = Commands()
+        self._u = 0.0
+        self._x_ref = x0
+
+    def _describe(self) -> RigDescription:
+        rig = self.rig
+        kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
+        unsprung = float(sum(rig.model.body_mass[1:-1])) - rig.sprung_mass
+        return RigDescription(
+            sprung_mass=rig.sprung_mass,
+            unsprung_mass=unsprung,
+            wheel_rate=kin.wheel_rate_N_per_m[1],
+            tire_stiffness=rig.params.tire_stiffness,
+            transmission_ratio=kin.transmission_ratio[1],
+            static_wheel_load=rig.static.tire_force,
+            actuator_operating_point=rig.params.actuator_operating_point,
+            actuator_stroke=rig.params.hydraulics.stroke,
+            travel_limits=travel_limits(rig),
+            control_period=self.control_period,
+            damper_current_max=self.damper.map.i_max,
+            active_force_limit=self.settings.active_force_limit,
+        )
+
+    def attach(self, sim) -> None:
+        """Set the actuator lock for this configuration on the simulator's model and data."""
+        lock = sim.model.equality("actuator_lock").id
+        sim.data.eq_active[lock] = 0 if self.cylinder is not None else 1
+        self._sim = sim
+
+    # -- one control tick --------------------------------------------------------------------
+    def _measure(self, sim) -> Measurements:
+        y = sim.measurements()
+        a = self._a_est
+        dt = self.control_period
+        self._est[0] = a * self._est[0] + dt * y["body_acc"]
+        self._est[1] = a * self._est[1] + dt * y["wheel_acc"]
+        if self.settings.true_states:
+            body_vel = float(sim.sensor("body_vel")[2])
+            wheel_vel = float(sim.sensor("wheel_vel")[2])
+        else:
+            body_vel, wheel_vel = self._est
+        sig = self.damper.signals()
+        return Measurements(
+            body_acc=y["body_acc"],
+            wheel_acc=y["wheel_acc"],
+            wheel_travel=y["wheel_travel"],
+            strut_vel=y["strut_vel"],
+            actuator_pos=y["actuator_pos"],
+            cylinder_pressure=self.cylinder.signals()["p_c"] if self.cylinder else self.rig.static.cylinder_pressure,
+            damper_currents=(sig["i_c"], sig["i_r"]),
+            body_vel=body_vel,
+            wheel_vel=wheel_vel,
+        )
+
+    def __call__(self, t: float, sim) -> None:
+        y = self._measure(sim)
+        cmd = self.controller.update(t, y)
+        self._command = cmd
+        s = self.settings
+        if s.damper_controlled:
+            if cmd.damper_currents is not None:
+                self.damper.set_command(*cmd.damper_currents)
+            elif cmd.damper_force is not None:
+                inv = self.damper.map.inverse(cmd.damper_force, y.strut_vel)
+                self.damper.set_command(float(inv.i_c), float(inv.i_r))
+        if s.actuator_controlled:
+            stroke = self.rig.params.hydraulics.stroke
+            ref = cmd.actuator_reference if cmd.actuator_reference is not None else self.rig.params.actuator_operating_point
+            self._x_ref = min(max(ref, 0.0), stroke)
+            if self.cylinder is not None:
+                self._u = self.position_controller.update(self._x_ref, y.actuator_pos, y.cylinder_pressure)
+                self.cylinder.u = self._u
+            else:
+                x, _ = self.servo.step(self._x_ref, self.control_period)
+                sim.model.eq_data[sim.model.equality("actuator_lock").id, 0] = x
+        if s.configuration == "fully_active":
+            limit = s.active_force_limit
+            demand = min(max(cmd.active_force or 0.0, -limit), limit)
+            self._active = self._a_active * self._active + (1 - self._a_active) * demand
+            sim.data.ctrl[sim.model.actuator("active_force").id] = self._active
+
+    def signals(self) -> dict[str, float]:
+        """Inputs and powers for logging (SI units)."""
+        sim = self._sim
+        strut_vel = float(sim.sensor("strut_vel")[0])
+        damper = self.damper.signals()
+        out = {
+            "damper_force": damper["F_d"],
+            "damper_current_c": damper["i_c"],
+            "damper_current_r": damper["i_r"],
+            "damper_power": damper["F_d"] * damper.get("v", strut_vel),
+            "actuator_reference": self._x_ref,
+            "active_force": self._active,
+            "active_power": self._active * strut_vel,
+        }
+        if self.cylinder is not None:
+            hyd = self.cylinder.signals()
+            out.update(
+                cylinder_pressure=hyd["p_c"],
+                valve_voltage=hyd["u"],
+                hydraulic_power=hyd["P_supply"],
+                valve_flow=hyd["q_v"],
+            )
+        elif self.servo is not None:
+            lock = sim.model.equality("actuator_lock").id
+            force = float(sim.data.efc_force[sim.data.efc_id == lock].sum()) if sim.data.nefc else 0.0
+            out["servo_force"] = force
+        return out
+
+    def get_state(self) -> dict:
+        state = {
+            "damper": self.damper.get_state(),
+            "estimator": tuple(self._est),
+            "active": self._active,
+            "x_ref": self._x_ref,
+        }
+        if self.cylinder is not None:
+            state["cylinder"] = self.cylinder.get_state()
+            state["position_controller"] = self.position_controller.get_state()
+        if self.servo is not None:
+            state["servo"] = self.servo.get_state()
+        return state
+

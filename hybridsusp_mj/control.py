@@ -1,0 +1,160 @@
+"""Controller plug-in interface: what a suspension controller sees, what it commands, and how
+controllers are found by name.
+
+A controller is reset once with the rig's description, then called every control period with
+the rig's measurements and returns its commands::
+
+    class MyController:
+        def reset(self, rig: RigDescription) -> None: ...
+        def update(self, t: float, y: Measurements) -> Commands: ...
+
+Built-ins are registered by name (:data:`BUILTIN`); third-party controllers come from the Python
+entry-point group ``hybridsusp_mj.controllers`` or as ``path/to/file.py:ClassName``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+__all__ = [
+    "RigDescription",
+    "Measurements",
+    "Commands",
+    "Controller",
+    "BUILTIN",
+    "ENTRY_POINT_GROUP",
+    "load_controller",
+    "available_controllers",
+]
+
+ENTRY_POINT_GROUP = "hybridsusp_mj.controllers"
+
+
+@dataclass(frozen=True)
+class RigDescription:
+    """What a controller may know about the rig before it runs (SI units)."""
+
+    sprung_mass: float
+    unsprung_mass: float
+    wheel_rate: float
+    tire_stiffness: float
+    transmission_ratio: float
+    static_wheel_load: float
+    actuator_operating_point: float
+    actuator_stroke: float
+    travel_limits: tuple[float, float]
+    control_period: float
+    damper_current_max: float
+    active_force_limit: float
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """What the real rig measures at one control tick (SI units, accelerations without g).
+
+    ``wheel_travel`` is positive in bump; ``strut_vel`` positive in extension (rebound).
+    ``body_vel`` and ``wheel_vel`` are the estimator's (integrated, high-passed accelerometers)
+    unless the controller was given true states explicitly.
+    """
+
+    body_acc: float
+    wheel_acc: float
+    wheel_travel: float
+    strut_vel: float
+    actuator_pos: float
+    cylinder_pressure: float
+    damper_currents: tuple[float, float]
+    body_vel: float
+    wheel_vel: float
+
+
+@dataclass(frozen=True)
+class Commands:
+    """A controller's outputs; ``None`` leaves an input at its passive default."""
+
+    actuator_reference: float | None = None
+    """Series actuator position reference x_r* (m, absolute, within the stroke)."""
+    damper_force: float | None = None
+    """Desired damper force (N, > 0 resists extension), realised through the inverse map."""
+    damper_currents: tuple[float, float] | None = None
+    """Valve currents (i_c, i_r) in A, taking precedence over ``damper_force``."""
+    active_force: float | None = None
+    """Force of the ideal parallel actuator (N, > 0 extends the strut), fully active only."""
+
+    def __post_init__(self) -> None:
+        for name in ("actuator_reference", "damper_force", "active_force"):
+            value = getattr(self, name)
+            if value is not None and not math.isfinite(value):
+                raise ValueError(f"controller command {name} is {value}")
+
+
+@runtime_checkable
+class Controller(Protocol):
+    def reset(self, rig: RigDescription) -> None: ...
+
+    def update(self, t: float, y: Measurements) -> Commands: ...
+
+
+BUILTIN = {
+    "passive": "hybridsusp_mj.controllers.builtin:Passive",
+    "skyhook": "hybridsusp_mj.controllers.builtin:SkyhookDamper",
+    "groundhook": "hybridsusp_mj.controllers.builtin:GroundhookDamper",
+    "hybrid-skyhook": "hybridsusp_mj.controllers.builtin:HybridSkyhook",
+    "actuator-skyhook": "hybridsusp_mj.controllers.builtin:ActuatorSkyhook",
+    "active-skyhook": "hybridsusp_mj.controllers.builtin:ActiveSkyhook",
+}
+"""Built-in controllers by name, as lazy ``module:Class`` strings."""
+
+
+def _import_target(target: str):
+    module_name, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module_name), attr)
+
+
+def _load_from_file(spec: str):
+    path_text, _, cls_name = spec.rpartition(":")
+    path = Path(path_text)
+    if not path.is_file():
+        raise ValueError(f"controller file {path} does not exist")
+    module_spec = importlib.util.spec_from_file_location(f"hybridsusp_user_{path.stem}", path)
+    module = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(module)
+    try:
+        return getattr(module, cls_name)
+    except AttributeError:
+        raise ValueError(f"controller file {path} defines no {cls_name!r}") from None
+
+
+def available_controllers() -> list[str]:
+    """Names of built-in and entry-point controllers."""
+    names = set(BUILTIN)
+    names.update(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
+    return sorted(names)
+
+
+def load_controller(name: str, **params: object) -> Controller:
+    """A controller instance from a built-in name, an entry-point name or ``file.py:Class``."""
+    if name.endswith(".py") or ".py:" in name:
+        if ":" not in name:
+            raise ValueError(f"controller {name!r}: give the class as path/to/file.py:ClassName")
+        cls = _load_from_file(name)
+    elif name in BUILTIN:
+        cls = _import_target(BUILTIN[name])
+    else:
+        found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+        if not found:
+            raise ValueError(f"unknown controller {name!r}; available: {', '.join(available_controllers())}")
+        cls = found[0].load()
+    try:
+        controller = cls(**params)
+    except TypeError as exc:
+        raise ValueError(f"controller {name!r}: bad parameters {sorted(params)}: {exc}") from None
+    if not isinstance(controller, Controller):
+        raise ValueError(f"controller {name!r} lacks reset(rig) and update(t, measurements)")
+    return controller
