@@ -73,6 +73,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=_positive_int, default=640)
     p.add_argument("--height", type=_positive_int, default=480)
 
+    p = sub.add_parser("demo", help="the main job: hybrid suspension next to passive on an ISO road")
+    p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
+    p.add_argument("--duration", type=_positive_float, default=15.0, help="simulated seconds (15)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+
     sub.add_parser("scenes", help="list the runnable scenes")
     return parser
 
@@ -133,6 +139,42 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+DEMO_METRICS = (
+    ("body_acc_rms", "body acc RMS", "m/s^2", 1.0),
+    ("body_acc_wk_rms", "body acc W_k RMS", "m/s^2", 1.0),
+    ("wheel_load_ratio_rms", "dyn. wheel load RMS", "% static", 100.0),
+    ("deflection_rms", "wheel travel RMS", "mm", 1e3),
+    ("actuator_stroke_used", "actuator stroke used", "mm", 1e3),
+    ("hydraulic_mean_power", "hydraulic supply power", "W", 1.0),
+)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.plots import plot_time_histories
+    from hybridsusp_mj.scenario import Scenario, run_scenario
+
+    results = {}
+    for scene in ("hybrid", "passive"):
+        scenario = Scenario(scene=scene, road=args.road, duration=args.duration)
+        results[scene] = run_scenario(scenario, out_root=args.out)
+    compare = args.out / f"demo-{results['hybrid'].folder.name.split('-', 1)[1]}.png"
+    plot_time_histories({k: r.recording for k, r in results.items()}, compare)
+    if args.json:
+        json.dump({k: r.metrics for k, r in results.items()}, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    print(f"road {args.road}, {args.duration:g} s simulated")
+    print(f"{'metric':<24} {'unit':<9} {'hybrid':>10} {'passive':>10}")
+    for key, label, unit, scale in DEMO_METRICS:
+        row = [results[s].metrics.get(key) for s in ("hybrid", "passive")]
+        cells = [f"{v * scale:10.3g}" if v is not None else f"{'-':>10}" for v in row]
+        print(f"{label:<24} {unit:<9} {cells[0]} {cells[1]}")
+    for scene, result in results.items():
+        print(f"{scene} results: {result.folder}")
+    print(f"comparison plot: {compare}")
+    return 0
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from hybridsusp_mj.resources import list_scenes
 
@@ -145,6 +187,7 @@ COMMANDS = {
     "run": _cmd_run,
     "render": _cmd_render,
     "scenes": _cmd_scenes,
+    "demo": _cmd_demo,
 }
 
 

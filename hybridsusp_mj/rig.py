@@ -7,10 +7,11 @@ the parameters, solves the static operating point at design height and writes it
 
 The operating point (see ``models/README.md``): the seed's cylinder pressure ``p_c0 = 67 bar`` on
 its piston area carries about 3.2 kN, but a 500 kg body on a strut with a transmission ratio of
-0.63 needs about 7.4 kN. By default the rig frame carries the difference as a constant weight
-compensation (an ideal zero-rate support, MuJoCo's ``gravcomp`` on the chassis body), chosen so
-that the static pressure is exactly ``p_c0``. Set ``weight_compensation_N=0`` and the strut carries
-the whole load: the static pressure then follows from statics (about 157 bar).
+0.63 needs about 7.9 kN. By default a constant-force support parallel to the strut (an ideal
+zero-rate element between top and bottom mount, the MJCF actuator ``strut_support``) carries the
+difference, chosen so that the static pressure is exactly ``p_c0``; the tire still carries the
+full weight. Set ``strut_support_N=0`` and the spring carries the whole load: the static pressure
+then follows from statics (about 164 bar).
 """
 
 from __future__ import annotations
@@ -69,9 +70,10 @@ class RigParams:
     """Unloaded tire radius (m), assumption (245/50 R18 class tire)."""
     actuator_operating_point: float = 0.0859 / 2
     """Static actuator extension x_r0 (m), assumption: mid-stroke, +-43 mm either way."""
-    weight_compensation_N: float | None = None
-    """Constant upward force of the rig on the chassis (N). None: chosen so that the static
-    cylinder pressure equals ``hydraulics.p_c0``; 0: the strut carries the whole load."""
+    strut_support_N: float | None = None
+    """Constant force of a support parallel to the strut (N, pushing the mounts apart). None:
+    chosen so that the static cylinder pressure equals ``hydraulics.p_c0``; 0: the spring and
+    the actuator carry the whole load."""
     timestep: float = 0.0005
     """Physics step (s)."""
     hydraulics: HydraulicParams = field(default_factory=HydraulicParams)
@@ -101,9 +103,9 @@ class RigParams:
                 "rig parameter actuator_operating_point must lie inside the stroke "
                 f"(0, {stroke}) m, got {self.actuator_operating_point!r}"
             )
-        w = self.weight_compensation_N
+        w = self.strut_support_N
         if w is not None and not (math.isfinite(w) and w >= 0):
-            raise ValueError(f"rig parameter weight_compensation_N must be None or >= 0, got {w!r}")
+            raise ValueError(f"rig parameter strut_support_N must be None or >= 0, got {w!r}")
         if self.timestep > 0.002:
             raise ValueError(f"rig parameter timestep must be <= 0.002 s, got {self.timestep!r}")
 
@@ -128,8 +130,8 @@ class StaticOperatingPoint:
     """Static wheel load on the ram plate."""
     cylinder_pressure: float
     """Cylinder pressure p_c that holds the spring (Pa)."""
-    weight_compensation: float
-    """Upward force of the rig frame on the chassis."""
+    strut_support: float
+    """Force of the constant parallel support along the strut."""
 
 
 @dataclass(frozen=True)
@@ -205,37 +207,37 @@ def _solve_statics(model: mujoco.MjModel, p: RigParams) -> StaticOperatingPoint:
     spring[dof["strut"]], spring[dof["actuator"]] = 1.0, -1.0
     cylinder = unit.copy()
     cylinder[dof["actuator"]] = p.hydraulics.A
-    heave = unit.copy()
-    heave[dof["heave"]] = 1.0
+    support = unit.copy()
+    support[dof["strut"]] = 1.0
     moment = _vertical_force_moment(model, data, "contact_patch", "ram_plate_top")
     gravity = on_free(data.qfrc_bias)
     columns = [on_free(spring), on_free(moment)]
-    if p.weight_compensation_N is None:
-        columns.append(on_free(heave))
+    if p.strut_support_N is None:
+        columns.append(on_free(support))
         rhs = gravity - p.hydraulics.p_c0 * on_free(cylinder)
         f_spring, f_tire, f_comp = np.linalg.solve(np.column_stack(columns), rhs)
         pressure = p.hydraulics.p_c0
     else:
         columns.append(on_free(cylinder))
-        rhs = gravity - p.weight_compensation_N * on_free(heave)
+        rhs = gravity - p.strut_support_N * on_free(support)
         f_spring, f_tire, pressure = np.linalg.solve(np.column_stack(columns), rhs)
-        f_comp = p.weight_compensation_N
+        f_comp = p.strut_support_N
     if f_comp < 0:
         raise ValueError(
             f"the cylinder pressure {p.hydraulics.p_c0 / 1e5:.1f} bar lifts the chassis on its own "
-            "(negative weight compensation); lower hydraulics.p_c0 or the spring preload"
+            "(negative strut support); lower hydraulics.p_c0"
         )
     if not p.hydraulics.p_T < pressure < p.hydraulics.p_V:
         raise ValueError(
             f"static cylinder pressure {pressure / 1e5:.1f} bar lies outside tank..supply "
             f"({p.hydraulics.p_T / 1e5:.0f}..{p.hydraulics.p_V / 1e5:.0f} bar); "
-            "raise weight_compensation_N"
+            "raise strut_support_N"
         )
     return StaticOperatingPoint(
         spring_force=float(f_spring),
         tire_force=float(f_tire),
         cylinder_pressure=float(pressure),
-        weight_compensation=float(f_comp),
+        strut_support=float(f_comp),
     )
 
 
@@ -257,7 +259,6 @@ def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
     patch_z = _site_z(model, "contact_patch", x0)
     plate = spec.body("ram_plate")
     plate.pos = [plate.pos[0], plate.pos[1], patch_z + static.tire_force / p.tire_stiffness]
-    spec.body("chassis").gravcomp = static.weight_compensation / (p.chassis_mass * GRAVITY)
     spec.equality("actuator_lock").data[0] = x0
 
     model = spec.compile()
@@ -265,6 +266,7 @@ def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
     qpos[model.joint("actuator").qposadr[0]] = x0
     ctrl = np.zeros(model.nu)
     ctrl[model.actuator("cylinder").id] = static.cylinder_pressure * p.hydraulics.A
+    ctrl[model.actuator("strut_support").id] = static.strut_support
     spec.add_key(name="static", qpos=qpos, ctrl=ctrl)
     model = spec.compile()
     data = mujoco.MjData(model)

@@ -170,6 +170,8 @@
     <general name="cylinder" class="force_actuator" joint="actuator"/>
     <general name="damper" class="force_actuator" joint="strut"/>
     <general name="active_force" class="force_actuator" joint="strut"/>
+    <!-- Constant parallel support that lets the seed's 67 bar hold the design height. -->
+    <general name="strut_support" class="force_actuator" joint="strut"/>
     <!-- Road ram: stiff position servo so the scene stands on its own; the simulator prescribes
          the ram's position and velocity directly. -->
     <position name="ram" joint="ram" kp="2e6" kv="4e4" ctrllimited="false"/>

@@ -147,7 +147,8 @@ def test_virtual_work_strut_force_times_ratio_is_wheel_load_share(rig):
         jacp = np.zeros((3, m.nv))
         mujoco.mj_jacBodyCom(m, d, jacp, None, m.body(body).id)
         weight_share += m.body(body).mass[0] * 9.81 * (jacp[2] @ qvel) / wheel_rate
-    assert rig.static.tire_force == pytest.approx(ratio * rig.static.spring_force + weight_share, rel=1e-6)
+    strut_force = rig.static.spring_force + rig.static.strut_support
+    assert rig.static.tire_force == pytest.approx(ratio * strut_force + weight_share, rel=1e-6)
     assert float(d.sensor("tire_force").data[0]) == pytest.approx(rig.static.tire_force, rel=1e-9)
 
 

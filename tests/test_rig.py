@@ -76,24 +76,25 @@ def test_every_element_is_named(rig):
             assert name or (kind == "body" and i == 0), f"unnamed {kind} #{i}"
 
 
-@pytest.mark.parametrize("compensation", [None, 0.0])
+@pytest.mark.parametrize("compensation", [None, 0.0, 1000.0])
 def test_keyframe_is_a_static_equilibrium(compensation):
-    rig = build_rig(RigParams(weight_compensation_N=compensation))
+    rig = build_rig(RigParams(strut_support_N=compensation))
     sim = Simulator(rig)
     rec = sim.run(1.0)
     assert np.max(np.abs(rec["body_acc"])) < 0.01
     assert np.max(np.abs(rec["wheel_acc"])) < 0.05
     assert np.max(np.abs(rec["wheel_travel"])) < 1e-5
     total_weight = sum(rig.model.body_mass[1:-1]) * 9.81  # all but world and ram plate
-    assert rec["tire_force"][-1] == pytest.approx(total_weight - rig.static.weight_compensation, rel=1e-4)
+    assert rec["tire_force"][-1] == pytest.approx(total_weight, rel=1e-4)
 
 
 def test_seed_operating_point_and_full_load_case():
     seed = build_rig()
     assert seed.static.cylinder_pressure == pytest.approx(67e5)
-    assert seed.static.weight_compensation > 0
-    full = build_rig(RigParams(weight_compensation_N=0.0))
-    assert full.static.weight_compensation == 0.0
+    assert seed.static.strut_support > 0
+    full = build_rig(RigParams(strut_support_N=0.0))
+    assert full.static.strut_support == 0.0
+    assert full.static.tire_force == pytest.approx(seed.static.tire_force, rel=1e-9)
     # The whole load on the strut: about 2.3 times the seed's pressure.
     assert 140e5 < full.static.cylinder_pressure < 180e5
 
@@ -139,7 +140,7 @@ def test_equality_violation_small_on_rough_road(rig):
         ("spring_rate", -1.0, "spring_rate"),
         ("tire_stiffness", float("nan"), "tire_stiffness"),
         ("actuator_operating_point", 0.2, "actuator_operating_point"),
-        ("weight_compensation_N", -5.0, "weight_compensation_N"),
+        ("strut_support_N", -5.0, "strut_support_N"),
         ("timestep", 0.01, "timestep"),
     ],
 )

@@ -1,0 +1,249 @@
+"""Tests of the hydraulic actuator models (hybridsusp_mj.hydraulics)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hybridsusp_mj.forces import JointForceElement
+from hybridsusp_mj.hydraulics import (
+    ClosedLoopActuatorModel,
+    HydraulicCylinder,
+    HydraulicParams,
+    LinearSpringLoad,
+    actuator_jacobian,
+    actuator_rhs,
+    equilibrium_state,
+    simulate_reference,
+    valve_flow,
+)
+from hybridsusp_mj.validate_actuator import (
+    BENCH_G_AXIS,
+    PController,
+    bench_spring,
+    make_actuator_bench,
+    nrms,
+    simulate_coupled,
+    validation_reference,
+)
+
+PAR = HydraulicParams()
+G = BENCH_G_AXIS
+MID = 0.5 * PAR.stroke
+
+
+def _load(spring: LinearSpringLoad, x: float, par: HydraulicParams = PAR) -> float:
+    return spring.force(x) - par.m_r * G
+
+
+def test_derived_parameters_closed_form():
+    assert PAR.L_h == pytest.approx(2.23 * 888.0348 / 3.228e-5)
+    assert PAR.C_h == pytest.approx(2.23 * 3.228e-5 / 7.12e8)
+    assert PAR.p_0 == pytest.approx(133e5)
+    assert PAR.tube_resonance_hz == pytest.approx(63.9, abs=0.1)  # physics.md: "near 64 Hz"
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [({"beta": -1.0}, "beta"), ({"p_T": 300e5}, "p_T"), ({"p_c0": 1e5}, "p_c0"), ({"d_r": -1.0}, "d_r"),
+     ({"stroke": 0.0}, "stroke")],
+)
+def test_parameter_validation(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        HydraulicParams(**kwargs)
+
+
+def test_spring_and_element_validation():
+    with pytest.raises(ValueError, match="c_c"):
+        LinearSpringLoad(c_c=-1.0, F_c0=0.0)
+    with pytest.raises(ValueError, match="substeps"):
+        HydraulicCylinder(substeps=0)
+    with pytest.raises(ValueError, match="theta_min"):
+        HydraulicCylinder(theta_min=0.4)
+    with pytest.raises(ValueError, match="bandwidth_hz"):
+        ClosedLoopActuatorModel(25.0)
+
+
+def test_valve_flow_sign_and_magnitude_eq4():
+    p_v = 67e5
+    q_pos = valve_flow(0.4, p_v, PAR)
+    q_neg = valve_flow(-0.4, p_v, PAR)
+    assert q_pos == pytest.approx(4.172e-8 * 0.4 * math.sqrt(133e5), rel=1e-4)
+    assert q_neg == pytest.approx(-4.172e-8 * 0.4 * math.sqrt(65e5), rel=1e-4)
+    assert valve_flow(0.0, p_v, PAR) == 0.0
+    # laminar regularisation: finite slope at zero pressure difference, flow reverses past p_V
+    eps = 10.0
+    slope = (valve_flow(1.0, PAR.p_V - eps, PAR) - valve_flow(1.0, PAR.p_V + eps, PAR)) / (2 * eps)
+    assert slope == pytest.approx(PAR.k_sv / math.sqrt(PAR.dp_lam), rel=1e-3)
+    assert valve_flow(1.0, PAR.p_V + 1e5, PAR) < 0.0
+
+
+def test_jacobian_matches_finite_differences():
+    spring = bench_spring(PAR)
+    x = np.array([0.03, 0.02, 80e5, 90e5, 1e-5, 0.3, 20.0])
+    J = actuator_jacobian(0.0, x, 2.0, PAR, spring, G)
+    scale = np.array([1e-3, 1e-2, 1e5, 1e5, 1e-6, 1e-2, 1.0])
+    for j in range(7):
+        dx = np.zeros(7)
+        dx[j] = 1e-6 * scale[j]
+        fd = (actuator_rhs(0, x + dx, 2.0, PAR, spring, G) - actuator_rhs(0, x - dx, 2.0, PAR, spring, G)) / (2 * dx[j])
+        tol = 1e-5 * np.abs(J).max(axis=1) * scale[j]  # relative to each row's largest term
+        assert np.all(np.abs(J[:, j] - fd) * scale[j] <= tol + 1e-12), j
+
+
+def test_tube_resonance_from_linearised_model():
+    # With a huge cylinder the cylinder pressure is a fixed boundary: the full 7-state model's
+    # eigenvalues must contain the tube's L_h-C_h pair.
+    par = replace(PAR, V0=1.0)
+    spring = LinearSpringLoad.for_equilibrium(7.8e4, MID, par.p_c0, par, G)
+    x = equilibrium_state(MID, _load(spring, MID, par), par)
+    eig = np.linalg.eigvals(actuator_jacobian(0.0, x, 0.0, par, spring, G))
+    f = np.abs(eig.imag) / (2 * np.pi)
+    assert np.min(np.abs(f - par.tube_resonance_hz)) < 0.01 * par.tube_resonance_hz
+
+
+def test_spool_bandwidth_near_seed_value():
+    w = 2 * np.pi * np.linspace(50, 200, 15001)
+    G_v = 1.0 / (1.0 - (w * PAR.T_v) ** 2 + 2j * PAR.d_v * w * PAR.T_v)
+    f3 = w[np.argmax(np.abs(G_v) < 10 ** (-3 / 20))] / (2 * np.pi)
+    assert 90.0 < f3 < 115.0  # physics.md: near 100 Hz; seed: about 105 Hz
+
+
+def test_reference_at_rest_stays_at_rest():
+    spring = bench_spring(PAR)
+    x0 = equilibrium_state(MID, _load(spring, MID), PAR)
+    res = simulate_reference(x0, 0.2, lambda t, x: 0.0, spring=spring, g_axis=G)
+    assert np.max(np.abs(res.x[:, 0] - MID)) < 1e-9
+    assert np.max(np.abs(res.x[:, 2] - PAR.p_c0)) < 10.0
+
+
+def _bench(h, spring, par=PAR):
+    return make_actuator_bench(par, spring, G, h)
+
+
+def test_coupled_at_rest_stays_at_rest():
+    spring = bench_spring(PAR)
+    cyl = HydraulicCylinder.equilibrium(MID, _load(spring, MID), PAR)
+    assert isinstance(cyl, JointForceElement)
+    run = simulate_coupled(_bench(5e-4, spring), cyl, MID, 0.2, lambda k, x, p: 0.0)
+    assert np.max(np.abs(run["x_r"] - MID)) < 1e-9
+    assert np.max(np.abs(run["p_c"] - PAR.p_c0)) < 10.0
+
+
+def test_reference_end_stops_and_open_valve_equilibria():
+    spring = bench_spring(PAR)
+    x0 = equilibrium_state(MID, _load(spring, MID), PAR)
+    up = simulate_reference(x0, 1.0, lambda t, x: 10.0, spring=spring, g_axis=G, output_period=1e-2)
+    f_max = PAR.A * PAR.p_V - _load(spring, PAR.stroke)
+    assert up.x[-1, 0] == pytest.approx(PAR.stroke + f_max / PAR.k_stop, abs=1e-6)
+    assert up.x[-1, 2] == pytest.approx(PAR.p_V, rel=1e-4)
+    down = simulate_reference(x0, 1.0, lambda t, x: -10.0, spring=spring, g_axis=G, output_period=1e-2)
+    # valve open to tank: p_c -> p_T, rod rests where A p_T carries spring and weight
+    x_eq = (PAR.A * PAR.p_T - spring.F_c0 + PAR.m_r * G) / spring.c_c
+    assert down.x[-1, 0] == pytest.approx(x_eq, abs=2e-6)
+    assert down.x[-1, 2] == pytest.approx(PAR.p_T, rel=1e-3)
+    assert down.x[:, 2].min() >= PAR.p_cav and down.x[:, 3].min() >= PAR.p_cav
+
+
+@pytest.mark.parametrize("h", [5e-4, 1e-3])
+def test_coupled_stable_at_stops_and_saturation(h):
+    # preloaded spring: 60 bar at 0.5 mm, so -10 V drives the rod into the lower stop
+    spring = LinearSpringLoad.for_equilibrium(7.8e4, 5e-4, 60e5, PAR, G)
+    cyl = HydraulicCylinder.equilibrium(5e-4, _load(spring, 5e-4), PAR)
+    sched = lambda k, x, p: -10.0 if k < 300 else (10.0 if k < 1200 else -10.0)  # noqa: E731
+    run = simulate_coupled(_bench(h, spring), cyl, 5e-4, 1.6, sched)
+    assert np.all(np.isfinite(run["x_r"])) and np.all(np.isfinite(run["p_c"]))
+    assert run["p_c"].min() >= PAR.p_cav
+    assert np.all(np.abs(run["u"]) <= 10.0)
+    # MuJoCo's soft limit (solref 2h) lets the preloaded rod sink ~7 mm into the lower stop
+    assert -0.01 < run["x_r"].min() and run["x_r"].max() < PAR.stroke + 1e-3
+    i_top = 1190  # sample at 1.19 s, end of the +10 V phase
+    assert run["x_r"][i_top] == pytest.approx(PAR.stroke, abs=1e-3)
+    assert run["p_c"][i_top] == pytest.approx(PAR.p_V, rel=1e-3)
+    assert run["p_c"][-1] == pytest.approx(PAR.p_T, rel=1e-2)
+
+
+@pytest.mark.parametrize("h", [5e-4, 1e-3])
+def test_coupled_stiff_column_near_zero_decays(h):
+    # x_r = 0.5 mm: oil column stiffness beta A^2 / V ~ 5.7e8 N/m, a 1.2 kHz mode unresolved by h
+    spring = LinearSpringLoad.for_equilibrium(7.8e4, 5e-4, 60e5, PAR, G)
+    cyl = HydraulicCylinder.equilibrium(5e-4, _load(spring, 5e-4), PAR)
+    run = simulate_coupled(_bench(h, spring), cyl, 5e-4, 0.2, lambda k, x, p: 0.0, v_init=0.05)
+    assert np.all(np.isfinite(run["p_c"])) and run["p_c"].min() >= PAR.p_cav
+    assert np.abs(run["dx_r"][-20:]).max() < 1e-6
+    assert run["x_r"][-1] == pytest.approx(5e-4, abs=1e-4)
+
+
+@pytest.mark.parametrize("h", [5e-4, 1e-3])
+def test_coupled_energy_does_not_grow_without_friction(h):
+    par = replace(PAR, d_r=0.0)
+    spring = LinearSpringLoad.for_equilibrium(7.8e4, MID, par.p_c0, par, G)
+    cyl = HydraulicCylinder.equilibrium(MID, _load(spring, MID, par), par)
+    model = make_actuator_bench(par, spring, G, h)
+    states = []
+    ctrl = lambda k, x, p: (states.append(cyl.get_state()), 0.0)[1]  # noqa: E731
+    run = simulate_coupled(model, cyl, MID, 0.5, ctrl, v_init=0.02)
+    s = np.array(states)
+    V = par.volume(MID)
+    dp_c, dp_v = s[:, 0] - par.p_c0, s[:, 1] - par.p_c0
+    E = (0.5 * par.m_r * run["dx_r"] ** 2 + 0.5 * spring.c_c * (run["x_r"] - MID) ** 2
+         + 0.5 * V / par.beta * dp_c**2 + 0.5 * par.C_h * dp_v**2 + 0.5 * par.L_h * s[:, 2] ** 2)
+    assert E.max() <= E[0] * 1.02
+    assert E[-1] < E[0]
+
+
+def test_coupled_matches_reference_on_validation_input():
+    spring = bench_spring(PAR)
+    w = validation_reference(MID, hold=0.2)[:1001]
+    ctrl = PController(120.0)
+    x0 = equilibrium_state(MID, _load(spring, MID), PAR)
+    ref = simulate_reference(x0, 1.0, lambda t, x: ctrl.update(w[int(round(t / 1e-3))], x[0]),
+                             spring=spring, g_axis=G, control_period=1e-3)
+    cyl = HydraulicCylinder.equilibrium(MID, _load(spring, MID), PAR)
+    run = simulate_coupled(_bench(5e-4, spring), cyl, MID, 1.0, lambda k, x, p: ctrl.update(w[k], x))
+    assert nrms(run["x_r"], ref.x[:, 0]) < 0.005
+    assert nrms(run["p_c"], ref.x[:, 2]) < 0.02
+
+
+def test_checkpoint_round_trip():
+    spring = bench_spring(PAR)
+    model = _bench(5e-4, spring)
+    cyl = HydraulicCylinder.equilibrium(MID, _load(spring, MID), PAR)
+    cyl.u = 3.0
+    simulate_coupled(model, cyl, MID, 0.01, lambda k, x, p: 3.0)
+    saved = cyl.get_state()
+    a = simulate_coupled(model, cyl, saved[6], 0.02, lambda k, x, p: -2.0, v_init=saved[7])
+    cyl.set_state(saved)
+    b = simulate_coupled(model, cyl, saved[6], 0.02, lambda k, x, p: -2.0, v_init=saved[7])
+    np.testing.assert_array_equal(a["p_c"], b["p_c"])
+    with pytest.raises(ValueError, match="p_cav"):
+        cyl.set_state((0.0,) * 8)
+
+
+def test_voltage_clipped_and_signals():
+    cyl = HydraulicCylinder()
+    cyl.u = 25.0
+    assert cyl.u == 10.0
+    cyl.u = -25.0
+    assert cyl.u == -10.0
+    sig = cyl.signals()
+    assert sig["force"] == pytest.approx(PAR.A * sig["p_c"])
+    assert sig["P_supply"] == 0.0
+
+
+def test_closed_loop_model_step_response_closed_form():
+    model = ClosedLoopActuatorModel(5.0)
+    a, b = model.omega_c, 1.0 / model.T_d
+    dt = 1e-3
+    t = dt * np.arange(1, 501)
+    y = np.array([model.step(1.0, dt)[0] for _ in t])
+    exact = 1.0 - (b * np.exp(-a * t) - a * np.exp(-b * t)) / (b - a)
+    np.testing.assert_allclose(y, exact, atol=1e-12)
+    assert y[-1] == pytest.approx(1.0, abs=1e-6)  # DC gain 1
+    assert abs(model.frequency_response([0.0])[0]) == 1.0
+    model.set_state((0.2, 0.1))
+    assert model.get_state() == (0.2, 0.1)
+    assert model.output()[1] == pytest.approx((0.2 - 0.1) / 3e-3)
