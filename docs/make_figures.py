@@ -1,0 +1,30 @@
+"""Regenerate the README's figures: `python docs/make_figures.py` (writes into docs/)."""
+
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mediapy  # noqa: E402
+import mujoco  # noqa: E402
+
+from hybridsusp_mj.kinematics import corner_kinematics  # noqa: E402
+from hybridsusp_mj.plots import plot_kinematics  # noqa: E402
+from hybridsusp_mj.resources import scene_path  # noqa: E402
+from hybridsusp_mj.rig import build_rig  # noqa: E402
+
+DOCS = Path(__file__).parent
+
+
+def main() -> None:
+    rig = build_rig(xml=scene_path("showroom"))
+    data = rig.make_data()
+    with mujoco.Renderer(rig.model, 360, 480) as renderer:
+        for camera in ("corner", "wide"):
+            renderer.update_scene(data, camera=camera)
+            mediapy.write_image(DOCS / f"{camera}.png", renderer.render())
+    plot_kinematics(corner_kinematics(build_rig()), DOCS / "kinematics.png")
+
+
+if __name__ == "__main__":
+    main()
