@@ -98,6 +98,7 @@ class Suspension:
         settings: SuspensionSettings = SuspensionSettings(),
         controller: Controller | str | None = None,
         control_period: float = 0.001,
+        controller_params: dict | None = None,
     ) -> None:
         self.rig = rig
         self.settings = settings
@@ -123,7 +124,10 @@ class Suspension:
             self.servo = ClosedLoopActuatorModel(bandwidth_hz=settings.actuator_bandwidth_hz)
             self.servo.reset(x0)
         name = controller if controller is not None else CONFIGURATIONS[settings.configuration]
-        self.controller = load_controller(name) if isinstance(name, str) else name
+        if isinstance(name, str):
+            self.controller = load_controller(name, **(controller_params or {}))
+        else:
+            self.controller = name
         self.description = self._describe()
         self.controller.reset(self.description)
         self._est = [0.0, 0.0]

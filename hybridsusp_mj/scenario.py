@@ -56,6 +56,8 @@ class Scenario:
     """Suspension configuration; None takes the scene's own (its ``configuration`` text)."""
     controller: str | None = None
     """Controller name or ``file.py:Class``; None takes the configuration's default."""
+    controller_params: dict[str, Any] = field(default_factory=dict)
+    """Keyword parameters of the controller (its dataclass fields)."""
     actuator_mode: str = "hydraulic"
     control_period: float = 0.001
     discard: float = 1.0
@@ -76,7 +78,13 @@ class Scenario:
         settings = SuspensionSettings(
             configuration=self.configuration or scene_configuration(rig), actuator_mode=self.actuator_mode
         )
-        suspension = Suspension(rig, settings, controller=self.controller, control_period=self.control_period)
+        suspension = Suspension(
+            rig,
+            settings,
+            controller=self.controller,
+            controller_params=self.controller_params,
+            control_period=self.control_period,
+        )
         sim = Simulator(
             rig,
             road=FadeIn(self.make_road(), ROAD_FADE_IN),
