@@ -359,10 +359,11 @@ def run_actuator_validation(outdir: Path, quick: bool = False) -> dict:
     result["coupled_vs_reference"] = coupled
     result["equilibrium_pressure_bar"] = (spring.force(x_mid) - par.m_r * BENCH_G_AXIS) / par.A / 1e5
 
-    comp = compensation_comparison(ActuatorControlParams.from_hydraulics(par))
-    i0 = int(np.argmin(np.abs(comp["p_c"] - par.p_c0)))
+    cp = ActuatorControlParams.from_hydraulics(par)
+    comp = compensation_comparison(cp)
+    at_p_c0 = compensation_comparison(cp, np.array([par.p_c0]))
     result["compensation_at_p_c0"] = {
-        k: float(comp[k][i0]) for k in ("linear_pos", "linear_neg", "orifice_pos", "orifice_neg")
+        k: float(at_p_c0[k][0]) for k in ("linear_pos", "linear_neg", "orifice_pos", "orifice_neg")
     }
 
     _plot_fig9(outdir / "fig9_coupled_vs_reference.png", ref, runs)

@@ -69,7 +69,7 @@ def test_feedforward_scaled_by_measured_pressure():
     a = math.exp(-2 * math.pi * 5.0 * 1e-3)
     for p_c in (50e5, 100e5):
         c.reset(0.0)
-        v_f = (1 - a) * 0.1 / 1e-3 * 0.0 + (1 - a) * 0.1  # w_dot filtered once
+        v_f = (1 - a) * 0.1  # w_dot = 0.1 m/s through one filter sample
         assert c.update(0.0, 0.0, p_c, w_dot=0.1) == pytest.approx(8.9 * v_f / ((200e5 - p_c) / 133e5))
         c.reset(0.0)
         assert c.update(0.0, 0.0, p_c, w_dot=-0.1) == pytest.approx(-8.9 * v_f / (p_c / 133e5))
@@ -121,3 +121,19 @@ def test_static_gains_match_physics_prediction():
     assert 8.0 < g["pos"] < 9.0
     assert 11.5 < g["neg"] < 13.5
     assert g["pos"] / g["neg"] == pytest.approx(math.sqrt(65 / 133), rel=0.08)
+
+
+def test_validation_quick_run_writes_plots_and_json(tmp_path):
+    import json
+
+    from hybridsusp_mj.validate_actuator import run_actuator_validation
+
+    r = run_actuator_validation(tmp_path, quick=True)
+    json.dumps(r, allow_nan=False)
+    for name in ("fig9_coupled_vs_reference", "fig12_eq14_vs_nonlinear", "bode_closed_loop", "compensation_factors"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+    assert r["equilibrium_pressure_bar"] == pytest.approx(67.0)
+    assert r["coupled_vs_reference"]["h_0.5ms"]["nrms_x_r"] < 0.01
+    assert r["coupled_vs_reference"]["h_0.5ms"]["nrms_p_c"] < 0.02
+    low = r["closed_loop"]["2Hz"]
+    assert low["mag_db"][0] == pytest.approx(low["eq14_mag_db"][0], abs=1.0)  # 1 Hz, below cutoff

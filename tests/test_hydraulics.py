@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from hybridsusp_mj.actuator_control import PController
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.hydraulics import (
     ClosedLoopActuatorModel,
@@ -22,7 +23,6 @@ from hybridsusp_mj.hydraulics import (
 )
 from hybridsusp_mj.validate_actuator import (
     BENCH_G_AXIS,
-    PController,
     bench_spring,
     make_actuator_bench,
     nrms,
