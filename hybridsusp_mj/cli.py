@@ -79,6 +79,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
+    p = sub.add_parser("validate", help="validate the actuator or damper models, write plots")
+    p.add_argument("model", choices=("actuator", "damper"), help="which model to validate")
+    p.add_argument("--out", type=Path, default=Path("results/validation"), help="plot folder")
+    p.add_argument("--json", action="store_true", help="print the numbers as JSON to stdout")
+    p.add_argument("--quick", action="store_true", help="shorter runs (actuator only)")
+
     sub.add_parser("scenes", help="list the runnable scenes")
     return parser
 
@@ -175,6 +181,27 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_validate(args: argparse.Namespace) -> int:
+    folder = args.out / args.model
+    folder.mkdir(parents=True, exist_ok=True)
+    if args.model == "actuator":
+        from hybridsusp_mj.rig import build_rig
+        from hybridsusp_mj.validate_actuator import run_actuator_validation
+
+        result = run_actuator_validation(folder, quick=args.quick)
+        result["equilibrium_pressure_bar"] = build_rig().static.cylinder_pressure / 1e5
+    else:
+        from hybridsusp_mj.validate_damper import run_damper_validation
+
+        result = run_damper_validation(folder)
+    if args.json:
+        json.dump(result, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(f"{args.model} validation plots in {folder}; use --json for the numbers")
+    return 0
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from hybridsusp_mj.resources import list_scenes
 
@@ -188,6 +215,7 @@ COMMANDS = {
     "render": _cmd_render,
     "scenes": _cmd_scenes,
     "demo": _cmd_demo,
+    "validate": _cmd_validate,
 }
 
 
