@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 __all__ = ["main"]
@@ -57,8 +58,14 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a scene and write its result folder")
     p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
-    p.add_argument("--road", default="iso:C:20", help="road spec, e.g. iso:C:20, step:0.05 (iso:C:20)")
+    p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (default iso:C:20)")
     p.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the road's)")
+    p.add_argument("--scenario", type=Path, help="TOML file with Scenario fields; options override it")
+    p.add_argument("--controller", help="controller name or path/to/file.py:Class")
+    p.add_argument("--configuration", help="override the scene's configuration (passive, hybrid, ...)")
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), help="series actuator model")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a rig parameter, e.g. --set spring_rate=90000 (repeatable)")
     p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
@@ -113,7 +120,21 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from hybridsusp_mj.scenario import Scenario, run_scenario
 
-    scenario = Scenario(scene=args.scene, road=args.road, duration=args.duration)
+    rig = dict(_parse_setting(item) for item in args.set)
+    options = dict(
+        scene=args.scene,
+        road=args.road,
+        duration=args.duration,
+        controller=args.controller,
+        configuration=args.configuration,
+        actuator_mode=args.actuator_mode,
+    )
+    if args.scenario:
+        scenario = Scenario.from_toml(args.scenario, **options)
+    else:
+        scenario = Scenario.from_dict({k: v for k, v in options.items() if v is not None})
+    if rig:
+        scenario = Scenario.from_dict({**asdict(scenario), "rig": {**scenario.rig, **rig}})
     result = run_scenario(scenario, out_root=args.out)
     if args.json:
         json.dump(result.metrics, sys.stdout, indent=1)
@@ -121,6 +142,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         print(f"results written to {result.folder}")
     return 0
+
+
+def _parse_setting(item: str) -> tuple[str, float | None]:
+    name, sep, text = item.partition("=")
+    if not sep or not name:
+        raise ValueError(f"--set {item!r}: expected NAME=VALUE, e.g. spring_rate=90000")
+    if text.lower() == "none":
+        return name, None
+    try:
+        return name, float(text)
+    except ValueError:
+        raise ValueError(f"--set {item!r}: {text!r} is not a number") from None
 
 
 def _cmd_render(args: argparse.Namespace) -> int:

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -64,8 +63,48 @@ class Scenario:
     """Initial transient (s) left out of the metrics."""
 
     def __post_init__(self) -> None:
+        for name in ("control_period", "discard"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0) or (name == "control_period" and value == 0):
+                raise ValueError(f"scenario {name} must be a finite number > 0 s, got {value!r}")
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"scenario duration must be a finite number > 0 s, got {self.duration!r}")
+
+    @classmethod
+    def from_toml(cls, path: Path, **overrides: Any) -> "Scenario":
+        """A scenario from a TOML file whose keys are this class's fields; ``overrides`` (not
+        None) win over the file."""
+        import tomllib
+
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise ValueError(f"scenario file {path} does not exist") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"scenario file {path} is not valid TOML: {exc}") from None
+        data.update({k: v for k, v in overrides.items() if v is not None})
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "scenario") -> "Scenario":
+        """A scenario from a mapping, with one-line errors for unknown keys and wrong types."""
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
+        expected = {"scene": str, "road": str, "configuration": str, "controller": str, "actuator_mode": str,
+                    "rig": dict, "controller_params": dict}
+        for key, value in data.items():
+            if value is None and key in ("configuration", "controller", "duration"):
+                continue
+            kind = expected.get(key)
+            if kind is not None and not isinstance(value, kind):
+                raise ValueError(f"{source}: {key} must be a {kind.__name__}, got {value!r}")
+            if key in ("duration", "control_period", "discard") and not (
+                isinstance(value, (int, float)) and not isinstance(value, bool)
+            ):
+                raise ValueError(f"{source}: {key} must be a number of seconds, got {value!r}")
+        return cls(**data)
 
     def make_road(self) -> Road:
         return parse_road_spec(self.road)
@@ -144,10 +183,14 @@ def run_scenario(scenario: Scenario, out_root: Path | None = Path("results")) ->
     folder = None
     if out_root is not None:
         stamp = time.strftime("%Y%m%d-%H%M%S")
-        name = f"{Path(scenario.scene).stem}-{stamp}"
+        base = f"{Path(scenario.scene).stem}-{stamp}"
+        name, counter = base, 1
+        while (Path(out_root) / name).exists() or (Path(out_root) / f"{name}.partial").exists():
+            counter += 1
+            name = f"{base}-{counter}"
         folder = Path(out_root) / name
         partial = folder.with_name(name + ".partial")
-        partial.mkdir(parents=True, exist_ok=False)
+        partial.mkdir(parents=True)
         (partial / "scenario.json").write_text(json.dumps(asdict(scenario), indent=1))
     recording = sim.run(scenario.run_duration())
     metrics = ride_metrics(recording, sim.rig, scenario.discard)
@@ -157,7 +200,5 @@ def run_scenario(scenario: Scenario, out_root: Path | None = Path("results")) ->
         from hybridsusp_mj.plots import plot_time_histories
 
         plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png")
-        if folder.exists():
-            shutil.rmtree(folder)
         partial.rename(folder)
     return RunResult(folder=folder, recording=recording, metrics=metrics)
