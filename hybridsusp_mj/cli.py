@@ -79,6 +79,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed, <1 = slow motion")
     p.add_argument("--width", type=_positive_int, default=640)
     p.add_argument("--height", type=_positive_int, default=480)
+    p.add_argument("--panel", action="store_true",
+                   help="add live plots (body acc, tire force, actuator stroke) to the right")
+    p.add_argument("--configuration", help="override the scene's configuration")
 
     p = sub.add_parser("demo", help="the main job: hybrid suspension next to passive on an ISO road")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
@@ -161,11 +164,14 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from hybridsusp_mj.scenario import Scenario
 
     settings = VideoSettings(
-        camera=args.camera, width=args.width, height=args.height, fps=args.fps, speed=args.speed
+        camera=args.camera, width=args.width, height=args.height, fps=args.fps, speed=args.speed,
+        panel=args.panel,
     )
     if args.out.suffix.lower() != ".mp4":
         raise ValueError(f"--out {args.out} must end in .mp4")
-    sim = Scenario(scene=args.scene, road=args.road, duration=args.duration).make_simulator()
+    sim = Scenario(
+        scene=args.scene, road=args.road, duration=args.duration, configuration=args.configuration
+    ).make_simulator()
     try:
         frames = render_video(sim, args.duration, args.out, settings)
     except RenderError as exc:
