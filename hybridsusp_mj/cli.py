@@ -275,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
 
         kind = "simulation diverged" if isinstance(exc, SimulationDiverged) else "error"
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"hybridsusp: {kind}: {message}", file=sys.stderr)
+        one_line = " ".join(str(message).split())  # MuJoCo's XML errors span several lines
+        print(f"hybridsusp: {kind}: {one_line}", file=sys.stderr)
         return EXIT_USAGE
 
 
