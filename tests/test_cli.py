@@ -193,8 +193,8 @@ def test_user_mistake_exits_2_with_one_line(error_runs, case):
         assert "no_such_scene" in err
 
 
-def test_malformed_scene_file_still_exits_2(error_runs):
-    """The part of the malformed-file case that works: exit 2, a hybridsusp: message, no traceback."""
+def test_malformed_scene_file_names_the_xml_problem(error_runs):
+    """A malformed MJCF file: the one line says it is an XML problem."""
     code, out, err = error_runs["malformed_scene_file"]
     assert code == 2 and "Traceback" not in err
     assert err.startswith("hybridsusp: error:") and "XML" in err
