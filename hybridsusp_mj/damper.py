@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
@@ -200,12 +201,25 @@ def _out(x: NDArray) -> NDArray:
     return x[()] if x.ndim == 0 else x
 
 
+def _is_scalar(x: object) -> bool:
+    """True for Python (and numpy float64) scalars, which take the scalar fast path."""
+    return isinstance(x, (float, int))
+
+
 class _MapBase:
     """Direction dispatch, clipping, feasible set and inverse shared by the damper maps.
 
     A subclass supplies, per direction (``rebound`` True for v > 0), the force magnitude
     ``_magnitude(rebound, speed, i)``, its slope in speed and ``_current_for(rebound, speed, m)``,
     the active-valve current giving the magnitude ``m`` (which lies within the feasible range).
+
+    Scalar fast path: the damper element steps every 0.5 ms and the controller inverts the map
+    every 1 ms, one sample at a time, where numpy's per-call overhead dominates. A subclass
+    therefore also supplies the same three functions on plain floats (``_magnitude1``,
+    ``_magnitude_slope1``, ``_current_for1``, written with ``math``); :meth:`force_scalar`,
+    :meth:`dforce_dv_scalar` and :meth:`inverse` / :meth:`force` / :meth:`dforce_dv` on scalar
+    inputs use them. They follow the array code operation by operation, so the two paths agree
+    to a few ulp (``math`` and numpy may round ``tanh``/``expm1`` differently in the last bit).
     """
 
     i_max: float
@@ -218,6 +232,72 @@ class _MapBase:
 
     def _current_for(self, rebound: bool, speed: NDArray, m: NDArray) -> NDArray:
         raise NotImplementedError
+
+    def _magnitude1(self, rebound: bool, speed: float, i: float) -> float:
+        raise NotImplementedError
+
+    def _magnitude_slope1(self, rebound: bool, speed: float, i: float) -> float:
+        raise NotImplementedError
+
+    def _current_for1(self, rebound: bool, speed: float, m: float) -> float:
+        raise NotImplementedError
+
+    def _clip1(self, i: float) -> float:
+        """``np.clip(i, 0, i_max)`` on a float (NaN passes through)."""
+        return 0.0 if i < 0.0 else (self.i_max if i > self.i_max else i)
+
+    def _signed1(self, v: float, i_c: float, i_r: float) -> float:
+        """:meth:`_signed` for floats with currents already clipped."""
+        if v > 0.0:
+            return self._magnitude1(True, v, i_r)
+        if v < 0.0:
+            return -self._magnitude1(False, -v, i_c)
+        return v if v != v else 0.0  # NaN stays NaN, +-0 gives 0.0
+
+    def force_scalar(self, v: float, i_c: float, i_r: float) -> float:
+        """:meth:`force` for one sample, on plain floats (the fast path of the element)."""
+        return self._signed1(v, self._clip1(i_c), self._clip1(i_r))
+
+    def dforce_dv_scalar(self, v: float, i_c: float, i_r: float) -> float:
+        """:meth:`dforce_dv` for one sample, on plain floats."""
+        i_c, i_r = self._clip1(i_c), self._clip1(i_r)
+        speed = abs(v)
+        if v > 0.0:
+            return self._magnitude_slope1(True, speed, i_r)
+        if v < 0.0:
+            return self._magnitude_slope1(False, speed, i_c)
+        up = self._magnitude_slope1(True, speed, i_r)
+        down = self._magnitude_slope1(False, speed, i_c)
+        return down if down > up else up
+
+    def _inverse1(self, f: float, v: float) -> DamperCommand:
+        """:meth:`inverse` for one sample, on plain floats (same cases in the same order)."""
+        if not (math.isfinite(f) and math.isfinite(v)):
+            raise ValueError("force_des and v_est must be finite")
+        i_max = self.i_max
+        i_c = i_r = i_max
+        if v == 0.0:
+            reason = "ok" if f == 0.0 else "zero_velocity"
+            saturated = f != 0.0
+        else:
+            rebound = v > 0.0
+            speed = v if rebound else -v
+            mag = abs(f)
+            if f * v < 0.0:
+                reason, saturated, active = "wrong_sign", True, i_max
+            elif mag > self._magnitude1(rebound, speed, 0.0):
+                reason, saturated, active = "too_hard", True, 0.0
+            elif mag < self._magnitude1(rebound, speed, i_max):
+                reason, saturated, active = "too_soft", True, i_max
+            else:
+                reason, saturated = "ok", False
+                active = self._current_for1(rebound, speed, mag)
+            if rebound:
+                i_r = active
+            else:
+                i_c = active
+        return DamperCommand(i_c=i_c, i_r=i_r, force_achievable=self._signed1(v, i_c, i_r),
+                             saturated=saturated, reason=reason)
 
     def _inputs(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> tuple[NDArray, ...]:
         v_, ic, ir = np.broadcast_arrays(
@@ -236,10 +316,14 @@ class _MapBase:
 
     def force(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> NDArray[np.float64]:
         """Static damper force (N); exactly 0 at ``v = 0``; currents clipped to [0, i_max]."""
+        if _is_scalar(v) and _is_scalar(i_c) and _is_scalar(i_r):
+            return np.float64(self.force_scalar(float(v), float(i_c), float(i_r)))
         return _out(self._signed(*self._inputs(v, i_c, i_r)))
 
     def dforce_dv(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> NDArray[np.float64]:
         """Slope ``dF_ds/dv`` (N s/m); at ``v = 0`` the larger one-sided slope (conservative)."""
+        if _is_scalar(v) and _is_scalar(i_c) and _is_scalar(i_r):
+            return np.float64(self.dforce_dv_scalar(float(v), float(i_c), float(i_r)))
         v_, ic, ir = self._inputs(v, i_c, i_r)
         speed = np.abs(v_)
         up = self._magnitude_slope(True, speed, ir)
@@ -254,7 +338,11 @@ class _MapBase:
         return _out(np.minimum(hard, soft)), _out(np.maximum(hard, soft))
 
     def inverse(self, force_des: ArrayLike, v_est: ArrayLike) -> DamperCommand:
-        """Valve currents for ``force_des`` (N) at ``v_est`` (m/s), see :class:`DamperCommand`."""
+        """Valve currents for ``force_des`` (N) at ``v_est`` (m/s), see :class:`DamperCommand`.
+
+        Two scalars take the scalar fast path (fields are then Python floats, bool and str)."""
+        if _is_scalar(force_des) and _is_scalar(v_est):
+            return self._inverse1(float(force_des), float(v_est))
         f, v = np.broadcast_arrays(np.asarray(force_des, dtype=float), np.asarray(v_est, float))
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(v))):
             raise ValueError("force_des and v_est must be finite")
@@ -294,7 +382,24 @@ class ParametricDamperMap(_MapBase):
 
     def __init__(self, params: DamperMapParams = DamperMapParams()) -> None:
         self.params = params
+
+    @property
+    def params(self) -> DamperMapParams:
+        """The map's parameters; assigning new ones also updates ``i_max``."""
+        return self._params
+
+    @params.setter
+    def params(self, params: DamperMapParams) -> None:
+        self._params = params
         self.i_max = params.i_max
+        # Constants of the scalar path: per direction (hard, soft) curves as
+        # (c_high, (c_low - c_high) v_knee, v_knee, c_low - c_high), grouped as the array code.
+        def consts(c: DigressiveCurve) -> tuple[float, float, float, float]:
+            return (c.c_high, (c.c_low - c.c_high) * c.v_knee, c.v_knee, c.c_low - c.c_high)
+
+        self._k1 = {True: (consts(params.rebound_hard), consts(params.rebound_soft)),
+                    False: (consts(params.compression_hard), consts(params.compression_soft))}
+        self._em1 = math.expm1(-params.current_shape)
 
     def _curves(self, rebound: bool) -> tuple[DigressiveCurve, DigressiveCurve]:
         p = self.params
@@ -330,6 +435,40 @@ class ParametricDamperMap(_MapBase):
         m_soft = soft.magnitude(speed)
         return self._weight_inverse((m - m_soft) / (hard.magnitude(speed) - m_soft))
 
+    # -- scalar path: the array formulas above, on floats ------------------------------------
+    def _weight1(self, i: float) -> float:
+        x = self._clip1(i) / self.i_max
+        k = self._params.current_shape
+        if k == 0.0:
+            return 1.0 - x
+        em = self._em1
+        return (math.expm1(-k * x) - em) / -em
+
+    def _magnitude1(self, rebound: bool, speed: float, i: float) -> float:
+        (hc, ha, hv, _), (sc, sa, sv, _) = self._k1[rebound]
+        m_soft = sc * speed + sa * math.tanh(speed / sv)
+        return m_soft + self._weight1(i) * (hc * speed + ha * math.tanh(speed / hv) - m_soft)
+
+    def _magnitude_slope1(self, rebound: bool, speed: float, i: float) -> float:
+        (hc, _, hv, hd), (sc, _, sv, sd) = self._k1[rebound]
+        th = math.tanh(speed / sv)
+        s_soft = sc + sd * (1.0 - th * th)
+        th = math.tanh(speed / hv)
+        return s_soft + self._weight1(i) * (hc + hd * (1.0 - th * th) - s_soft)
+
+    def _current_for1(self, rebound: bool, speed: float, m: float) -> float:
+        (hc, ha, hv, _), (sc, sa, sv, _) = self._k1[rebound]
+        m_soft = sc * speed + sa * math.tanh(speed / sv)
+        w = (m - m_soft) / (hc * speed + ha * math.tanh(speed / hv) - m_soft)
+        w = 0.0 if w < 0.0 else (1.0 if w > 1.0 else w)
+        k = self._params.current_shape
+        if k == 0.0:
+            x = 1.0 - w
+        else:
+            em = self._em1
+            x = -math.log1p(-w * em + em) / k
+        return (0.0 if x < 0.0 else (1.0 if x > 1.0 else x)) * self.i_max
+
 
 @dataclass(frozen=True)
 class _DirectionTable:
@@ -343,10 +482,89 @@ class _DirectionTable:
     """Force magnitudes (N), shape (speeds, currents), row 0 all zero."""
     interp: PchipInterpolator = field(init=False, repr=False)
     slope_end: NDArray[np.float64] = field(init=False, repr=False)
+    scalar: tuple = field(init=False, repr=False, compare=False)
+    """Plain-float copies for the scalar path: (breakpoints, currents, end slope per column,
+    PCHIP coefficients ``[interval][column] = (c0, c1, c2, c3)``, highest power first as in
+    scipy's PPoly)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "interp", PchipInterpolator(self.speeds, self.magnitudes, axis=0))
-        object.__setattr__(self, "slope_end", self.interp(self.speeds[-1], 1))
+        interp = PchipInterpolator(self.speeds, self.magnitudes, axis=0)
+        object.__setattr__(self, "interp", interp)
+        object.__setattr__(self, "slope_end", interp(self.speeds[-1], 1))
+        coef = np.asarray(interp.c).reshape(interp.c.shape[0], interp.c.shape[1], -1)
+        if coef.shape[0] != 4:
+            raise AssertionError("PCHIP pieces should be cubic")
+        object.__setattr__(self, "scalar", (
+            [float(x) for x in interp.x],
+            [float(c) for c in self.currents],
+            [float(d) for d in self.slope_end],
+            [tuple(tuple(float(c) for c in coef[:, k, col]) for col in range(coef.shape[2]))
+             for k in range(coef.shape[1])],
+        ))
+
+    # -- scalar path: scipy's PPoly evaluation (power sum, interval search) on floats --------
+    def _piece1(self, speed: float) -> tuple[tuple, float, float]:
+        """(coefficients of the PCHIP piece, offset in it, linear extension) at ``speed``."""
+        x, _, _, coef = self.scalar
+        s_end = x[-1]
+        s = s_end if speed > s_end else speed
+        k = bisect_right(x, s) - 1
+        k = 0 if k < 0 else (len(x) - 2 if k > len(x) - 2 else k)
+        extra = speed - s_end
+        return coef[k], s - x[k], (extra if extra > 0.0 else 0.0)
+
+    @staticmethod
+    def _value1(c: tuple, col: int, dx: float) -> float:
+        c0, c1, c2, c3 = c[col]
+        z2 = dx * dx
+        return c3 + c2 * dx + c1 * z2 + c0 * (z2 * dx)
+
+    @staticmethod
+    def _deriv1(c: tuple, col: int, dx: float) -> float:
+        c0, c1, c2, _ = c[col]
+        return c2 + c1 * dx * 2.0 + c0 * (dx * dx) * 3.0
+
+    def _bracket1(self, i: float) -> tuple[int, float]:
+        """Current interval ``j`` and blend weight ``t`` of :meth:`blend` for one current."""
+        cur = self.scalar[1]
+        j = bisect_right(cur, i) - 1
+        j = 0 if j < 0 else (len(cur) - 2 if j > len(cur) - 2 else j)
+        return j, (i - cur[j]) / (cur[j + 1] - cur[j])
+
+    def magnitude1(self, speed: float, i: float) -> float:
+        """``blend(columns(speed), i)`` for one sample."""
+        c, dx, extra = self._piece1(speed)
+        end = self.scalar[2]
+        j, t = self._bracket1(i)
+        lo = self._value1(c, j, dx) + extra * end[j]
+        hi = self._value1(c, j + 1, dx) + extra * end[j + 1]
+        return lo + t * (hi - lo)
+
+    def slope1(self, speed: float, i: float) -> float:
+        """``blend(column_slopes(speed), i)`` for one sample."""
+        j, t = self._bracket1(i)
+        if speed > self.scalar[0][-1]:
+            end = self.scalar[2]
+            lo, hi = end[j], end[j + 1]
+        else:
+            c, dx, _ = self._piece1(speed)
+            lo, hi = self._deriv1(c, j, dx), self._deriv1(c, j + 1, dx)
+        return lo + t * (hi - lo)
+
+    def current_for1(self, speed: float, m: float) -> float:
+        """:meth:`current_for` for one sample (all columns, as the array code counts them)."""
+        c, dx, extra = self._piece1(speed)
+        _, cur, end, _ = self.scalar
+        z2 = dx * dx
+        z3 = z2 * dx
+        cols = [c3 + c2 * dx + c1 * z2 + c0 * z3 + extra * e
+                for (c0, c1, c2, c3), e in zip(c, end)]
+        j = sum(1 for x in cols if x > m) - 1
+        j = 0 if j < 0 else (len(cur) - 2 if j > len(cur) - 2 else j)
+        lo, hi = cols[j], cols[j + 1]
+        t = (lo - m) / (lo - hi)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        return cur[j] + t * (cur[j + 1] - cur[j])
 
     def columns(self, speed: NDArray) -> NDArray:
         """Magnitudes of every current column at ``speed``; linear beyond the last node."""
@@ -509,6 +727,16 @@ class TabulatedDamperMap(_MapBase):
     def _current_for(self, rebound: bool, speed: NDArray, m: NDArray) -> NDArray:
         return self._table(rebound).current_for(speed, m)
 
+    def _magnitude1(self, rebound: bool, speed: float, i: float) -> float:
+        return (self._rebound if rebound else self._compression).magnitude1(speed, i)
+
+    def _magnitude_slope1(self, rebound: bool, speed: float, i: float) -> float:
+        x = (self._rebound if rebound else self._compression).slope1(speed, i)
+        return 0.0 if x < 0.0 else x
+
+    def _current_for1(self, rebound: bool, speed: float, m: float) -> float:
+        return (self._rebound if rebound else self._compression).current_for1(speed, m)
+
     def rows(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Long-format (velocity, current, force) of the grid nodes, compression first."""
         out = []
@@ -635,29 +863,51 @@ class ContinuouslyVariableDamper:
         self.dynamics = dynamics
         self.joint = joint
         self.lag = lag
-        self._i = np.zeros(2)  # (i_c, i_r), A
-        self._cmd = np.zeros(2)
+        # Plain floats, not arrays: prepare/commit run every physics step (scalar fast path).
+        self._i_c = self._i_r = 0.0  # valve currents, A
+        self._cmd_c = self._cmd_r = 0.0  # their commands, A
         self._f = 0.0  # F_d, N
         self._v = 0.0  # strut velocity at the last commit, m/s
 
+    @property
+    def map(self) -> DamperMap:
+        """The static map ``F_ds``."""
+        return self._map
+
+    @map.setter
+    def map(self, damper_map: DamperMap) -> None:
+        self._map = damper_map
+        # Maps of this module have float fast paths; any other DamperMap goes through numpy.
+        force = getattr(damper_map, "force_scalar", None)
+        slope = getattr(damper_map, "dforce_dv_scalar", None)
+        self._force1 = force if force is not None else (
+            lambda v, i_c, i_r: float(damper_map.force(v, i_c, i_r)))
+        self._slope1 = slope if slope is not None else (
+            lambda v, i_c, i_r: float(damper_map.dforce_dv(v, i_c, i_r)))
+
     def set_command(self, i_c: float, i_r: float) -> None:
         """Set the valve current commands (A), clipped to [0, i_max]; held until changed."""
-        cmd = np.array([i_c, i_r], dtype=float)
-        if not np.all(np.isfinite(cmd)):
-            raise ValueError(f"valve current commands must be finite, got {cmd.tolist()}")
-        self._cmd = np.clip(cmd, 0.0, self.map.i_max)
+        i_c, i_r = float(i_c), float(i_r)
+        if not (math.isfinite(i_c) and math.isfinite(i_r)):
+            raise ValueError(f"valve current commands must be finite, got {[i_c, i_r]}")
+        i_max = self._map.i_max
+        self._cmd_c = 0.0 if i_c < 0.0 else (i_max if i_c > i_max else i_c)
+        self._cmd_r = 0.0 if i_r < 0.0 else (i_max if i_r > i_max else i_r)
 
-    def _currents_after(self, h: float) -> NDArray[np.float64]:
-        _finite_in("h", h, 0.0, 1.0, lo_open=True)
-        return self._cmd + (self._i - self._cmd) * math.exp(-h / self.dynamics.T_el)
+    def _currents_after(self, h: float) -> tuple[float, float]:
+        if not 0.0 < h <= 1.0:  # also NaN
+            _finite_in("h", h, 0.0, 1.0, lo_open=True)
+        e = math.exp(-h / self.dynamics.T_el)
+        c, r = self._cmd_c, self._cmd_r
+        return c + (self._i_c - c) * e, r + (self._i_r - r) * e
 
     def prepare(self, t: float, h: float, q: float, qd: float) -> StepForce:
         """Linearised joint force ``-F_d`` over the step (see the class docstring)."""
         i_c, i_r = self._currents_after(h)
         if qd != 0.0:
-            c = float(self.map.force(qd, i_c, i_r)) / qd
+            c = self._force1(qd, i_c, i_r) / qd
         else:
-            c = float(self.map.dforce_dv(qd, i_c, i_r))
+            c = self._slope1(qd, i_c, i_r)
         if not self.lag:
             return StepForce(force=0.0, damping=c)
         a = h / self.dynamics.T_mech
@@ -665,8 +915,8 @@ class ContinuouslyVariableDamper:
 
     def commit(self, t: float, h: float, q: float, qd: float) -> None:
         """Advance currents and ``F_d`` to ``t + h`` with the new strut velocity ``qd``."""
-        self._i = self._currents_after(h)
-        f_s = float(self.map.force(qd, *self._i))
+        self._i_c, self._i_r = i_c, i_r = self._currents_after(h)
+        f_s = self._force1(qd, i_c, i_r)
         if self.lag:
             a = h / self.dynamics.T_mech
             self._f = (self._f + a * f_s) / (1.0 + a)
@@ -678,24 +928,22 @@ class ContinuouslyVariableDamper:
         """F_d, F_ds (N), i_c, i_r and their commands (A), v (m/s), P_diss = F_d v (W)."""
         return {
             "F_d": self._f,
-            "F_ds": float(self.map.force(self._v, *self._i)),
-            "i_c": float(self._i[0]),
-            "i_r": float(self._i[1]),
-            "i_c_cmd": float(self._cmd[0]),
-            "i_r_cmd": float(self._cmd[1]),
+            "F_ds": self._force1(self._v, self._i_c, self._i_r),
+            "i_c": self._i_c,
+            "i_r": self._i_r,
+            "i_c_cmd": self._cmd_c,
+            "i_r_cmd": self._cmd_r,
             "v": self._v,
             "P_diss": self._f * self._v,
         }
 
     def get_state(self) -> tuple[float, ...]:
         """(i_c, i_r, F_d, v, i_c_cmd, i_r_cmd)."""
-        return (float(self._i[0]), float(self._i[1]), self._f, self._v,
-                float(self._cmd[0]), float(self._cmd[1]))
+        return (self._i_c, self._i_r, self._f, self._v, self._cmd_c, self._cmd_r)
 
     def set_state(self, state: tuple[float, ...]) -> None:
         """Restore a tuple from :meth:`get_state`."""
         if len(state) != 6 or not all(math.isfinite(x) for x in state):
             raise ValueError(f"state must be 6 finite numbers (see get_state), got {state!r}")
-        self._i = np.array(state[0:2], dtype=float)
-        self._f, self._v = float(state[2]), float(state[3])
-        self._cmd = np.array(state[4:6], dtype=float)
+        self._i_c, self._i_r, self._f, self._v, self._cmd_c, self._cmd_r = (
+            float(x) for x in state)

@@ -440,3 +440,130 @@ def test_validation_report(tmp_path: Path) -> None:
     # implicit Euler lags by about h/2 at h = 0.5 ms
     assert tc["T_mech_given"] < tc["T_mech_measured"] < tc["T_mech_given"] + 0.6 * tc["h"]
     json.dumps(r)
+
+
+# --- scalar fast path -------------------------------------------------------------------------
+
+SCALAR_MAPS = {**MAPS, "parametric_linear_weight":
+               ParametricDamperMap(DamperMapParams(current_shape=0.0))}
+
+
+def _seeded_samples(n: int = 3000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random velocities (with exact zeros, table nodes and beyond the last node) and currents
+    (some outside [0, i_max], to exercise the clipping)."""
+    rng = np.random.default_rng(20240611)
+    v = rng.uniform(-3.0, 3.0, n)
+    v[:50] = 0.0
+    v[50:150] = rng.choice(np.concatenate([-SPEEDS, SPEEDS]), 100)
+    v[150:200] = rng.uniform(-1e-4, 1e-4, 50)
+    i_c, i_r = rng.uniform(-0.2, 1.8, n), rng.uniform(-0.2, 1.8, n)
+    i_c[200:260], i_r[260:320] = rng.choice(CURRENTS, 60), rng.choice(CURRENTS, 60)
+    return v, i_c, i_r
+
+
+@pytest.mark.parametrize("name", SCALAR_MAPS)
+def test_scalar_path_matches_array_path(name: str) -> None:
+    """The float path follows the array code operation by operation; only ``math`` vs numpy
+    rounding of tanh/expm1 in the last bit may differ (the tabulated map is bitwise equal)."""
+    m = SCALAR_MAPS[name]
+    v, i_c, i_r = _seeded_samples()
+    f_arr, s_arr = m.force(v, i_c, i_r), m.dforce_dv(v, i_c, i_r)
+    f_sc = np.array([m.force_scalar(*x) for x in zip(v.tolist(), i_c.tolist(), i_r.tolist())])
+    s_sc = np.array([m.dforce_dv_scalar(*x) for x in zip(v.tolist(), i_c.tolist(), i_r.tolist())])
+    np.testing.assert_allclose(f_sc, f_arr, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(s_sc, s_arr, rtol=1e-12, atol=0.0)
+    assert np.all(f_sc[v == 0] == 0.0)
+    # the public API on scalars takes the fast path and still returns numpy scalars
+    f_pub = m.force(float(v[7]), float(i_c[7]), float(i_r[7]))
+    assert isinstance(f_pub, np.float64) and f_pub == f_sc[7]
+    assert m.dforce_dv(float(v[7]), float(i_c[7]), float(i_r[7])) == s_sc[7]
+    assert math.isnan(m.force_scalar(math.nan, 0.5, 0.5))
+    if name == "tabulated":
+        np.testing.assert_array_equal(f_sc, f_arr)
+        np.testing.assert_array_equal(s_sc, s_arr)
+
+
+@pytest.mark.parametrize("name", SCALAR_MAPS)
+def test_scalar_inverse_matches_array_inverse(name: str) -> None:
+    """Every reason occurs; currents agree to 1e-12 (relative, or of i_max near 0 A where the
+    relative error of a tiny current is meaningless), forces to 1e-12 relative."""
+    m = SCALAR_MAPS[name]
+    v, i_c, i_r = _seeded_samples()
+    rng = np.random.default_rng(7)
+    f = m.force(v, i_c, i_r) * rng.uniform(-0.3, 1.5, v.size)
+    f[:25] = 0.0  # at rest: "ok"; the other zero-velocity rows ask for force: "zero_velocity"
+    f[25:50] = rng.uniform(-500, 500, 25)
+    f[320:400] = m.force(v[320:400], 0.0, 0.0) * 3.0  # too hard
+    arr = m.inverse(f, v)
+    scal = [m.inverse(a, b) for a, b in zip(f.tolist(), v.tolist())]
+    assert {c.reason for c in scal} == {"ok", "wrong_sign", "too_hard", "too_soft",
+                                        "zero_velocity"}
+    assert [c.reason for c in scal] == arr.reason.tolist()
+    assert [bool(c.saturated) for c in scal] == arr.saturated.tolist()
+    for field in ("i_c", "i_r"):
+        np.testing.assert_allclose([getattr(c, field) for c in scal], getattr(arr, field),
+                                   rtol=1e-12, atol=1e-12 * m.i_max)
+    np.testing.assert_allclose([c.force_achievable for c in scal], arr.force_achievable,
+                               rtol=1e-12, atol=1e-9)
+    assert isinstance(scal[0].i_c, float) and isinstance(scal[0].reason, str)
+    with pytest.raises(ValueError, match="finite"):
+        m.inverse(math.inf, 0.1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(v=velocity, i_c=st.floats(-1.0, 3.0), i_r=st.floats(-1.0, 3.0),
+       scale=st.floats(-0.5, 2.0))
+def test_scalar_path_matches_array_path_hypothesis(v: float, i_c: float, i_r: float,
+                                                   scale: float) -> None:
+    for m in SCALAR_MAPS.values():
+        f_arr = float(m.force(np.array([v]), np.array([i_c]), np.array([i_r]))[0])
+        assert m.force_scalar(v, i_c, i_r) == pytest.approx(f_arr, rel=1e-12, abs=0.0)
+        s_arr = float(m.dforce_dv(np.array([v]), np.array([i_c]), np.array([i_r]))[0])
+        assert m.dforce_dv_scalar(v, i_c, i_r) == pytest.approx(s_arr, rel=1e-12, abs=0.0)
+        f_des = scale * f_arr
+        a, s = m.inverse(np.array([f_des]), np.array([v])), m.inverse(f_des, v)
+        assert s.reason == a.reason[0] and s.saturated == a.saturated[0]
+        assert s.i_c == pytest.approx(a.i_c[0], rel=1e-12, abs=1e-12 * m.i_max)
+        assert s.i_r == pytest.approx(a.i_r[0], rel=1e-12, abs=1e-12 * m.i_max)
+
+
+class _ArrayOnlyMap:
+    """A DamperMap without the scalar methods: the element must fall back to numpy."""
+
+    def __init__(self, inner: DamperMap) -> None:
+        self.inner, self.i_max = inner, inner.i_max
+
+    def force(self, v, i_c, i_r):
+        return self.inner.force(np.asarray(v), np.asarray(i_c), np.asarray(i_r))
+
+    def dforce_dv(self, v, i_c, i_r):
+        return self.inner.dforce_dv(np.asarray(v), np.asarray(i_c), np.asarray(i_r))
+
+    def force_range(self, v):
+        return self.inner.force_range(v)
+
+    def inverse(self, force_des, v_est):
+        return self.inner.inverse(np.asarray(force_des), np.asarray(v_est))
+
+
+@pytest.mark.parametrize("name", MAPS)
+def test_element_fast_path_matches_array_map(name: str) -> None:
+    """The element on the scalar path steps like the same element on an array-only map."""
+    inner = MAPS[name]
+    fast, slow = ContinuouslyVariableDamper(inner), ContinuouslyVariableDamper(_ArrayOnlyMap(inner))
+    assert isinstance(slow.map, DamperMap)
+    rng = np.random.default_rng(3)
+    for k in range(400):
+        if k % 40 == 0:
+            cmd = rng.uniform(-0.2, 1.8, 2).tolist()
+            fast.set_command(*cmd)
+            slow.set_command(*cmd)
+        v = 0.0 if k % 97 == 0 else float(rng.uniform(-1.5, 1.5))
+        a, b = fast.prepare(k * H, H, 0.0, v), slow.prepare(k * H, H, 0.0, v)
+        assert a.force == pytest.approx(b.force, rel=1e-12, abs=1e-9)
+        assert a.damping == pytest.approx(b.damping, rel=1e-12)
+        fast.commit(k * H, H, 0.0, v)
+        slow.commit(k * H, H, 0.0, v)
+    for key, value in slow.signals().items():
+        assert fast.signals()[key] == pytest.approx(value, rel=1e-12, abs=1e-9), key
+    assert all(type(x) is float for x in fast.get_state())
