@@ -95,6 +95,26 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the numbers as JSON to stdout")
     p.add_argument("--quick", action="store_true", help="shorter runs (actuator only)")
 
+    p = sub.add_parser("compare", help="every configuration on the same roads: table, JSON, plots")
+    p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
+                   help="road spec (repeatable; default iso:C:20, iso:D:20 and a bump)")
+    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
+    p.add_argument("--params", type=Path, help="JSON {configuration: {controller parameter: value}}")
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
+    p.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+
+    p = sub.add_parser("tune", help="seeded search of a configuration's controller parameters")
+    p.add_argument("configuration", help="semi_active, slow_active, hybrid or fully_active")
+    p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
+    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
+    p.add_argument("--budget", type=_positive_int, default=12, help="controller evaluations (12)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
+    p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
+
+    sub.add_parser("bench", help="speed figures measured side by side in one run (own --help)")
+
     sub.add_parser("scenes", help="list the runnable scenes")
     return parser
 
@@ -241,6 +261,49 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.compare import DEFAULT_ROADS, comparison_table, run_comparison, write_comparison
+
+    params = None
+    if args.params:
+        try:
+            params = json.loads(args.params.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"--params {args.params}: {exc}") from None
+    result = run_comparison(
+        roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
+        actuator_mode=args.actuator_mode,
+    )
+    write_comparison(result, args.out)
+    if args.json:
+        json.dump({k: v for k, v in result.items() if not k.startswith("_")}, sys.stdout, indent=1, default=float)
+        sys.stdout.write("\n")
+    else:
+        print(comparison_table(result))
+        print(f"plots and comparison.json in {args.out}")
+    return 0
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.tuning import tune
+
+    result = tune(
+        args.configuration, road=args.road, duration=args.duration, budget=args.budget,
+        seed=args.seed, actuator_mode=args.actuator_mode,
+    )
+    if args.json:
+        json.dump(result.to_dict(), sys.stdout, indent=1, default=float)
+        sys.stdout.write("\n")
+    else:
+        state = "feasible" if result.feasible else "NOT feasible (no candidate met the constraints)"
+        print(f"{args.configuration}: best {result.params} ({state})")
+        print(f"W_k RMS {result.metrics.get('body_acc_wk_rms', float('nan')):.3f} m/s^2 vs passive "
+              f"{result.passive_metrics['body_acc_wk_rms']:.3f}; wheel load RMS "
+              f"{result.metrics.get('wheel_load_ratio_rms', float('nan')):.3f} vs passive "
+              f"{result.passive_metrics['wheel_load_ratio_rms']:.3f}")
+    return 0
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from hybridsusp_mj.resources import list_scenes
 
@@ -255,12 +318,20 @@ COMMANDS = {
     "scenes": _cmd_scenes,
     "demo": _cmd_demo,
     "validate": _cmd_validate,
+    "compare": _cmd_compare,
+    "tune": _cmd_tune,
 }
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hybridsusp`` console script."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["bench"]:
+        # The benchmark has its own argument parser (hybridsusp bench --help).
+        from hybridsusp_mj.bench import main as bench_main
+
+        return bench_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)

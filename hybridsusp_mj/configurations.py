@@ -23,6 +23,7 @@ instead.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -162,10 +163,13 @@ class Suspension:
         lock = sim.model.equality("actuator_lock").id
         sim.data.eq_active[lock] = 0 if self.cylinder is not None else 1
         self._sim = sim
+        self._lock = lock
+        self._active_id = sim.model.actuator("active_force").id
+        self._strut_vel_adr = int(sim.model.sensor_adr[sim.model.sensor("strut_vel").id])
 
     # -- one control tick --------------------------------------------------------------------
     def _measure(self, sim) -> Measurements:
-        y = sim.measurements()
+        y = sim.sensor_measurements() if hasattr(sim, "sensor_measurements") else sim.measurements()
         a = self._a_est
         dt = self.control_period
         self._est[0] = a * self._est[0] + dt * y["body_acc"]
@@ -175,15 +179,15 @@ class Suspension:
             wheel_vel = float(sim.sensor("wheel_vel")[2])
         else:
             body_vel, wheel_vel = self._est
-        sig = self.damper.signals()
+        damper = self.damper.get_state()  # (i_c, i_r, F_d, v, ...): no map evaluation
         return Measurements(
             body_acc=y["body_acc"],
             wheel_acc=y["wheel_acc"],
             wheel_travel=y["wheel_travel"],
             strut_vel=y["strut_vel"],
             actuator_pos=y["actuator_pos"],
-            cylinder_pressure=self.cylinder.signals()["p_c"] if self.cylinder else self.rig.static.cylinder_pressure,
-            damper_currents=(sig["i_c"], sig["i_r"]),
+            cylinder_pressure=self.cylinder.get_state()[0] if self.cylinder else self.rig.static.cylinder_pressure,
+            damper_currents=(damper[0], damper[1]),
             body_vel=body_vel,
             wheel_vel=wheel_vel,
         )
@@ -208,23 +212,23 @@ class Suspension:
                 self.cylinder.u = self._u
             else:
                 x, _ = self.servo.step(self._x_ref, self.control_period)
-                sim.model.eq_data[sim.model.equality("actuator_lock").id, 0] = x
+                sim.model.eq_data[self._lock, 0] = x
         if s.configuration == "fully_active":
             limit = s.active_force_limit
             demand = min(max(cmd.active_force or 0.0, -limit), limit)
             self._active = self._a_active * self._active + (1 - self._a_active) * demand
-            sim.data.ctrl[sim.model.actuator("active_force").id] = self._active
+            sim.data.ctrl[self._active_id] = self._active
 
     def signals(self) -> dict[str, float]:
         """Inputs and powers for logging (SI units)."""
         sim = self._sim
-        strut_vel = float(sim.sensor("strut_vel")[0])
-        damper = self.damper.signals()
+        strut_vel = sim.data.sensordata.item(self._strut_vel_adr)
+        i_c, i_r, f_d, v = self.damper.get_state()[:4]  # the committed F_d and v of signals()
         out = {
-            "damper_force": damper["F_d"],
-            "damper_current_c": damper["i_c"],
-            "damper_current_r": damper["i_r"],
-            "damper_power": damper["F_d"] * damper.get("v", strut_vel),
+            "damper_force": f_d,
+            "damper_current_c": i_c,
+            "damper_current_r": i_r,
+            "damper_power": f_d * v,
             "actuator_reference": self._x_ref,
             "active_force": self._active,
             "active_power": self._active * strut_vel,
@@ -238,8 +242,9 @@ class Suspension:
                 valve_flow=hyd["q_v"],
             )
         elif self.servo is not None:
-            lock = sim.model.equality("actuator_lock").id
-            force = float(sim.data.efc_force[sim.data.efc_id == lock].sum()) if sim.data.nefc else 0.0
+            d = sim.data
+            n = d.nefc
+            force = float(d.efc_force[:n][d.efc_id[:n] == self._lock].sum()) if n else 0.0
             out["servo_force"] = force
         return out
 
@@ -255,5 +260,35 @@ class Suspension:
             state["position_controller"] = self.position_controller.get_state()
         if self.servo is not None:
             state["servo"] = self.servo.get_state()
+        state["controller"] = self._controller_state()
+        state["u"] = self._u
         return state
+
+    def _controller_state(self):
+        c = self.controller
+        if hasattr(c, "get_state") and hasattr(c, "set_state"):
+            return ("get_state", copy.deepcopy(c.get_state()))
+        # No state interface (e.g. HybridSkyhook.safety): its attributes, deep-copied; the rig
+        # description is rebuilt identically by reset().
+        return ("vars", copy.deepcopy({k: v for k, v in vars(c).items() if k != "rig"}))
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` (suspension built the same way: configuration, controller)."""
+        self.damper.set_state(state["damper"])
+        self._est = [float(v) for v in state["estimator"]]
+        self._active = float(state["active"])
+        self._x_ref = float(state["x_ref"])
+        self._u = float(state.get("u", 0.0))
+        if ("cylinder" in state) != (self.cylinder is not None) or ("servo" in state) != (self.servo is not None):
+            raise ValueError("suspension state is from a different actuator configuration")
+        if self.cylinder is not None:
+            self.cylinder.set_state(state["cylinder"])
+            self.position_controller.set_state(state["position_controller"])
+        if self.servo is not None:
+            self.servo.set_state(state["servo"])
+        kind, value = state.get("controller", (None, None))
+        if kind == "get_state":
+            self.controller.set_state(copy.deepcopy(value))
+        elif kind == "vars":
+            vars(self.controller).update(copy.deepcopy(value))
 

@@ -3,16 +3,28 @@ runs a controller at its control period, records named signals, and stops on div
 
 One physics step (no global ``mjcb_*`` callbacks, so simulators are independent)::
 
-    ram qpos/qvel <- road(t)
     mj_step1                     positions, velocities, passive forces, pos/vel sensors at t
     controller (every n steps)   reads measurements at t, sets element inputs
     elements.prepare             force and implicit damping -> actuator ctrl / biasprm[2]
     mj_step2                     actuation, constraints, implicitfast integration to t + h
     elements.commit              internal states advanced with the new joint state
+    ram qpos/qvel <- road(t + h) the prescribed ram, also where mj_step2 moved it
 
 The element's damping enters through its MuJoCo actuator's affine bias (``biasprm[2] = -D``),
 which ``implicitfast`` differentiates and integrates implicitly in the same ``mj_step2`` that
 computes the force, so a stiff Python force stays stable at the default step.
+
+Robustness:
+
+* Divergence: at every control tick the state is checked (NaN/Inf in ``qpos/qvel/qacc`` or in an
+  element's state, loop-closure violation, kinetic energy of the rig beyond
+  :data:`KINETIC_ENERGY_LIMIT`). :class:`SimulationDiverged` names the time, the element and the
+  values, and carries the partial :class:`Recording` (also kept as ``Simulator.last_recording``).
+* Checkpoints: :meth:`Simulator.get_checkpoint` / :meth:`Simulator.set_checkpoint` save and
+  restore MuJoCo's full physics state, the model/data fields the simulator mutates, the elements'
+  and the controller's states; a resumed run repeats the uninterrupted one bit for bit.
+* Streaming: ``Simulator.run(duration, sink=NpyChunkSink(folder))`` writes the recorded signals
+  in chunks of rows to ``.npz`` files, so memory stays flat however long the run.
 """
 
 from __future__ import annotations
@@ -21,22 +33,49 @@ import copy
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from pathlib import Path
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
 
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.rig import GRAVITY, Rig
-from hybridsusp_mj.roads import ZeroRoad
+from hybridsusp_mj.roads import Road, ZeroRoad
 
-__all__ = ["Simulator", "SimulationDiverged", "RoadInput", "Recording", "ELEMENT_ACTUATORS"]
+__all__ = [
+    "Simulator",
+    "SimulationDiverged",
+    "RoadInput",
+    "Recording",
+    "RecordingSink",
+    "NpyChunkSink",
+    "ELEMENT_ACTUATORS",
+]
 
 ELEMENT_ACTUATORS = {"actuator": "cylinder", "strut": "damper"}
 """MuJoCo force actuator that carries the force of an element on each joint."""
 
 EQUALITY_VIOLATION_LIMIT = 1e-3
 """Loop-closure violation (m) beyond which a run is stopped as diverged."""
+
+KINETIC_ENERGY_LIMIT = 5e4
+"""Kinetic energy (J) of the rig without the prescribed ram beyond which a run is stopped as
+diverged: the 500 kg body at 14 m/s, about ten times what the roughest road and the hardest
+drop put in (a few kJ); a numerically exploding state passes it within a few steps."""
+
+CHECKPOINT_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+"""What a checkpoint takes with ``mj_getState``: ``mjSTATE_FULLPHYSICS`` (time, qpos, qvel, act,
+history, plugin and plastic state) plus the solver warm start (without it a resumed run differs
+at the 1e-12 level), ctrl, eq_active and the applied forces."""
+
+ROAD_CHUNK = 1024
+"""Physics steps of road input sampled at once with the vectorised :class:`Road` methods."""
+
+
+_INSTABILITY_WARNINGS = tuple(int(w) for w in (
+    mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL))
 
 
 class RoadInput(Protocol):
@@ -45,10 +84,6 @@ class RoadInput(Protocol):
     def displacement(self, t: float) -> float: ...
 
     def velocity(self, t: float) -> float: ...
-
-
-class SimulationDiverged(RuntimeError):
-    """Raised when the state stops being finite or physical; the message says when and where."""
 
 
 @dataclass
@@ -67,6 +102,71 @@ class Recording:
             raise KeyError(f"no signal {name!r}; recorded: {', '.join(sorted(self.signals))}") from None
 
 
+class SimulationDiverged(RuntimeError):
+    """Raised when the state stops being finite or physical; the message says when and where.
+
+    ``time`` (s), ``element`` (joint, element or quantity) and ``values`` say what failed;
+    ``recording`` holds the signals recorded up to the failure (set by :meth:`Simulator.run`).
+    """
+
+    def __init__(self, message: str, *, time: float = math.nan, element: str = "",
+                 values: Any = None, recording: Recording | None = None) -> None:
+        super().__init__(message)
+        self.time = time
+        self.element = element
+        self.values = values
+        self.recording = recording
+
+
+class RecordingSink(Protocol):
+    """Receives recorded rows in chunks: ``write(time, signals)`` then ``close()``."""
+
+    def write(self, time: np.ndarray, signals: dict[str, np.ndarray]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class NpyChunkSink:
+    """Writes each chunk of recorded rows as ``folder/chunk_000000.npz`` (uncompressed numpy, one
+    array per signal plus ``time``); :meth:`load` concatenates them back into a Recording."""
+
+    def __init__(self, folder: Path | str, chunk_rows: int = 10_000) -> None:
+        if not (isinstance(chunk_rows, int) and chunk_rows >= 1):
+            raise ValueError(f"chunk_rows must be an integer >= 1, got {chunk_rows!r}")
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.chunk_rows = chunk_rows
+        self.chunks = 0
+        self.rows = 0
+
+    def write(self, time: np.ndarray, signals: dict[str, np.ndarray]) -> None:
+        if time.size == 0:
+            return
+        np.savez(self.folder / f"chunk_{self.chunks:06d}.npz", time=time, **signals)
+        self.chunks += 1
+        self.rows += time.size
+
+    def close(self) -> None:
+        pass
+
+    def files(self) -> list[Path]:
+        return sorted(self.folder.glob("chunk_*.npz"))
+
+    def load(self) -> Recording:
+        """All chunks written so far as one Recording (for runs that fit in memory)."""
+        times, signals = [], {}
+        for path in self.files():
+            with np.load(path) as z:
+                times.append(z["time"])
+                for key in z.files:
+                    if key != "time":
+                        signals.setdefault(key, []).append(z[key])
+        return Recording(
+            time=np.concatenate(times) if times else np.empty(0),
+            signals={k: np.concatenate(v) for k, v in signals.items()},
+        )
+
+
 class Simulator:
     """Steps one rig with its force elements, road and controller."""
 
@@ -78,16 +178,20 @@ class Simulator:
         controller: Callable[[float, "Simulator"], None] | None = None,
         control_period: float = 0.001,
         signal_sources: Sequence[Callable[[], dict[str, float]]] = (),
+        record_energy: bool = False,
     ) -> None:
         self.rig = rig
         # Own copy: the simulator edits actuator bias and lock data in its model each step.
         self.model = copy.deepcopy(rig.model)
+        self.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("static").id)
         self.road = road if road is not None else ZeroRoad()
         self.elements = list(elements)
         self.controller = controller
         self.signal_sources = list(signal_sources)
+        if record_energy:
+            self.signal_sources.append(self.energy_signals)
         h = self.model.opt.timestep
         ratio = control_period / h
         if control_period <= 0 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
@@ -97,9 +201,11 @@ class Simulator:
             )
         self.control_every = int(round(ratio))
         self.control_period = control_period
-        m = self.model
-        self._ram_qpos = m.joint("ram").qposadr[0]
-        self._ram_dof = m.joint("ram").dofadr[0]
+        m, d = self.model, self.data
+        self._h = float(h)
+        self._ram_qpos = int(m.joint("ram").qposadr[0])
+        self._ram_dof = int(m.joint("ram").dofadr[0])
+        self._ram_mass = float(m.body_mass[m.joint("ram").bodyid[0]])
         self._element_slots = []
         for element in self.elements:
             if element.joint not in ELEMENT_ACTUATORS:
@@ -109,15 +215,33 @@ class Simulator:
                 )
             joint = m.joint(element.joint)
             actuator = m.actuator(ELEMENT_ACTUATORS[element.joint]).id
-            self._element_slots.append((element, joint.qposadr[0], joint.dofadr[0], actuator))
+            self._element_slots.append(
+                (element, int(joint.qposadr[0]), int(joint.dofadr[0]), int(actuator))
+            )
             if element.joint == "strut":
                 # The damper model replaces the MJCF's passive linear strut damping.
                 m.dof_damping[joint.dofadr[0]] = 0.0
             if element.joint == "actuator":
                 self.data.ctrl[actuator] = 0.0
-        self._eq_rows = None
+        self._element_actuators = [slot[3] for slot in self._element_slots]
+        self._lock = int(m.equality("actuator_lock").id)
         self.step_count = 0
+        self.last_recording: Recording | None = None
         self._sensor = {m.sensor(i).name: m.sensor(i) for i in range(m.nsensor)}
+        self._sensor_adr = {m.sensor(i).name: int(m.sensor_adr[i]) for i in range(m.nsensor)}
+        a = self._sensor_adr
+        self._adr = tuple(a[n] + k for n, k in (
+            ("body_acc", 2), ("wheel_acc", 2), ("wheel_rel_pos", 2), ("actuator_pos", 0),
+            ("strut_length", 0), ("strut_vel", 0), ("tire_force", 0)))
+        # Cached views on the MuJoCo arrays used each step (the arrays never move).
+        self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._ctrl, self._sensordata = d.ctrl, d.sensordata
+        self._biasprm = m.actuator_biasprm
+        self._road_vectorised = isinstance(self.road, Road)
+        self._road_buf: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._pending_row: tuple[int, float, dict[str, float]] | None = None
+        self._energy_setup()
+        self._warnings0 = self._instability_warnings()
         self._prescribe_ram()
         mujoco.mj_forward(m, self.data)
 
@@ -135,19 +259,27 @@ class Simulator:
         s = self._sensor[name]
         return self.data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
 
-    def measurements(self) -> dict[str, float]:
-        """What the real rig measures, in SI units (accelerations without gravity)."""
-        sensor = self.sensor
+    def sensor_measurements(self) -> dict[str, float]:
+        """The rig's sensors in SI units (accelerations without gravity), without the signal
+        sources (what a controller reads)."""
+        s = self._sensordata
+        i0, i1, i2, i3, i4, i5, i6 = self._adr
         out = {
-            "body_acc": float(sensor("body_acc")[2]) - GRAVITY,
-            "wheel_acc": float(sensor("wheel_acc")[2]) - GRAVITY,
-            "wheel_travel": float(sensor("wheel_rel_pos")[2]) - self._design_wheel_z,
-            "actuator_pos": float(sensor("actuator_pos")[0]),
-            "strut_length": float(sensor("strut_length")[0]),
-            "strut_vel": float(sensor("strut_vel")[0]),
-            "tire_force": float(sensor("tire_force")[0]),
-            "road": float(self.data.qpos[self._ram_qpos]),
+            "body_acc": s.item(i0) - GRAVITY,
+            "wheel_acc": s.item(i1) - GRAVITY,
+            "wheel_travel": s.item(i2) - self.rig.design_wheel_height,
+            "actuator_pos": s.item(i3),
+            "strut_length": s.item(i4),
+            "strut_vel": s.item(i5),
+            "tire_force": s.item(i6),
+            "road": self._qpos.item(self._ram_qpos),
         }
+        return out
+
+    def measurements(self) -> dict[str, float]:
+        """What the real rig measures, in SI units (accelerations without gravity), plus the
+        signals of the signal sources."""
+        out = dict(self.sensor_measurements())
         for source in self.signal_sources:
             out.update(source())
         return out
@@ -156,50 +288,209 @@ class Simulator:
     def _design_wheel_z(self) -> float:
         return self.rig.design_wheel_height
 
+    # -- energy --------------------------------------------------------------------------------
+    def _energy_setup(self) -> None:
+        m = self.model
+        self._bodies = [b for b in range(1, m.nbody) if b != m.joint("ram").bodyid[0]]
+        self._spring = int(m.tendon("primary_spring").id)
+        self._tire = int(m.actuator("tire").id)
+        self._act_dof = {
+            name: int(m.jnt_dofadr[m.actuator_trnid[m.actuator(name).id, 0]])
+            for name in ("cylinder", "damper", "active_force", "strut_support")
+        }
+        self._free_dofs = np.array([i for i in range(m.nv) if i != self._ram_dof])
+
+    def energy_signals(self) -> dict[str, float]:
+        """Stored energies (J) and powers (W) of the rig without the prescribed ram, for energy
+        balances (``record_energy=True`` records them at every control tick).
+
+        Stored: ``E_kin``, ``E_grav`` (m g z of every body but the ram), ``E_spring`` (primary
+        spring outside its deadband), ``E_tire`` (tire spring while compressed). Powers into the
+        rig: ``P_ram`` (tire force times ram velocity), ``P_cylinder``, ``P_active``,
+        ``P_support`` (actuator force times joint velocity), ``P_servo`` (actuator-lock
+        constraint force times actuator velocity); dissipated: ``D_damper`` (damper force
+        times strut velocity), ``D_tire`` (tire damping, and the spring energy released while
+        the tire is unloading faster than it can follow), ``D_joints`` (joint damping
+        ``d q'^2``: rod friction ``d_r`` and the pivots) and ``D_constraints`` (work of the
+        soft loop closures and joint limits, taken as dissipation).
+        """
+        m, d = self.model, self.data
+        qvel = d.qvel
+        kin = self.kinetic_energy()
+        grav = GRAVITY * float(np.dot(m.body_mass[self._bodies], d.xipos[self._bodies, 2]))
+        L = float(d.ten_length[self._spring])
+        lo, hi = m.tendon_lengthspring[self._spring]
+        k = float(m.tendon_stiffness[self._spring])
+        stretch = L - lo if L < lo else (L - hi if L > hi else 0.0)
+        spring = 0.5 * k * stretch * stretch
+        tire = self._tire
+        Lt = float(d.actuator_length[tire])
+        Vt = float(d.actuator_velocity[tire])
+        kt = -float(m.actuator_biasprm[tire, 1])
+        ct = -float(m.actuator_biasprm[tire, 2])
+        Ft = float(d.actuator_force[tire])
+        e_tire = 0.5 * kt * Lt * Lt if Lt < 0 else 0.0
+        if Lt >= 0.0:
+            d_tire = 0.0
+        elif Ft > 0.0:
+            d_tire = ct * Vt * Vt
+        else:
+            d_tire = -kt * Lt * Vt
+        af = d.actuator_force
+        act = self._act_dof
+        p = {name: float(af[m.actuator(name).id]) * float(qvel[dof]) for name, dof in act.items()}
+        servo = 0.0
+        if d.eq_active[self._lock]:
+            n = d.nefc
+            rows = (d.efc_id[:n] == self._lock) & (d.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+            servo = float(d.efc_force[:n][rows].sum()) * float(qvel[act["cylinder"]])
+        free = self._free_dofs
+        constraint = float(np.dot(d.qfrc_constraint[free], qvel[free]))
+        joints = float(np.dot(m.dof_damping[free], qvel[free] ** 2))
+        return {
+            "E_kin": kin, "E_grav": grav, "E_spring": spring, "E_tire": e_tire,
+            "P_ram": Ft * self._ram_v,
+            "P_cylinder": p["cylinder"], "P_active": p["active_force"], "P_support": p["strut_support"],
+            "P_servo": servo,
+            "D_damper": -p["damper"], "D_tire": d_tire, "D_joints": joints,
+            "D_constraints": -(constraint - servo),
+        }
+
     # -- stepping ----------------------------------------------------------------------------
+    def _road_chunk(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """Road displacement and velocity for the next :data:`ROAD_CHUNK` steps, at the times
+        MuJoCo will reach (``time += h`` in double precision, as ``mj_step`` does)."""
+        t = float(self.data.time)
+        h = self._h
+        times = np.empty(ROAD_CHUNK)
+        for i in range(ROAD_CHUNK):
+            times[i] = t
+            t += h
+        z = np.asarray(self.road.displacement(times), dtype=float)
+        v = np.asarray(self.road.velocity(times), dtype=float)
+        self._road_buf = (self.step_count, times, z, v)
+        return self._road_buf
+
     def _prescribe_ram(self) -> None:
         t = float(self.data.time)
-        self.data.qpos[self._ram_qpos] = self.road.displacement(t)
-        self.data.qvel[self._ram_dof] = self.road.velocity(t)
+        if self._road_vectorised:
+            buf = self._road_buf
+            k = -1 if buf is None else self.step_count - buf[0]
+            if not (0 <= k < ROAD_CHUNK and buf[1][k] == t):
+                buf = self._road_chunk()
+                k = 0
+            z, v = buf[2][k], buf[3][k]
+        else:
+            z, v = self.road.displacement(t), self.road.velocity(t)
+        self._qpos[self._ram_qpos] = z
+        self._qvel[self._ram_dof] = v
+        self._ram_v = float(v)
 
     def step(self) -> None:
         """Advance one physics step."""
         m, d = self.model, self.data
-        h = m.opt.timestep
-        self._prescribe_ram()
+        h = self._h
         mujoco.mj_step1(m, d)
         if self.controller is not None and self.step_count % self.control_every == 0:
-            self.controller(float(d.time), self)
-        t = float(d.time)
+            self.controller(d.time, self)
+        t = d.time
+        qpos, qvel, ctrl, bias = self._qpos, self._qvel, self._ctrl, self._biasprm
         for element, qadr, dadr, act in self._element_slots:
-            force = element.prepare(t, h, float(d.qpos[qadr]), float(d.qvel[dadr]))
-            d.ctrl[act] = force.force
-            m.actuator_biasprm[act, 2] = -force.damping
+            force = element.prepare(t, h, qpos.item(qadr), qvel.item(dadr))
+            if not (math.isfinite(force.force) and math.isfinite(force.damping)):
+                name = f"{type(element).__name__} on joint {element.joint!r}"
+                raise SimulationDiverged(
+                    f"t={t:.4f} s: {name} returned force {force.force} N, damping {force.damping} N s/m "
+                    f"at q={qpos.item(qadr):.6g}, qd={qvel.item(dadr):.6g}",
+                    time=float(t), element=name, values={"force": force.force, "damping": force.damping},
+                )
+            ctrl[act] = force.force
+            bias[act, 2] = -force.damping
         mujoco.mj_step2(m, d)
         for element, qadr, dadr, _ in self._element_slots:
-            element.commit(t, h, float(d.qpos[qadr]), float(d.qvel[dadr]))
+            element.commit(t, h, qpos.item(qadr), qvel.item(dadr))
         self.step_count += 1
+        # mj_step2 also integrated the ram under the tire force; put it back on the road so the
+        # state (and what is measured and checkpointed) at t + h has the prescribed ram.
+        self._prescribe_ram()
+
+    def _fast_health(self) -> bool:
+        """Cheap test of the whole state; :meth:`check_health` finds and names the culprit."""
+        if self._instability_warnings() != self._warnings0:
+            return False
+        s = self._qpos.sum() + self._qvel.sum() + self._qacc.sum()
+        if not math.isfinite(s):
+            return False
+        for element, *_ in self._element_slots:
+            if not math.isfinite(math.fsum(element.get_state())):
+                return False
+        d = self.data
+        if d.ne and float(np.abs(d.efc_pos[: d.ne]).max()) > EQUALITY_VIOLATION_LIMIT:
+            return False
+        return self.kinetic_energy() <= KINETIC_ENERGY_LIMIT
+
+    def _instability_warnings(self) -> tuple[int, ...]:
+        w = self.data.warning
+        return tuple(int(w[i].number) for i in _INSTABILITY_WARNINGS)
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy (J) of the rig without the prescribed ram, from MuJoCo's last
+        ``mj_energyVel`` (at the start of the last step, with the ram at its prescribed
+        velocity)."""
+        v = self._ram_v
+        return float(self.data.energy[1]) - 0.5 * self._ram_mass * v * v
 
     def check_health(self) -> None:
         """Raise :class:`SimulationDiverged` if the state is not finite or a loop opens."""
         d = self.data
+        t = float(d.time)
+        counts = self._instability_warnings()
+        if counts != self._warnings0:
+            names = [mujoco.mjtWarning(i).name for i, a, b in zip(_INSTABILITY_WARNINGS, counts, self._warnings0) if a != b]
+            raise SimulationDiverged(
+                f"t={t:.4f} s: MuJoCo reported {', '.join(names)} (bad qpos/qvel/qacc/ctrl; it resets "
+                f"the state) at {d.warning[_INSTABILITY_WARNINGS[0]].time:.4f} s",
+                time=t, element="MuJoCo", values=dict(zip(names, counts)),
+            )
         for name, values in (("qpos", d.qpos), ("qvel", d.qvel), ("qacc", d.qacc)):
             if not np.all(np.isfinite(values)):
                 bad = int(np.flatnonzero(~np.isfinite(values))[0])
+                joint = self._dof_joint(bad)
                 raise SimulationDiverged(
-                    f"t={d.time:.4f} s: {name} of joint {self._dof_joint(bad)!r} is {values[bad]}"
+                    f"t={t:.4f} s: {name} of joint {joint!r} is {values[bad]} "
+                    f"({name} = {np.array2string(values, precision=4)})",
+                    time=t, element=joint, values={name: values.copy()},
                 )
         for element, *_ in self._element_slots:
+            name = f"{type(element).__name__} on joint {element.joint!r}"
+            state = element.get_state()
+            if not all(math.isfinite(v) for v in state):
+                raise SimulationDiverged(
+                    f"t={t:.4f} s: {name} state is not finite: {state}",
+                    time=t, element=name, values={"state": state},
+                )
             for key, value in element.signals().items():
                 if not math.isfinite(value):
                     raise SimulationDiverged(
-                        f"t={d.time:.4f} s: {type(element).__name__} signal {key!r} is {value}"
+                        f"t={t:.4f} s: {name} signal {key!r} is {value}",
+                        time=t, element=name, values={key: value},
                     )
         violation = self.equality_violation()
         if violation > EQUALITY_VIOLATION_LIMIT:
             raise SimulationDiverged(
-                f"t={d.time:.4f} s: loop-closure violation {violation * 1e3:.2f} mm exceeds "
-                f"{EQUALITY_VIOLATION_LIMIT * 1e3:.1f} mm (step too large or forces too stiff)"
+                f"t={t:.4f} s: loop-closure violation {violation * 1e3:.2f} mm exceeds "
+                f"{EQUALITY_VIOLATION_LIMIT * 1e3:.1f} mm (step too large or forces too stiff)",
+                time=t, element="equality constraints", values={"violation": violation},
+            )
+        kin = self.kinetic_energy()
+        if not kin <= KINETIC_ENERGY_LIMIT:
+            fastest = int(np.argmax(np.abs(np.delete(d.qvel, self._ram_dof))))
+            fastest += fastest >= self._ram_dof
+            joint = self._dof_joint(fastest)
+            raise SimulationDiverged(
+                f"t={t:.4f} s: kinetic energy {kin:.4g} J exceeds {KINETIC_ENERGY_LIMIT:.4g} J "
+                f"(energy growth; fastest joint {joint!r} at {d.qvel[fastest]:.4g})",
+                time=t, element=joint, values={"kinetic_energy": kin, "qvel": d.qvel.copy()},
             )
 
     def equality_violation(self) -> float:
@@ -214,26 +505,144 @@ class Simulator:
             return f"#{index}"
         return self.model.joint(self.model.dof_jntid[index]).name
 
-    def run(self, duration: float, record: bool = True) -> Recording:
-        """Simulate ``duration`` seconds; returns the signals sampled at each control tick."""
+    # -- checkpoints -------------------------------------------------------------------------
+    def get_checkpoint(self) -> dict[str, Any]:
+        """Everything a fresh simulator of the same scenario needs to continue this run exactly:
+        MuJoCo's full physics state, the model/data fields the simulator mutates, the sensor
+        values and derived data of the last step, the elements' and the controller's states."""
+        m, d = self.model, self.data
+        spec = CHECKPOINT_STATE
+        physics = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, physics, spec)
+        self.check_health()
+        controller = None
+        if self.controller is not None and hasattr(self.controller, "get_state"):
+            controller = copy.deepcopy(self.controller.get_state())
+        return {
+            "step_count": self.step_count,
+            "physics": physics,
+            "ctrl": d.ctrl.copy(),
+            "eq_active": d.eq_active.copy(),
+            "qacc": d.qacc.copy(),
+            "sensordata": d.sensordata.copy(),
+            "energy": d.energy.copy(),
+            "biasprm": m.actuator_biasprm[self._element_actuators, 2].copy(),
+            "eq_data": m.eq_data[self._lock].copy(),
+            "elements": [tuple(e.get_state()) for e in self.elements],
+            "controller": controller,
+            "road_buf": copy.deepcopy(self._road_buf),
+            "ram_v": self._ram_v,
+            "row": (float(d.time), self._row()),
+        }
+
+    def set_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Restore a :meth:`get_checkpoint` of a simulator built from the same scenario."""
+        m, d = self.model, self.data
+        spec = CHECKPOINT_STATE
+        physics = np.asarray(checkpoint["physics"], dtype=float)
+        if physics.size != mujoco.mj_stateSize(m, spec):
+            raise ValueError("checkpoint was taken from a different model")
+        mujoco.mj_setState(m, d, physics, spec)
+        d.ctrl[:] = checkpoint["ctrl"]
+        d.eq_active[:] = checkpoint["eq_active"]
+        d.qacc[:] = checkpoint["qacc"]
+        d.sensordata[:] = checkpoint["sensordata"]
+        d.energy[:] = checkpoint["energy"]
+        m.actuator_biasprm[self._element_actuators, 2] = checkpoint["biasprm"]
+        m.eq_data[self._lock] = checkpoint["eq_data"]
+        if len(checkpoint["elements"]) != len(self.elements):
+            raise ValueError("checkpoint has a different number of force elements")
+        for element, state in zip(self.elements, checkpoint["elements"]):
+            element.set_state(state)
+        if checkpoint["controller"] is not None:
+            if not hasattr(self.controller, "set_state"):
+                raise ValueError("checkpoint has a controller state but this controller cannot take it")
+            self.controller.set_state(copy.deepcopy(checkpoint["controller"]))
+        self.step_count = int(checkpoint["step_count"])
+        self._road_buf = copy.deepcopy(checkpoint["road_buf"])
+        self._ram_v = float(checkpoint["ram_v"])
+        t, row = checkpoint["row"]
+        self._pending_row = (self.step_count, t, dict(row))
+
+    # -- running -----------------------------------------------------------------------------
+    def _row(self) -> dict[str, float]:
+        return self.measurements()
+
+    def run(self, duration: float, record: bool = True, sink: RecordingSink | None = None) -> Recording:
+        """Simulate ``duration`` seconds; returns the signals sampled at each control tick.
+
+        With ``sink`` the rows go to ``sink.write`` in chunks (``sink.chunk_rows``, default
+        10000) and the returned Recording is empty. On divergence the
+        :class:`SimulationDiverged` carries the rows recorded so far (``exc.recording``; with a
+        sink they are flushed first), also kept as :attr:`last_recording`.
+        """
         if not (math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         n_steps = int(round(duration / self.timestep))
         n_ticks = -(-n_steps // self.control_every)
-        times = np.empty(n_ticks)
+        if sink is not None:
+            record = True
+            n_buf = max(1, min(n_ticks, int(getattr(sink, "chunk_rows", 10_000))))
+        else:
+            n_buf = n_ticks
+        times = np.empty(n_buf if record else 0)
         columns: dict[str, np.ndarray] = {}
         tick = 0
-        for i in range(n_steps):
-            if i % self.control_every == 0:
+        every = self.control_every
+        fast_health = self._fast_health
+
+        def flush() -> None:
+            nonlocal tick
+            sink.write(times[:tick].copy(), {k: v[:tick].copy() for k, v in columns.items()})
+            tick = 0
+
+        def partial() -> Recording:
+            if sink is not None:
+                flush()
+                return Recording(time=times[:0], signals={k: v[:0] for k, v in columns.items()})
+            return Recording(time=times[:tick], signals={k: v[:tick] for k, v in columns.items()})
+
+        try:
+            for i in range(n_steps):
+                if i % every == 0:
+                    pending = self._pending_row
+                    resumed = pending is not None and pending[0] == self.step_count
+                    self._pending_row = None
+                    if not resumed and not fast_health():
+                        self.check_health()
+                        raise SimulationDiverged(
+                            f"t={self.time:.4f} s: state not finite (sum of qpos/qvel/qacc)",
+                            time=self.time, element="state",
+                        )
+                    if record:
+                        if sink is not None and tick == n_buf:
+                            flush()
+                        if resumed:
+                            t, row = pending[1], pending[2]
+                        else:
+                            t, row = float(self.data.time), self._row()
+                        times[tick] = t
+                        for key, value in row.items():
+                            column = columns.get(key)
+                            if column is None:
+                                column = columns[key] = np.full(n_buf, np.nan)
+                            column[tick] = value
+                        tick += 1
+                self.step()
+            if not fast_health():
                 self.check_health()
-                if record:
-                    times[tick] = self.time
-                    for key, value in self.measurements().items():
-                        column = columns.get(key)
-                        if column is None:
-                            column = columns[key] = np.full(n_ticks, np.nan)
-                        column[tick] = value
-                tick += 1
-            self.step()
-        self.check_health()
-        return Recording(time=times[:tick] if record else times[:0], signals=columns)
+                raise SimulationDiverged(f"t={self.time:.4f} s: state not finite", time=self.time, element="state")
+        except SimulationDiverged as exc:
+            exc.recording = partial()
+            self.last_recording = exc.recording
+            if sink is not None:
+                sink.close()
+            raise
+        if sink is not None:
+            flush()
+            sink.close()
+            result = Recording(time=times[:0], signals={k: v[:0] for k, v in columns.items()})
+        else:
+            result = Recording(time=times[:tick] if record else times[:0], signals=columns if record else {})
+        self.last_recording = result
+        return result

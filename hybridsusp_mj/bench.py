@@ -1,0 +1,254 @@
+"""``hybridsusp bench``: where the time goes, measured side by side in one run so that the ratios
+hold on a noisy machine.
+
+Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a table or JSON):
+
+* ``bare_step_us``: ``mj_step`` of the hybrid rig without Python (``mujoco.rollout``);
+* per configuration and actuator mode: cost per physics step of the full run (road, hydraulic
+  ODE, damper, controller, logging), its ratio to the bare step and the real-time factor;
+* ``render_fps``: offscreen frames per second at 640x480 (``MUJOCO_GL=egl``, run in a child
+  process because the GL backend is chosen at import);
+* ``hydraulic_element_us``: ``HydraulicCylinder.prepare + commit`` alone, and its ratio;
+* ``sweep``: runs per second of a parameter sweep with 1 worker and with all cores
+  (``ProcessPoolExecutor``);
+* ``length_scaling``: cost of runs of growing length (linear: cost per simulated second flat) and
+  the peak traced Python memory while streaming to a sink (flat);
+* ``soak`` (``--soak-hours``): an ISO class E run of that length, streamed to disk.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from concurrent.futures import ProcessPoolExecutor
+
+import mujoco
+import numpy as np
+
+from hybridsusp_mj.scenario import Scenario
+
+__all__ = ["run_benchmark", "main"]
+
+
+def _best(fn, repeats: int) -> float:
+    """Smallest wall time (s) of ``repeats`` calls: the least disturbed one."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bare_step_us(n_steps: int = 20_000) -> float:
+    """Cost (us) of one ``mj_step`` of the hybrid rig without Python, ram moving as it does."""
+    sim = Scenario(configuration="hybrid").make_simulator()
+    m, d = sim.model, sim.data
+    try:
+        from mujoco import rollout
+
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        ctrl = np.tile(d.ctrl, (n_steps, 1))[None]
+        rollout.rollout(m, d, state[None], ctrl[:, :10])  # warm up
+        return _best(lambda: rollout.rollout(m, d, state[None], ctrl), 3) / n_steps * 1e6
+    except Exception:  # noqa: BLE001 - fall back to a tight loop
+        def loop():
+            for _ in range(n_steps):
+                mujoco.mj_step(m, d)
+        return _best(loop, 3) / n_steps * 1e6
+
+
+def run_cost(configuration: str, actuator_mode: str, duration: float, repeats: int = 2) -> dict:
+    """Cost per physics step (us) and real-time factor of a full run."""
+    def once():
+        sim = Scenario(configuration=configuration, actuator_mode=actuator_mode, road="iso:C:100").make_simulator()
+        t0 = time.perf_counter()
+        sim.run(duration)
+        return time.perf_counter() - t0, sim.step_count
+
+    best, steps = min(once() for _ in range(repeats))
+    return {"step_us": best / steps * 1e6, "rtf": duration / best}
+
+
+def hydraulic_element_us(n_steps: int = 20_000) -> float:
+    """Cost (us) of ``HydraulicCylinder.prepare + commit`` alone, rod moving sinusoidally."""
+    from hybridsusp_mj.hydraulics import HydraulicCylinder, HydraulicParams
+
+    p = HydraulicParams()
+    cyl = HydraulicCylinder.equilibrium(0.043, p.p_c0 * p.A, p)
+    cyl.u = 0.5
+    h = 5e-4
+    q = 0.043 + 1e-3 * np.sin(np.arange(n_steps) * 0.01)
+    qd = np.gradient(q, h)
+    qs, qds = q.tolist(), qd.tolist()
+
+    def loop():
+        for i in range(n_steps):
+            cyl.prepare(0.0, h, qs[i], qds[i])
+            cyl.commit(0.0, h, qs[i], qds[i])
+
+    return _best(loop, 3) / n_steps * 1e6
+
+
+_RENDER = r"""
+import json, os, time, sys
+os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+from hybridsusp_mj.scenario import Scenario
+sim = Scenario(scene="hybrid", configuration="hybrid").make_simulator()
+with mujoco.Renderer(sim.model, 480, 640) as r:
+    n = int(sys.argv[1])
+    for _ in range(3):
+        r.update_scene(sim.data, camera="corner"); r.render()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sim.step()
+        r.update_scene(sim.data, camera="corner"); r.render()
+    print(json.dumps({"fps": n / (time.perf_counter() - t0)}))
+"""
+
+
+def render_fps(frames: int = 30) -> dict:
+    """Offscreen frames per second at 640x480 (EGL; reports the error where there is no GL)."""
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    try:
+        out = subprocess.run([sys.executable, "-c", _RENDER, str(frames)], env=env, capture_output=True,
+                             text=True, timeout=300)
+        if out.returncode == 0:
+            return {"fps": json.loads(out.stdout.strip().splitlines()[-1])["fps"], "backend": env["MUJOCO_GL"]}
+        return {"fps": None, "backend": env["MUJOCO_GL"], "error": out.stderr.strip().splitlines()[-1:]}
+    except Exception as exc:  # noqa: BLE001
+        return {"fps": None, "backend": env["MUJOCO_GL"], "error": str(exc)}
+
+
+def _sweep_case(k_comp: float) -> float:
+    sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:10",
+                   controller_params={"k_comp": k_comp}).make_simulator()
+    rec = sim.run(1.0)
+    return float(np.std(rec["body_acc"]))
+
+
+def sweep_scaling(n_runs: int) -> dict:
+    """Runs per second of a parameter sweep with 1 worker and with all cores."""
+    values = list(np.linspace(0.0, 1.0, n_runs))
+    cores = os.cpu_count() or 1
+    out = {"cores": cores}
+    for workers in sorted({1, cores}):
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(_sweep_case, values[:workers]))  # start the workers
+            t0 = time.perf_counter()
+            list(pool.map(_sweep_case, values))
+            out[f"runs_per_s_{workers}"] = n_runs / (time.perf_counter() - t0)
+    out["speedup"] = out[f"runs_per_s_{cores}"] / out["runs_per_s_1"]
+    return out
+
+
+def length_scaling(durations: list[float]) -> dict:
+    """Wall time per simulated second for growing run lengths, and the peak traced memory of
+    the same runs streamed to a sink (both flat for a linear, constant-memory simulator)."""
+    from hybridsusp_mj.simulator import NpyChunkSink
+
+    rows = []
+    for duration in durations:
+        sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:200").make_simulator()
+        t0 = time.perf_counter()
+        sim.run(duration)
+        wall = time.perf_counter() - t0
+        sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:200").make_simulator()
+        with tempfile.TemporaryDirectory() as folder:
+            tracemalloc.start()
+            sim.run(duration, sink=NpyChunkSink(folder, chunk_rows=1000))
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+        rows.append({"duration_s": duration, "wall_s": wall, "wall_per_sim_s": wall / duration,
+                     "peak_traced_MiB_streamed": peak / 2**20})
+    return {"runs": rows}
+
+
+def soak(hours: float) -> dict:
+    """ISO class E, hybrid controller, servo mode, ``hours`` long, streamed to a temporary folder."""
+    from hybridsusp_mj.simulator import NpyChunkSink
+
+    duration = hours * 3600.0
+    sim = Scenario(configuration="hybrid", actuator_mode="servo", road=f"iso:E:{duration:g}").make_simulator()
+    with tempfile.TemporaryDirectory() as folder:
+        t0 = time.perf_counter()
+        sim.run(duration, sink=NpyChunkSink(folder, chunk_rows=60_000))
+        wall = time.perf_counter() - t0
+    return {"hours": hours, "wall_s": wall, "rtf": duration / wall,
+            "warnings": int(sum(w.number for w in sim.data.warning))}
+
+
+def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = True) -> dict:
+    """All figures of the module docstring; ``quick`` keeps it to tens of seconds."""
+    duration = 2.0 if quick else 10.0
+    result: dict = {"quick": quick, "mujoco": mujoco.__version__, "cores": os.cpu_count()}
+    bare = bare_step_us(10_000 if quick else 50_000)
+    result["bare_step_us"] = bare
+    runs = {}
+    for configuration in ("passive", "semi_active", "slow_active", "hybrid", "fully_active"):
+        for mode in ("hydraulic", "servo"):
+            if mode == "servo" and configuration not in ("slow_active", "hybrid"):
+                continue
+            r = run_cost(configuration, mode, duration, repeats=1 if quick else 3)
+            r["ratio_to_bare"] = r["step_us"] / bare
+            runs[f"{configuration}/{mode}"] = r
+    result["runs"] = runs
+    hyd = hydraulic_element_us(10_000 if quick else 50_000)
+    result["hydraulic_element_us"] = hyd
+    result["hydraulic_element_ratio_to_bare"] = hyd / bare
+    result["render"] = render_fps(20 if quick else 100) if render else {"fps": None, "skipped": True}
+    result["sweep"] = sweep_scaling(4 * (os.cpu_count() or 1) if quick else 16 * (os.cpu_count() or 1))
+    result["length_scaling"] = length_scaling([2.0, 4.0, 8.0] if quick else [10.0, 20.0, 40.0])
+    if soak_hours > 0:
+        result["soak"] = soak(soak_hours)
+    return result
+
+
+def format_table(r: dict) -> str:
+    lines = [f"mujoco {r['mujoco']}, {r['cores']} cores{' (quick)' if r['quick'] else ''}",
+             f"bare mj_step (rollout)          {r['bare_step_us']:8.2f} us",
+             f"{'run':28s} {'us/step':>9s} {'x bare':>7s} {'RTF':>7s}"]
+    for name, v in r["runs"].items():
+        lines.append(f"{name:28s} {v['step_us']:9.1f} {v['ratio_to_bare']:7.1f} {v['rtf']:7.2f}")
+    lines.append(f"hydraulic element prepare+commit {r['hydraulic_element_us']:7.2f} us "
+                 f"({r['hydraulic_element_ratio_to_bare']:.1f} x bare)")
+    rend = r["render"]
+    lines.append(f"render 640x480 ({rend.get('backend')})      "
+                 + (f"{rend['fps']:.1f} fps" if rend.get("fps") else f"n/a {rend.get('error', '')}"))
+    s = r["sweep"]
+    all_cores = s["runs_per_s_" + str(s["cores"])]
+    lines.append(f"sweep: {s['runs_per_s_1']:.2f} runs/s at 1 worker, {all_cores:.2f} at "
+                 f"{s['cores']} (x{s['speedup']:.2f})")
+    for row in r["length_scaling"]["runs"]:
+        lines.append(f"length {row['duration_s']:6.1f} s: {row['wall_per_sim_s'] * 1e3:7.1f} ms wall per sim s, "
+                     f"peak traced {row['peak_traced_MiB_streamed']:.2f} MiB (streamed)")
+    if "soak" in r:
+        k = r["soak"]
+        lines.append(f"soak {k['hours']} h: wall {k['wall_s']:.0f} s, RTF {k['rtf']:.2f}, warnings {k['warnings']}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hybridsusp bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--full", action="store_true", help="longer runs and more repeats")
+    parser.add_argument("--soak-hours", type=float, default=0.0, help="also run an ISO E soak this long")
+    parser.add_argument("--no-render", action="store_true", help="skip the render measurement")
+    args = parser.parse_args(argv)
+    r = run_benchmark(quick=not args.full, soak_hours=args.soak_hours, render=not args.no_render)
+    print(json.dumps(r, indent=1) if args.json else format_table(r))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,380 @@
+"""All five configurations on the same roads: metrics, measured frequency responses, plots.
+
+:func:`run_comparison` returns a JSON-able dict::
+
+    {
+      "passive": {"iso:C:20": {metrics...}, ...},     # one key per configuration, then road
+      ...
+      "fully_active": {...},
+      "_meta": {roads, duration, actuator_mode, params (per configuration), frequency_road,
+                frequency_duration, quarter_car (linearised passive numbers)},
+      "_series": {"time_histories": {road, configuration: {signal: list}},
+                  "frequency_response": {configuration: {f, body_acc, tire_force, deflection,
+                                         coherence: {...}}} (magnitudes per road velocity)},
+    }
+
+Keys starting with ``_`` are not configurations. Every configuration sees the same road objects
+(same spec, so the same seed). :func:`write_comparison` writes ``comparison.json`` (without the
+bulky ``_series``), ``comparison.md`` and the plots.
+
+Measured frequency responses: each configuration is run on a broadband small-amplitude road
+(``noise:rms=0.002,fmax=25``, 20 s by default); H1 from the recorded ram displacement ``z_r`` to
+the body acceleration, the dynamic tire force and the deflection (``z_s - z_u = -wheel_travel``)
+is estimated by :func:`hybridsusp_mj.metrics.frequency_response` and divided by ``j 2 pi f`` to give
+the response per road *velocity* (identical to using the differentiated ram signal as input).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hybridsusp_mj.configurations import CONFIGURATIONS
+
+__all__ = [
+    "DEFAULT_ROADS",
+    "FREQUENCY_ROAD",
+    "RunTask",
+    "run_one",
+    "passive_linearisation",
+    "measured_frequency_response",
+    "run_comparison",
+    "write_comparison",
+    "comparison_table",
+]
+
+DEFAULT_ROADS = ("iso:C:20", "iso:D:20", "bump:height=0.05,length=0.5,speed=10")
+FREQUENCY_ROAD = "noise:rms=0.002,fmax=25"
+SERIES_SIGNALS = ("road", "body_acc", "tire_force", "wheel_travel", "actuator_pos")
+SERIES_DECIMATE = 5
+"""Time histories kept every 5th control tick (200 Hz at the 1 ms control period)."""
+FRF_NPERSEG = 4096
+
+
+@dataclass(frozen=True)
+class RunTask:
+    configuration: str
+    road: str
+    duration: float
+    params: dict
+    actuator_mode: str = "hydraulic"
+    discard: float = 1.0
+    keep: str = "series"
+    """"series": keep decimated time histories; "frf": keep the frequency response; "": none."""
+
+
+def measured_frequency_response(recording, discard: float = 1.0, nperseg: int = FRF_NPERSEG) -> dict[str, Any]:
+    """H1 per road velocity of body acceleration, tire force and deflection from a recording."""
+    from hybridsusp_mj.metrics import frequency_response
+
+    t = recording.time
+    keep = t >= t[0] + discard
+    fs = 1.0 / float(np.mean(np.diff(t)))
+    zr = recording["road"][keep]
+    nper = min(nperseg, int(keep.sum()))
+    outputs = {
+        "body_acc": recording["body_acc"][keep],
+        "tire_force": recording["tire_force"][keep],
+        "deflection": -recording["wheel_travel"][keep],
+    }
+    out: dict[str, Any] = {"coherence": {}}
+    for name, y in outputs.items():
+        fr = frequency_response(zr, y, fs, nperseg=nper)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = fr.h / (2j * np.pi * fr.f)
+        h[0] = np.nan
+        out["f"] = fr.f
+        out[name] = h
+        out["coherence"][name] = fr.coherence
+    return out
+
+
+def run_one(task: RunTask) -> dict[str, Any]:
+    """One run (top-level, picklable): metrics plus what ``keep`` asks for, as lists."""
+    from hybridsusp_mj.scenario import Scenario, run_scenario
+
+    scenario = Scenario(scene=task.configuration, road=task.road, duration=task.duration,
+                        configuration=task.configuration, controller_params=dict(task.params),
+                        actuator_mode=task.actuator_mode, discard=task.discard)
+    res = run_scenario(scenario, out_root=None)
+    out: dict[str, Any] = {"metrics": res.metrics}
+    rec = res.recording
+    if task.keep == "series":
+        out["series"] = {"time": rec.time[::SERIES_DECIMATE].tolist()}
+        for name in SERIES_SIGNALS:
+            if name in rec.signals:
+                out["series"][name] = rec[name][::SERIES_DECIMATE].tolist()
+    elif task.keep == "frf":
+        fr = measured_frequency_response(rec, discard=task.discard)
+        band = fr["f"] <= 30.0
+        out["frf"] = {"f": fr["f"][band].tolist(), "coherence": {}}
+        for name in ("body_acc", "tire_force", "deflection"):
+            h = fr[name][band]
+            out["frf"][name] = {"re": np.nan_to_num(h.real).tolist(), "im": np.nan_to_num(h.imag).tolist()}
+            out["frf"]["coherence"][name] = fr["coherence"][name][band].tolist()
+    return out
+
+
+def passive_linearisation(rig=None, v_small: float = 1e-3) -> dict[str, float]:
+    """Linear quarter-car numbers of the passive rig at small amplitude.
+
+    Masses, wheel rate and transmission ratio from the rig (as controllers see them); damping at
+    the wheel ``c = i^2 * (k_reb + k_comp) / 2`` from the damper map's slopes at ``+-v_small`` and
+    the passive current 0.6 A: the damper is asymmetric (rebound about twice as stiff), and the
+    first-harmonic equivalent of a bilinear damper is the mean of its two slopes.
+    """
+    from hybridsusp_mj.configurations import Suspension, SuspensionSettings
+    from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+    from hybridsusp_mj.rig import build_rig
+
+    rig = rig or build_rig()
+    desc = Suspension(rig, SuspensionSettings(configuration="passive")).description
+    dmap = ParametricDamperMap(DamperMapParams())
+    i_p = SuspensionSettings().passive_current
+    k_reb = float(dmap.dforce_dv(v_small, i_p, i_p))
+    k_comp = float(dmap.dforce_dv(-v_small, i_p, i_p))
+    i = float(desc.transmission_ratio)
+    return {
+        "ms": float(desc.sprung_mass),
+        "mu": float(desc.unsprung_mass),
+        "ks": float(desc.wheel_rate),
+        "cs": i**2 * 0.5 * (k_reb + k_comp),
+        "kt": float(rig.params.tire_stiffness),
+        "ct": float(rig.params.tire_damping),
+        "transmission_ratio": i,
+        "damper_slope_rebound": k_reb,
+        "damper_slope_compression": k_comp,
+    }
+
+
+def run_comparison(
+    roads: tuple[str, ...] | list[str] = DEFAULT_ROADS,
+    duration: float | None = 8.0,
+    params: dict[str, dict] | None = None,
+    executor: Executor | None = None,
+    *,
+    actuator_mode: str = "hydraulic",
+    configurations: tuple[str, ...] = tuple(CONFIGURATIONS),
+    frequency_road: str | None = FREQUENCY_ROAD,
+    frequency_duration: float = 20.0,
+    series_road: str | None = None,
+    discard: float = 1.0,
+) -> dict[str, Any]:
+    """Every configuration on every road (module docstring). ``params[config]`` are controller
+    keyword parameters (default: the controller's defaults); ``duration`` None takes each road's
+    own; ``series_road`` (default the first road) is the one whose time histories are kept;
+    ``frequency_road`` None skips the frequency responses."""
+    roads = list(roads)
+    if not roads:
+        raise ValueError("roads must name at least one road")
+    for c in configurations:
+        if c not in CONFIGURATIONS:
+            raise ValueError(f"unknown configuration {c!r}; one of {', '.join(CONFIGURATIONS)}")
+    params = {c: dict((params or {}).get(c, {})) for c in configurations}
+    series_road = series_road or roads[0]
+    tasks = []
+    for c in configurations:
+        for r in roads:
+            tasks.append(RunTask(c, r, duration, params[c], actuator_mode, discard,
+                                 "series" if r == series_road else ""))
+        if frequency_road is not None:
+            tasks.append(RunTask(c, frequency_road, frequency_duration, params[c], actuator_mode, discard, "frf"))
+    # Slow ones first so the pool's tail is short.
+    order = sorted(range(len(tasks)), key=lambda k: -(tasks[k].duration or 10.0)
+                   * (2.0 if tasks[k].configuration == "hybrid" else 1.0))
+    own = executor is None
+    if own:
+        executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
+    try:
+        outs_sorted = list(executor.map(run_one, [tasks[k] for k in order]))
+    finally:
+        if own:
+            executor.shutdown()
+    outs = [None] * len(tasks)
+    for k, o in zip(order, outs_sorted):
+        outs[k] = o
+    result: dict[str, Any] = {c: {} for c in configurations}
+    series: dict[str, Any] = {"time_histories": {"road": series_road, "runs": {}}, "frequency_response": {}}
+    for t, o in zip(tasks, outs):
+        if t.keep == "frf":
+            series["frequency_response"][t.configuration] = o["frf"]
+            result[t.configuration]["frequency_road"] = o["metrics"]
+            continue
+        result[t.configuration][t.road] = o["metrics"]
+        if t.keep == "series":
+            series["time_histories"]["runs"][t.configuration] = o["series"]
+    result["_meta"] = {
+        "roads": roads,
+        "duration": duration,
+        "actuator_mode": actuator_mode,
+        "params": params,
+        "frequency_road": frequency_road,
+        "frequency_duration": frequency_duration,
+        "discard": discard,
+        "quarter_car": passive_linearisation() if frequency_road is not None else None,
+    }
+    result["_series"] = series
+    return result
+
+
+# --- output ------------------------------------------------------------------------------------
+
+COLUMNS = (
+    ("body_acc_wk_rms", "a_w W_k RMS (m/s^2)", "{:.3f}"),
+    ("body_acc_rms", "body acc RMS (m/s^2)", "{:.3f}"),
+    ("wheel_load_ratio_rms", "wheel load ratio RMS (-)", "{:.3f}"),
+    ("deflection_rms", "deflection RMS (mm)", "{:.1f}"),
+    ("deflection_peak", "deflection peak (mm)", "{:.1f}"),
+    ("stop_share", "stop share (-)", "{:.3f}"),
+    ("hydraulic_mean_power", "hydraulic power (W)", "{:.0f}"),
+    ("active_mean_power", "active power (W)", "{:.0f}"),
+)
+
+
+def _configs(result: dict[str, Any]) -> list[str]:
+    return [k for k in result if not k.startswith("_")]
+
+
+def comparison_table(result: dict[str, Any]) -> str:
+    """Markdown table, one section per road."""
+    lines = []
+    roads = list(result["_meta"]["roads"])
+    if result["_meta"].get("frequency_road"):
+        roads.append("frequency_road")
+    for road in roads:
+        title = road if road != "frequency_road" else f"{result['_meta']['frequency_road']} (broadband)"
+        lines += [f"### {title}", "", "| configuration | " + " | ".join(c[1] for c in COLUMNS) + " |",
+                  "|---|" + "---|" * len(COLUMNS)]
+        for c in _configs(result):
+            m = result[c].get(road, {})
+            cells = []
+            for key, label, fmt in COLUMNS:
+                v = m.get(key)
+                cells.append("-" if v is None else fmt.format(v * 1e3 if "(mm)" in label else v))
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Path]:
+    """Write ``comparison.json`` (without ``_series``), ``comparison.md`` and the plots
+    ``time_histories.png``, ``frequency_response.png``, ``tradeoff.png``; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hybridsusp_mj.plots import TIME_SIGNALS
+
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    slim = {k: v for k, v in result.items() if k != "_series"}
+    paths["json"] = out / "comparison.json"
+    paths["json"].write_text(json.dumps(_jsonable(slim), indent=1))
+    paths["md"] = out / "comparison.md"
+    meta = result["_meta"]
+    header = (f"# Configuration comparison\n\nduration {meta['duration']} s per road (first "
+              f"{meta['discard']} s discarded), actuator mode {meta['actuator_mode']}.\n\n"
+              f"Controller parameters: `{json.dumps(meta['params'])}`\n\n")
+    paths["md"].write_text(header + comparison_table(result))
+    configs = _configs(result)
+    series = result.get("_series", {})
+
+    runs = series.get("time_histories", {}).get("runs", {})
+    if runs:
+        fig, axes = plt.subplots(len(TIME_SIGNALS), 1, figsize=(11, 10), sharex=True, constrained_layout=True)
+        for c in configs:
+            if c not in runs:
+                continue
+            s = runs[c]
+            t = np.asarray(s["time"])
+            for ax, (name, scale, ylabel) in zip(axes, TIME_SIGNALS):
+                if name in s:
+                    ax.plot(t, np.asarray(s[name]) * scale, label=c, lw=0.7)
+                ax.set_ylabel(ylabel)
+                ax.grid(True, alpha=0.3)
+        axes[0].legend(loc="upper right", fontsize=8, ncol=5)
+        axes[0].set_title(f"time histories on {series['time_histories']['road']}")
+        axes[-1].set_xlabel("time (s)")
+        paths["time_histories"] = out / "time_histories.png"
+        fig.savefig(paths["time_histories"], dpi=100)
+        plt.close(fig)
+
+    frfs = series.get("frequency_response", {})
+    if frfs:
+        from hybridsusp_mj.metrics import quarter_car_response
+
+        qc = meta.get("quarter_car")
+        names = (("body_acc", "|body acc / road vel| (1/s)"),
+                 ("tire_force", "|dyn. tire force / road vel| (N s/m)"),
+                 ("deflection", "|deflection / road vel| (s)"))
+        fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), sharex=True, constrained_layout=True,
+                                 gridspec_kw={"height_ratios": [3, 1]})
+        for c in configs:
+            if c not in frfs:
+                continue
+            fr = frfs[c]
+            f = np.asarray(fr["f"])
+            sel = f >= 0.3
+            for k, (name, label) in enumerate(names):
+                h = np.asarray(fr[name]["re"]) + 1j * np.asarray(fr[name]["im"])
+                axes[0, k].loglog(f[sel], np.abs(h[sel]), label=c, lw=0.9)
+                axes[1, k].semilogx(f[sel], np.asarray(fr["coherence"][name])[sel], lw=0.7)
+                axes[0, k].set_ylabel(label)
+                axes[1, k].set_ylabel("coherence")
+                axes[1, k].set_xlabel("frequency (Hz)")
+        if qc:
+            f = np.logspace(np.log10(0.3), np.log10(30), 400)
+            ana = quarter_car_response(f, qc["ms"], qc["mu"], qc["ks"], qc["cs"], qc["kt"], qc["ct"])
+            for k, (name, _) in enumerate(names):
+                axes[0, k].loglog(f, np.abs(getattr(ana, name)), "k--", lw=1.2,
+                                  label=f"linear quarter car (c={qc['cs']:.0f} N s/m)")
+        for ax in axes.flat:
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(f"measured H1 per road velocity on {meta['frequency_road']} "
+                     f"({meta['frequency_duration']} s), analytic passive quarter car dashed")
+        paths["frequency_response"] = out / "frequency_response.png"
+        fig.savefig(paths["frequency_response"], dpi=100)
+        plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 5.5), constrained_layout=True)
+    markers = "osD^v<>"
+    for j, road in enumerate(meta["roads"]):
+        for k, c in enumerate(configs):
+            m = result[c].get(road)
+            if not m:
+                continue
+            ax.scatter(m["wheel_load_ratio_rms"], m["body_acc_wk_rms"], marker=markers[j % len(markers)],
+                       color=f"C{k}", label=c if j == 0 else None)
+            ax.annotate(c if j == 0 else "", (m["wheel_load_ratio_rms"], m["body_acc_wk_rms"]), fontsize=7)
+    for j, road in enumerate(meta["roads"]):
+        ax.scatter([], [], marker=markers[j % len(markers)], color="gray", label=road)
+    ax.set_xlabel("RMS dynamic wheel load / static (-)  [safety: lower is better]")
+    ax.set_ylabel("W_k-weighted RMS body acc (m/s^2)  [comfort: lower is better]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    paths["tradeoff"] = out / "tradeoff.png"
+    fig.savefig(paths["tradeoff"], dpi=100)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,195 @@
+"""Robustness: divergence detection, determinism, checkpoint/resume, streaming, an energy-balance
+soak and rejection of bad parameters."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.integrate import trapezoid
+
+from hybridsusp_mj.configurations import SuspensionSettings
+from hybridsusp_mj.damper import DamperDynamicsParams
+from hybridsusp_mj.forces import StepForce
+from hybridsusp_mj.hydraulics import HydraulicParams
+from hybridsusp_mj.rig import RigParams
+from hybridsusp_mj.scenario import Scenario, ride_metrics
+from hybridsusp_mj.simulator import NpyChunkSink, SimulationDiverged, Simulator
+
+
+def _assert_same(a, b):
+    assert np.array_equal(a.time, b.time)
+    assert sorted(a.signals) == sorted(b.signals)
+    for key in a.signals:
+        assert np.array_equal(a[key], b[key], equal_nan=True), key
+
+
+# -- checkpoint / resume ----------------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["hydraulic", "servo"])
+def test_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(mode):
+    scenario = Scenario(scene="hybrid", road="iso:D:10", configuration="hybrid", actuator_mode=mode)
+    sim = scenario.make_simulator()
+    sim.run(1.0)
+    checkpoint = sim.get_checkpoint()
+    a = sim.run(1.0)
+    fresh = scenario.make_simulator()
+    fresh.set_checkpoint(checkpoint)
+    b = fresh.run(1.0)
+    _assert_same(a, b)
+    assert fresh.controller.controller.safety == sim.controller.controller.safety
+    # Splitting a run changes nothing either.
+    whole = scenario.make_simulator().run(2.0)
+    for key in a.signals:
+        assert np.array_equal(whole[key][1000:], a[key]), key
+
+
+def test_checkpoint_of_another_model_is_refused():
+    sim = Scenario(configuration="passive").make_simulator()
+    checkpoint = sim.get_checkpoint()
+    checkpoint["physics"] = checkpoint["physics"][:-1]
+    with pytest.raises(ValueError, match="different model"):
+        Scenario(configuration="passive").make_simulator().set_checkpoint(checkpoint)
+
+
+# -- determinism --------------------------------------------------------------------------------
+def test_same_scenario_and_seed_give_bit_identical_metrics():
+    scenario = Scenario(scene="hybrid", road="iso:C:3:seed=7", configuration="hybrid", discard=0.5)
+    runs = []
+    for _ in range(2):
+        sim = scenario.make_simulator()
+        rec = sim.run(2.0)
+        runs.append((rec, ride_metrics(rec, sim.rig, scenario.discard)))
+    assert runs[0][1] == runs[1][1]
+    _assert_same(runs[0][0], runs[1][0])
+
+
+# -- divergence -----------------------------------------------------------------------------------
+class _Faulty:
+    """Strut element that misbehaves from ``t_fail`` on: NaN force or negative damping."""
+
+    joint = "strut"
+
+    def __init__(self, t_fail, kind):
+        self.t_fail, self.kind, self.state = t_fail, kind, 0.0
+
+    def prepare(self, t, h, q, qd):
+        if t < self.t_fail:
+            return StepForce(force=0.0, damping=2000.0)
+        if self.kind == "nan":
+            return StepForce(force=math.nan)
+        return StepForce(force=2e6 * qd + 50.0, damping=0.0)  # pumps energy in
+
+    def commit(self, t, h, q, qd):
+        self.state = qd
+
+    def signals(self):
+        return {"v": self.state}
+
+    def get_state(self):
+        return (self.state,)
+
+    def set_state(self, state):
+        (self.state,) = state
+
+
+@pytest.mark.parametrize("kind", ["nan", "pump"])
+def test_divergence_stops_the_run_naming_time_and_keeps_the_partial_recording(rig, kind):
+    sim = Simulator(rig, elements=[_Faulty(0.2, kind)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(SimulationDiverged, match=r"t=0\.2\d* s") as info:
+            sim.run(1.0)
+    exc = info.value
+    assert 0.2 <= exc.time < 0.4
+    assert exc.element
+    rec = exc.recording
+    assert rec is sim.last_recording
+    assert 150 <= rec.time.size <= 400 and rec.time[-1] <= exc.time
+    assert np.all(np.isfinite(rec["body_acc"][: 150]))
+
+
+# -- streaming ------------------------------------------------------------------------------------
+def test_streamed_run_writes_the_same_signals_in_chunks(tmp_path):
+    scenario = Scenario(scene="hybrid", road="iso:C:2", configuration="hybrid", actuator_mode="servo")
+    kept = scenario.make_simulator().run(1.0)
+    sink = NpyChunkSink(tmp_path, chunk_rows=300)
+    streamed = scenario.make_simulator().run(1.0, sink=sink)
+    assert streamed.time.size == 0
+    assert len(sink.files()) == 4 and sink.rows == 1000
+    _assert_same(kept, sink.load())
+
+
+# -- soak and energy balance ------------------------------------------------------------------------
+def test_soak_iso_E_hybrid_has_no_warnings_and_its_energy_balance_closes():
+    """20 s of ISO class E with the hybrid controller (hydraulic actuator).
+
+    Balance: ram work + actuator work (cylinder, parallel support, servo lock) = dissipation
+    (damper, tire, joint damping, constraint softness) + change of stored energy (kinetic,
+    gravity, spring, tire). Tolerance 8 % of the energy dissipated: the powers are sampled at the
+    1 kHz control ticks (2 physics steps) with forces of step k and velocities of step k+1, and
+    the implicit integrator's own numerical dissipation is O(h); measured 4.5 % here (0.8 % on
+    5 s), mostly the rough class E road's tire lift-offs and end-stop contacts. A
+    sign error or a missing term (the damper is 70 % of the dissipation, the rod friction 25 %,
+    the tire 6 %) breaks it by far more.
+    """
+    scenario = Scenario(scene="hybrid", road="iso:E:20", configuration="hybrid")
+    sim = scenario.make_simulator()
+    sim.signal_sources.append(sim.energy_signals)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rec = sim.run(20.0)
+    assert all(w.number == 0 for w in sim.data.warning)
+    for key, values in rec.signals.items():
+        assert np.all(np.isfinite(values)), key
+    t = rec.time
+    stored = rec["E_kin"] + rec["E_grav"] + rec["E_spring"] + rec["E_tire"]
+    work_in = sum(trapezoid(rec[k], t) for k in ("P_ram", "P_cylinder", "P_active", "P_support", "P_servo"))
+    dissipated = sum(trapezoid(rec[k], t) for k in ("D_damper", "D_tire", "D_joints", "D_constraints"))
+    residual = work_in - dissipated - (stored[-1] - stored[0])
+    assert dissipated > 1e3
+    assert abs(residual) < 0.08 * dissipated, (residual, dissipated)
+
+
+# -- bad parameters ---------------------------------------------------------------------------------
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(
+    "make, name",
+    [
+        (lambda: RigParams(chassis_mass=-1.0), "chassis_mass"),
+        (lambda: RigParams(upright_mass=0.0), "upright_mass"),
+        (lambda: RigParams(lower_arm_mass=NAN), "lower_arm_mass"),
+        (lambda: RigParams(damper_tube_mass=-3.0), "damper_tube_mass"),
+        (lambda: RigParams(spring_rate=0.0), "spring_rate"),
+        (lambda: RigParams(tire_stiffness=-2.7e5), "tire_stiffness"),
+        (lambda: RigParams(tire_damping=NAN), "tire_damping"),
+        (lambda: RigParams(tire_radius=0.0), "tire_radius"),
+        (lambda: RigParams(timestep=NAN), "timestep"),
+        (lambda: RigParams(actuator_operating_point=-0.01), "actuator_operating_point"),
+        (lambda: RigParams(actuator_operating_point=0.0859), "actuator_operating_point"),
+        (lambda: RigParams(actuator_operating_point=NAN), "actuator_operating_point"),
+        (lambda: RigParams(strut_support_N=NAN), "strut_support_N"),
+        (lambda: HydraulicParams(A=0.0), "A"),
+        (lambda: HydraulicParams(A=-4.7e-4), "A"),
+        (lambda: HydraulicParams(A=NAN), "A"),
+        (lambda: HydraulicParams(m_r=0.0), "m_r"),
+        (lambda: HydraulicParams(beta=-1.0), "beta"),
+        (lambda: HydraulicParams(stroke=0.0), "stroke"),
+        (lambda: HydraulicParams(T_v=0.0), "T_v"),
+        (lambda: HydraulicParams(p_V=2e5), "p_V"),
+        (lambda: HydraulicParams(p_V=1e5), "p_V"),
+        (lambda: HydraulicParams(p_c0=1e5), "p_c0"),
+        (lambda: HydraulicParams(d_r=NAN), "d_r"),
+        (lambda: DamperDynamicsParams(T_el=0.0), "T_el"),
+        (lambda: DamperDynamicsParams(T_el=-0.01), "T_el"),
+        (lambda: DamperDynamicsParams(T_mech=NAN), "T_mech"),
+        (lambda: SuspensionSettings(actuator_bandwidth_hz=NAN), "actuator_bandwidth_hz"),
+        (lambda: SuspensionSettings(active_force_limit=0.0), "active_force_limit"),
+        (lambda: SuspensionSettings(passive_current=NAN), "passive_current"),
+        (lambda: RigParams(hydraulics=HydraulicParams(stroke=0.03)), "actuator_operating_point"),
+    ],
+)
+def test_bad_parameters_are_rejected_at_load_by_name(make, name):
+    with pytest.raises(ValueError, match=rf"\b{name}\b"):
+        make()
