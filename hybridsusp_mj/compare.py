@@ -50,7 +50,7 @@ __all__ = [
     "comparison_table",
 ]
 
-DEFAULT_ROADS = ("iso:C:20", "iso:D:20", "bump:height=0.05,length=0.5,speed=10")
+DEFAULT_ROADS = ("iso:C:20", "iso:D:20", "bump:height=0.05,length=0.5,speed=10,start=2")
 FREQUENCY_ROAD = "noise:rms=0.002,fmax=25"
 SERIES_SIGNALS = ("road", "body_acc", "tire_force", "wheel_travel", "actuator_pos")
 SERIES_DECIMATE = 5
