@@ -49,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog="Start with 'hybridsusp demo'. Each command has its own --help.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("kinematics", help="transmission ratio, wheel rate, camber over wheel travel")
@@ -158,13 +159,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = Scenario.from_dict({k: v for k, v in options.items() if v is not None})
     if rig:
         scenario = Scenario.from_dict({**asdict(scenario), "rig": {**scenario.rig, **rig}})
-    result = run_scenario(scenario, out_root=args.out)
+    result = run_scenario(scenario, out_root=args.out, progress=_progress_bar(args, scenario.scene))
     if args.json:
         json.dump(result.metrics, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         print(f"results written to {result.folder}")
     return 0
+
+
+def _progress_bar(args: argparse.Namespace, label: str):
+    """A progress bar on stderr when it is a terminal and --quiet is not given, else None."""
+    if args.quiet or not sys.stderr.isatty():
+        return None
+
+    def show(fraction: float) -> None:
+        filled = int(30 * fraction)
+        end = "\n" if fraction >= 1.0 else ""
+        sys.stderr.write(f"\r{label:<12} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f} %{end}")
+        sys.stderr.flush()
+
+    return show
 
 
 def _parse_setting(item: str) -> tuple[str, float | None]:
@@ -221,7 +236,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     results = {}
     for scene in ("hybrid", "passive"):
         scenario = Scenario(scene=scene, road=args.road, duration=args.duration)
-        results[scene] = run_scenario(scenario, out_root=args.out)
+        results[scene] = run_scenario(scenario, out_root=args.out, progress=_progress_bar(args, scene))
     compare = args.out / f"demo-{results['hybrid'].folder.name.split('-', 1)[1]}.png"
     plot_time_histories({k: r.recording for k, r in results.items()}, compare)
     if args.json:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -177,8 +178,36 @@ def write_signals(recording: Recording, folder: Path) -> None:
     np.savez_compressed(folder / "signals.npz", time=recording.time, **recording.signals)
 
 
-def run_scenario(scenario: Scenario, out_root: Path | None = Path("results")) -> RunResult:
-    """Run a scenario; with ``out_root`` also write its result folder."""
+PROGRESS_CHUNKS = 50
+"""A run is simulated in this many pieces so that progress can be reported (splitting a run
+does not change its trajectory)."""
+
+
+def _simulate(sim: Simulator, duration: float, progress: Callable[[float], None] | None) -> Recording:
+    if progress is None:
+        return sim.run(duration)
+    n_steps = int(round(duration / sim.timestep))
+    bounds = np.linspace(0, n_steps, PROGRESS_CHUNKS + 1).round().astype(int)
+    bounds = bounds - bounds % sim.control_every
+    bounds[-1] = n_steps
+    pieces = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b > a:
+            pieces.append(sim.run((b - a) * sim.timestep))
+        progress(b / n_steps)
+    return Recording(
+        time=np.concatenate([p.time for p in pieces]),
+        signals={k: np.concatenate([p.signals[k] for p in pieces]) for k in pieces[0].signals},
+    )
+
+
+def run_scenario(
+    scenario: Scenario,
+    out_root: Path | None = Path("results"),
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Run a scenario; with ``out_root`` also write its result folder. ``progress`` is called
+    with the fraction done (0..1) as the run advances."""
     sim = scenario.make_simulator()
     folder = None
     if out_root is not None:
@@ -192,7 +221,7 @@ def run_scenario(scenario: Scenario, out_root: Path | None = Path("results")) ->
         partial = folder.with_name(name + ".partial")
         partial.mkdir(parents=True)
         (partial / "scenario.json").write_text(json.dumps(asdict(scenario), indent=1))
-    recording = sim.run(scenario.run_duration())
+    recording = _simulate(sim, scenario.run_duration(), progress)
     metrics = ride_metrics(recording, sim.rig, scenario.discard)
     if folder is not None:
         write_signals(recording, partial)
