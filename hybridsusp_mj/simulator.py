@@ -264,7 +264,7 @@ class Simulator:
         sources (what a controller reads)."""
         s = self._sensordata
         i0, i1, i2, i3, i4, i5, i6 = self._adr
-        out = {
+        return {
             "body_acc": s.item(i0) - GRAVITY,
             "wheel_acc": s.item(i1) - GRAVITY,
             "wheel_travel": s.item(i2) - self.rig.design_wheel_height,
@@ -274,19 +274,14 @@ class Simulator:
             "tire_force": s.item(i6),
             "road": self._qpos.item(self._ram_qpos),
         }
-        return out
 
     def measurements(self) -> dict[str, float]:
         """What the real rig measures, in SI units (accelerations without gravity), plus the
         signals of the signal sources."""
-        out = dict(self.sensor_measurements())
+        out = self.sensor_measurements()
         for source in self.signal_sources:
             out.update(source())
         return out
-
-    @property
-    def _design_wheel_z(self) -> float:
-        return self.rig.design_wheel_height
 
     # -- energy --------------------------------------------------------------------------------
     def _energy_setup(self) -> None:
