@@ -12,7 +12,10 @@ from dataclasses import dataclass
 
 from hybridsusp_mj.control import Commands, Measurements, RigDescription
 
-__all__ = ["Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook"]
+__all__ = [
+    "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
+    "ActiveLQR",
+]
 
 
 class _Base:
@@ -127,3 +130,47 @@ class ActiveSkyhook(_Base):
     def update(self, t: float, y: Measurements) -> Commands:
         i = self.rig.transmission_ratio
         return Commands(active_force=-(self.c_sky * y.body_vel + self.c_ground * y.wheel_vel) / i)
+
+
+@dataclass
+class ActiveLQR(_Base):
+    """Fully active reference: LQR on the linear quarter car with the ideal parallel force.
+
+    States ``x = [z_s - z_u, v_s, z_u - z_r, v_u]`` (suspension stroke, body velocity, tire
+    deflection, wheel velocity); cost ``integral(a_s^2 + q_defl (z_s - z_u)^2 + q_tire (k_t
+    (z_u - z_r))^2 / F_static^2 ... )`` written as weights on body acceleration, stroke and
+    dynamic tire force (the usual comfort/safety trade-off). The road velocity is the unknown
+    disturbance. The states come from measurements: stroke = -wheel travel, velocities from the
+    estimator, tire deflection change from the dynamic wheel load ``m_s a_s + m_u a_u``.
+    """
+
+    q_deflection: float = 2.0e3
+    """Weight on suspension stroke ((m/s^2)^2 per m^2)."""
+    q_tire: float = 2.0
+    """Weight on dynamic tire force relative to the static wheel load ((m/s^2)^2 per unit)."""
+
+    def reset(self, rig: RigDescription) -> None:
+        import numpy as np
+        from scipy.linalg import solve_continuous_are
+
+        super().reset(rig)
+        ms, mu, k, kt = rig.sprung_mass, rig.unsprung_mass, rig.wheel_rate, rig.tire_stiffness
+        a = np.array([[0, 1, 0, -1], [-k / ms, 0, 0, 0], [0, 0, 0, 1], [k / mu, 0, -kt / mu, 0]])
+        b = np.array([[0], [1 / ms], [0], [-1 / mu]])
+        # Body acceleration a_s = C x + D u; the other outputs are weighted states.
+        c = np.array([[-k / ms, 0, 0, 0]])
+        d = np.array([[1 / ms]])
+        w_tire = self.q_tire * (kt / rig.static_wheel_load) ** 2
+        q = c.T @ c + np.diag([self.q_deflection, 0.0, w_tire, 0.0])
+        r = d.T @ d
+        n = c.T @ d
+        p = solve_continuous_are(a, b, q, r, s=n)
+        self.gain = np.linalg.solve(r, b.T @ p + n.T)[0]
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        r = self.rig
+        # Dynamic wheel load m_s a_s + m_u a_u compresses the tire: z_u - z_r falls by it / k_t.
+        tire_deflection = -(r.sprung_mass * y.body_acc + r.unsprung_mass * y.wheel_acc) / r.tire_stiffness
+        x = (-y.wheel_travel, y.body_vel, tire_deflection, y.wheel_vel)
+        force_at_wheel = -sum(g * xi for g, xi in zip(self.gain, x))
+        return Commands(active_force=force_at_wheel / r.transmission_ratio)

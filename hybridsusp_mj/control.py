@@ -108,6 +108,7 @@ BUILTIN = {
     "hybrid-skyhook": "hybridsusp_mj.controllers.builtin:HybridSkyhook",
     "actuator-skyhook": "hybridsusp_mj.controllers.builtin:ActuatorSkyhook",
     "active-skyhook": "hybridsusp_mj.controllers.builtin:ActiveSkyhook",
+    "active-lqr": "hybridsusp_mj.controllers.builtin:ActiveLQR",
 }
 """Built-in controllers by name, as lazy ``module:Class`` strings."""
 
