@@ -92,6 +92,9 @@ class HybridSkyhook(ActuatorSkyhook):
 
     c_sky_damper: float = 2500.0
     c_ground: float = 2500.0
+    """Groundhook damping of the wheel in the safety mode (N s/m at the wheel)."""
+    c_ground_comfort: float = 0.0
+    """Groundhook damping kept in the comfort mode, against wheel hop (N s/m at the wheel)."""
     travel_threshold: float = 0.6
     """Share of the travel to the stops where the shift to safety begins."""
     load_threshold: float = 0.5
@@ -115,7 +118,8 @@ class HybridSkyhook(ActuatorSkyhook):
         release = r.control_period / 0.5
         self.safety = target if target > self.safety else self.safety + (target - self.safety) * release
         w = self.safety
-        force = self._damper_force((1 - w) * self.c_sky_damper, w * self.c_ground, y)
+        ground = self.c_ground_comfort + w * (self.c_ground - self.c_ground_comfort)
+        force = self._damper_force((1 - w) * self.c_sky_damper, ground, y)
         return Commands(actuator_reference=self.actuator_reference(y, 1.0 - w), damper_force=force)
 
 

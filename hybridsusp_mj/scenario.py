@@ -22,7 +22,7 @@ from hybridsusp_mj.configurations import Suspension, SuspensionSettings
 from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
 from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
-from hybridsusp_mj.simulator import Recording, Simulator
+from hybridsusp_mj.simulator import Recording, SimulationDiverged, Simulator
 
 __all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals"]
 
@@ -183,22 +183,35 @@ PROGRESS_CHUNKS = 50
 does not change its trajectory)."""
 
 
-def _simulate(sim: Simulator, duration: float, progress: Callable[[float], None] | None) -> Recording:
-    if progress is None:
-        return sim.run(duration)
-    n_steps = int(round(duration / sim.timestep))
-    bounds = np.linspace(0, n_steps, PROGRESS_CHUNKS + 1).round().astype(int)
-    bounds = bounds - bounds % sim.control_every
-    bounds[-1] = n_steps
-    pieces = []
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        if b > a:
-            pieces.append(sim.run((b - a) * sim.timestep))
-        progress(b / n_steps)
+def _concatenate(pieces: list[Recording]) -> Recording:
+    pieces = [p for p in pieces if p is not None and p.time.size]
+    if not pieces:
+        return Recording(time=np.empty(0), signals={})
     return Recording(
         time=np.concatenate([p.time for p in pieces]),
         signals={k: np.concatenate([p.signals[k] for p in pieces]) for k in pieces[0].signals},
     )
+
+
+def _simulate(sim: Simulator, duration: float, progress: Callable[[float], None] | None) -> Recording:
+    """Run ``duration`` s in pieces (for progress); on divergence the exception's recording holds
+    everything recorded so far."""
+    n_steps = int(round(duration / sim.timestep))
+    chunks = PROGRESS_CHUNKS if progress is not None else 1
+    bounds = np.linspace(0, n_steps, chunks + 1).round().astype(int)
+    bounds = bounds - bounds % sim.control_every
+    bounds[-1] = n_steps
+    pieces: list[Recording] = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b > a:
+            try:
+                pieces.append(sim.run((b - a) * sim.timestep))
+            except SimulationDiverged as exc:
+                exc.recording = _concatenate([*pieces, exc.recording])
+                raise
+        if progress is not None:
+            progress(b / n_steps)
+    return _concatenate(pieces)
 
 
 def run_scenario(
@@ -221,7 +234,16 @@ def run_scenario(
         partial = folder.with_name(name + ".partial")
         partial.mkdir(parents=True)
         (partial / "scenario.json").write_text(json.dumps(asdict(scenario), indent=1))
-    recording = _simulate(sim, scenario.run_duration(), progress)
+    try:
+        recording = _simulate(sim, scenario.run_duration(), progress)
+    except SimulationDiverged as exc:
+        if folder is not None:
+            # Keep what was computed, clearly marked: the folder stays NAME.partial.
+            if exc.recording is not None and exc.recording.time.size:
+                write_signals(exc.recording, partial)
+            (partial / "DIVERGED.txt").write_text(f"{exc}\n")
+            exc.args = (f"{exc} (partial results in {partial})",)
+        raise
     metrics = ride_metrics(recording, sim.rig, scenario.discard)
     if folder is not None:
         write_signals(recording, partial)

@@ -75,6 +75,7 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
         "k_comp": (0.0, 1.0),
         "c_sky_damper": (0.0, 6000.0),
         "c_ground": (0.0, 5000.0),
+        "c_ground_comfort": (0.0, 5000.0),
         "travel_threshold": (0.3, 0.95),
         "load_threshold": (0.2, 0.9),
     },

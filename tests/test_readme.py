@@ -27,3 +27,31 @@ def test_progress_reporting_leaves_the_trajectory_unchanged():
     assert with_progress.metrics == plain.metrics
     assert (with_progress.recording["body_acc"] == plain.recording["body_acc"]).all()
     assert fractions[-1] == 1.0 and fractions == sorted(fractions)
+
+
+def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch):
+    """A state that turns NaN mid-run stops it; the folder stays NAME.partial with the signals
+    recorded so far and the reason, and the error names the folder."""
+    import math
+
+    import pytest
+
+    from hybridsusp_mj.simulator import SimulationDiverged, Simulator
+
+    original = Simulator.step
+
+    def step_then_break(self):
+        original(self)
+        if self.step_count == 1200:
+            self.data.qvel[0] = math.nan
+
+    monkeypatch.setattr(Simulator, "step", step_then_break)
+    scenario = Scenario(scene="passive", road="iso:C:20", duration=1.0)
+    with pytest.raises(SimulationDiverged, match="partial results in") as info:
+        run_scenario(scenario, out_root=tmp_path / "out", progress=lambda f: None)
+    (folder,) = (tmp_path / "out").iterdir()
+    assert folder.name.endswith(".partial")
+    assert "heave" in (folder / "DIVERGED.txt").read_text()
+    rows = (folder / "signals.csv").read_text().splitlines()
+    assert 500 <= len(rows) - 1 <= 601, "the 0.6 s before the failure are kept"
+    assert info.value.recording.time[-1] == pytest.approx(0.6, abs=2e-3)
