@@ -15,10 +15,21 @@ The series actuator runs either as the seed's nonlinear hydraulics with its posi
 (``actuator_mode="hydraulic"``) or as the seed's closed-loop model eq. 14-15 imposed on the joint
 (``"servo"``, cheap for long runs).
 
-Velocity estimator (what controllers get as ``body_vel`` and ``wheel_vel``): each accelerometer
-is integrated through a first-order high-pass at 0.2 Hz (a leaky integrator), as a rig without
-absolute velocity sensors would; ``true_states=True`` hands the controller MuJoCo's velocities
-instead.
+Velocity estimator (what controllers get as ``body_vel`` and ``wheel_vel``,
+``SuspensionSettings.estimator``): ``"kalman"`` (default) is the steady-state Kalman filter of
+:mod:`hybridsusp_mj.estimation` on the linear quarter car, fed with the body and wheel
+accelerometers, the wheel travel and the known inputs (the fully active force as applied, the
+measured series-actuator displacement); ``"integrator"`` integrates each accelerometer through
+a first-order high-pass at 0.2 Hz (a leaky integrator). Both are what a rig without absolute
+velocity sensors can do; ``true_states=True`` hands the controller MuJoCo's velocities instead.
+
+Sensor noise (``SuspensionSettings.sensor_noise``): white Gaussian noise with the given standard
+deviations (SI units) is added, at every control tick, to the measured signals ``body_acc``,
+``wheel_acc``, ``wheel_travel``, ``strut_vel``, ``actuator_pos`` and ``cylinder_pressure`` before
+anything on the control side sees them: the controller, the estimator, the damper's inverse map
+and the actuator's position controller. The noise comes from
+``numpy.random.Generator(PCG64(noise_seed))``, drawn in that fixed signal order, so runs are
+reproducible and checkpoints carry the generator state. The recorded signals stay noise-free.
 """
 
 from __future__ import annotations
@@ -27,9 +38,12 @@ import copy
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from hybridsusp_mj.actuator_control import ActuatorControlParams, ActuatorPositionController
 from hybridsusp_mj.control import Commands, Controller, Measurements, RigDescription, load_controller
 from hybridsusp_mj.damper import ContinuouslyVariableDamper, DamperMapParams, ParametricDamperMap
+from hybridsusp_mj.estimation import DEFAULT_DAMPING, KalmanEstimator
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicCylinder
 from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
 from hybridsusp_mj.rig import Rig
@@ -46,6 +60,12 @@ CONFIGURATIONS = {
 """Configuration name -> its default controller."""
 
 ESTIMATOR_CUTOFF_HZ = 0.2
+"""Corner frequency of the leaky-integrator velocity estimator (``estimator="integrator"``)."""
+
+ESTIMATORS = ("kalman", "integrator")
+
+NOISY_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "strut_vel", "actuator_pos", "cylinder_pressure")
+"""Measured signals that ``SuspensionSettings.sensor_noise`` may perturb, in drawing order."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +84,17 @@ class SuspensionSettings:
     active_force_limit: float = 4000.0
     """Fully active force limit at the strut (N), assumption."""
     true_states: bool = False
+    """Hand the controller MuJoCo's true body and wheel velocities instead of estimates."""
+    estimator: str = "kalman"
+    """Velocity estimator: "kalman" (:mod:`hybridsusp_mj.estimation`) or "integrator" (0.2 Hz
+    leaky integration of the accelerometers)."""
+    estimator_damping: float = DEFAULT_DAMPING
+    """Linear damping at the wheel (N s/m) of the Kalman filter's model."""
+    sensor_noise: dict[str, float] | None = None
+    """Standard deviations (SI units: m/s^2, m/s^2, m, m/s, m, Pa) of white noise added to the
+    measured signals of :data:`NOISY_SIGNALS`; None or missing keys: noise-free."""
+    noise_seed: int = 0
+    """Seed of the sensor-noise generator."""
 
     def __post_init__(self) -> None:
         if self.configuration not in CONFIGURATIONS:
@@ -80,6 +111,27 @@ class SuspensionSettings:
             raise ValueError(f"active_bandwidth_hz must be >= 20 Hz, got {self.active_bandwidth_hz}")
         if not (self.active_force_limit > 0 and math.isfinite(self.active_force_limit)):
             raise ValueError(f"active_force_limit must be > 0 N, got {self.active_force_limit}")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
+        if not (isinstance(self.estimator_damping, (int, float)) and math.isfinite(self.estimator_damping)
+                and self.estimator_damping >= 0):
+            raise ValueError(f"estimator_damping must be a finite number >= 0 N s/m, got {self.estimator_damping!r}")
+        if not isinstance(self.true_states, bool):
+            raise ValueError(f"true_states must be True or False, got {self.true_states!r}")
+        if self.sensor_noise is not None:
+            if not isinstance(self.sensor_noise, dict):
+                raise ValueError(f"sensor_noise must be a dict of standard deviations, got {self.sensor_noise!r}")
+            for key, sigma in self.sensor_noise.items():
+                if key not in NOISY_SIGNALS:
+                    raise ValueError(
+                        f"sensor_noise: unknown signal {key!r}; one of {', '.join(NOISY_SIGNALS)}"
+                    )
+                if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not (
+                    math.isfinite(sigma) and sigma >= 0
+                ):
+                    raise ValueError(f"sensor_noise[{key!r}] must be a finite standard deviation >= 0, got {sigma!r}")
+        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, (int, np.integer)) or self.noise_seed < 0:
+            raise ValueError(f"noise_seed must be an integer >= 0, got {self.noise_seed!r}")
 
     @property
     def damper_controlled(self) -> bool:
@@ -132,6 +184,15 @@ class Suspension:
         self.description = self._describe()
         self.controller.reset(self.description)
         self._est = [0.0, 0.0]
+        self.estimator: KalmanEstimator | None = None
+        if settings.estimator == "kalman":
+            self.estimator = KalmanEstimator(
+                self.description, damping=settings.estimator_damping, sensor_noise=settings.sensor_noise
+            )
+        noise = settings.sensor_noise or {}
+        self._noise = [(k, float(noise[k])) for k in NOISY_SIGNALS if noise.get(k, 0.0) > 0]
+        self._noise_sigma = np.array([sigma for _, sigma in self._noise])
+        self._rng = np.random.Generator(np.random.PCG64(settings.noise_seed))
         self._a_est = math.exp(-2 * math.pi * ESTIMATOR_CUTOFF_HZ * control_period)
         self._active = 0.0
         self._a_active = math.exp(-2 * math.pi * settings.active_bandwidth_hz * control_period)
@@ -170,13 +231,26 @@ class Suspension:
     # -- one control tick --------------------------------------------------------------------
     def _measure(self, sim) -> Measurements:
         y = sim.sensor_measurements() if hasattr(sim, "sensor_measurements") else sim.measurements()
+        y["cylinder_pressure"] = (
+            self.cylinder.get_state()[0] if self.cylinder else self.rig.static.cylinder_pressure
+        )
+        if self._noise:
+            draws = self._rng.standard_normal(len(self._noise)) * self._noise_sigma
+            for (key, _), e in zip(self._noise, draws.tolist()):
+                y[key] = y[key] + e
         a = self._a_est
         dt = self.control_period
         self._est[0] = a * self._est[0] + dt * y["body_acc"]
         self._est[1] = a * self._est[1] + dt * y["wheel_acc"]
+        if self.estimator is not None:
+            x0 = self.rig.params.actuator_operating_point
+            u = (self._active, y["actuator_pos"] - x0 if self.settings.actuator_controlled else 0.0)
+            self.estimator.update((y["body_acc"], y["wheel_acc"], y["wheel_travel"]), u)
         if self.settings.true_states:
             body_vel = float(sim.sensor("body_vel")[2])
             wheel_vel = float(sim.sensor("wheel_vel")[2])
+        elif self.estimator is not None:
+            body_vel, wheel_vel = self.estimator.body_vel, self.estimator.wheel_vel
         else:
             body_vel, wheel_vel = self._est
         damper = self.damper.get_state()  # (i_c, i_r, F_d, v, ...): no map evaluation
@@ -186,11 +260,26 @@ class Suspension:
             wheel_travel=y["wheel_travel"],
             strut_vel=y["strut_vel"],
             actuator_pos=y["actuator_pos"],
-            cylinder_pressure=self.cylinder.get_state()[0] if self.cylinder else self.rig.static.cylinder_pressure,
+            cylinder_pressure=y["cylinder_pressure"],
             damper_currents=(damper[0], damper[1]),
             body_vel=body_vel,
             wheel_vel=wheel_vel,
         )
+
+    def estimates(self) -> dict[str, float]:
+        """The velocity estimator's current estimates (SI units): body and wheel velocity from
+        the selected estimator; with the Kalman filter also the suspension stroke
+        ``z_s - z_u``, the dynamic tire deflection ``z_u - z_r`` and the dynamic wheel load."""
+        if self.estimator is None:
+            return {"body_vel": self._est[0], "wheel_vel": self._est[1]}
+        e = self.estimator
+        return {
+            "body_vel": e.body_vel,
+            "wheel_vel": e.wheel_vel,
+            "deflection": e.deflection,
+            "tire_deflection": e.tire_deflection,
+            "dynamic_tire_force": e.dynamic_tire_force,
+        }
 
     def __call__(self, t: float, sim) -> None:
         y = self._measure(sim)
@@ -252,6 +341,8 @@ class Suspension:
         state = {
             "damper": self.damper.get_state(),
             "estimator": tuple(self._est),
+            "kalman": self.estimator.get_state() if self.estimator is not None else None,
+            "noise_rng": copy.deepcopy(self._rng.bit_generator.state),
             "active": self._active,
             "x_ref": self._x_ref,
         }
@@ -276,6 +367,12 @@ class Suspension:
         """Restore :meth:`get_state` (suspension built the same way: configuration, controller)."""
         self.damper.set_state(state["damper"])
         self._est = [float(v) for v in state["estimator"]]
+        if (state.get("kalman") is not None) != (self.estimator is not None):
+            raise ValueError("suspension state is from a different velocity estimator")
+        if self.estimator is not None:
+            self.estimator.set_state(state["kalman"])
+        if "noise_rng" in state:
+            self._rng.bit_generator.state = copy.deepcopy(state["noise_rng"])
         self._active = float(state["active"])
         self._x_ref = float(state["x_ref"])
         self._u = float(state.get("u", 0.0))

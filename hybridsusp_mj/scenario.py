@@ -59,6 +59,11 @@ class Scenario:
     controller_params: dict[str, Any] = field(default_factory=dict)
     """Keyword parameters of the controller (its dataclass fields)."""
     actuator_mode: str = "hydraulic"
+    estimator: str = "kalman"
+    """Velocity estimator the controller sees: "kalman" or "integrator" (see estimation.py)."""
+    sensor_noise: dict[str, float] = field(default_factory=dict)
+    """Standard deviation (SI units) of the noise on each measured signal the controller reads."""
+    noise_seed: int = 0
     control_period: float = 0.001
     discard: float = 1.0
     """Initial transient (s) left out of the metrics."""
@@ -94,7 +99,8 @@ class Scenario:
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
         expected = {"scene": str, "road": str, "configuration": str, "controller": str, "actuator_mode": str,
-                    "rig": dict, "controller_params": dict}
+                    "rig": dict, "controller_params": dict, "estimator": str, "sensor_noise": dict,
+                    "noise_seed": int}
         for key, value in data.items():
             if value is None and key in ("configuration", "controller", "duration"):
                 continue
@@ -116,7 +122,11 @@ class Scenario:
     def make_simulator(self) -> Simulator:
         rig = self.make_rig()
         settings = SuspensionSettings(
-            configuration=self.configuration or scene_configuration(rig), actuator_mode=self.actuator_mode
+            configuration=self.configuration or scene_configuration(rig),
+            actuator_mode=self.actuator_mode,
+            estimator=self.estimator,
+            sensor_noise=self.sensor_noise or None,
+            noise_seed=self.noise_seed,
         )
         suspension = Suspension(
             rig,

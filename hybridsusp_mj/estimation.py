@@ -1,0 +1,269 @@
+"""State estimation for the quarter-car rig: a steady-state discrete Kalman filter.
+
+Model (linear quarter car about the static equilibrium, all quantities at the wheel)::
+
+    x = [z_s - z_u, v_s, z_u - z_r, v_u, f_s, f_u]   suspension stroke, body velocity, dynamic
+                                                     tire deflection, wheel velocity, unmodelled
+                                                     forces on body and wheel
+    m_s v_s' = -k (z_s - z_u) - c (v_s - v_u) + F_u + f_s
+    m_u v_u' = +k (z_s - z_u) + c (v_s - v_u) - k_t (z_u - z_r) - F_u + f_u
+    (z_u - z_r)' = v_u - w                       w = road velocity, white process noise
+    f' = -f / tau + white noise                  (f_s and f_u alike)
+
+``k`` is the wheel rate, ``k_t`` the tire stiffness, ``m_s``/``m_u`` the sprung/unsprung mass
+(all from :class:`~hybridsusp_mj.control.RigDescription`), ``c`` a linear damping estimate at the
+wheel. The known inputs ``u = [F_a, x_r - x_r0]`` enter through the force at the wheel
+``F_u = i F_a + (k / i) (x_r - x_r0)``: the ideal parallel force of the fully active
+configuration ``F_a`` (strut, > 0 extends) acts on the body as ``i F_a``; extending the series
+actuator by ``dx`` compresses the primary spring (rate ``k / i^2`` at the strut) and lifts the
+body by ``i (k / i^2) dx``.
+
+Why the two force states: the accelerations are measured, and in the plain 4-state model they
+would be static functions of the state whose model error (the nonlinear, controlled damper, the
+actuator rod friction, the slack coil, tire lift-off, the wheel's effective mass) the filter
+cannot tell from a state error; the first-order Gauss-Markov forces ``f_s``, ``f_u``
+(time constant ``tau = 0.1 s``) absorb it, so the filter integrates what the accelerometers say
+and uses the model (tire deflection driven by a white road velocity, stroke measured) to hold
+the velocities' low-frequency content. Measured on iso:C:20 (passive rig, 8 s): with the plain
+4-state model the velocity errors were 3-6 times *larger* than the leaky integrator's; with the
+force states they are 37x (body) and 3x (wheel) smaller (tests/test_estimation.py).
+
+Measurements ``y = [a_s, a_u, wheel_travel]`` (accelerations without g, wheel travel positive in
+bump, so ``wheel_travel = -(z_s - z_u)``); the accelerations are the model's own right-hand
+sides, ``y = C x + D u + noise``.
+
+Discretisation: exact zero-order hold at the control period (``A_d = expm(A T)``, ``B_d`` from the
+augmented matrix exponential), discrete process noise by Van Loan's method.
+
+Process noise: the road velocity of an ISO 8608 road is white: the spatial slope PSD
+``(2 pi n)^2 G_d(n) = (2 pi n0)^2 G_d(n0)`` is flat for waviness 2, so at speed ``V`` the road
+velocity has the two-sided intensity ``q_w = 2 pi^2 n0^2 G_d(n0) V``. Class C (geometric mean
+``G_d(n0) = 256e-6 m^3``, ``n0 = 0.1`` cycles/m) at 20 m/s gives ``q_w = 1.01e-3 m^2/s``
+(:data:`ROAD_VELOCITY_INTENSITY_C20`). The unmodelled forces are driven by white noise of
+intensity ``force_noise_intensity`` (N^2/s, :data:`DEFAULT_FORCE_NOISE`).
+
+Measurement noise: the sensor standard deviations ``R = diag(sigma^2)``;
+:data:`NOMINAL_SENSOR_NOISE` when a rig's sensors are noise-free (the filter needs ``R > 0``).
+
+The gain is the steady-state Kalman gain ``K = P C^T (C P C^T + R)^-1`` with ``P`` the a-priori
+covariance from ``scipy.linalg.solve_discrete_are`` (computed once per filter). Each tick::
+
+    x_pred = A_d x + B_d u_prev          (u_prev: the input that acted over the last period)
+    x      = x_pred + K (y - C x_pred - D u)
+
+Default linear damping (:data:`DEFAULT_DAMPING`, 4.3 kN s/m at the wheel): the passive damper at
+0.6 A linearised as the mean of its rebound and compression slopes at small speed
+(:func:`hybridsusp_mj.compare.passive_linearisation`: 4284 N s/m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from hybridsusp_mj.control import RigDescription
+
+__all__ = [
+    "DEFAULT_DAMPING",
+    "ROAD_VELOCITY_INTENSITY_C20",
+    "NOMINAL_SENSOR_NOISE",
+    "road_velocity_intensity",
+    "QuarterCarModel",
+    "KalmanEstimator",
+]
+
+DEFAULT_DAMPING = 4300.0
+"""Linear damping at the wheel (N s/m): passive CVD at 0.6 A, mean of its small-speed slopes
+times i^2 (4284 N s/m, :func:`hybridsusp_mj.compare.passive_linearisation`)."""
+
+ISO_N0 = 0.1
+"""ISO 8608 reference spatial frequency (cycles/m)."""
+
+
+def road_velocity_intensity(gd_n0: float = 256e-6, speed: float = 20.0) -> float:
+    """Two-sided intensity (m^2/s) of the white road velocity of an ISO 8608 road with
+    ``G_d(n0) = gd_n0`` (m^3, waviness 2) driven at ``speed`` (m/s): ``2 pi^2 n0^2 G_d(n0) V``."""
+    return 2.0 * math.pi**2 * ISO_N0**2 * gd_n0 * speed
+
+
+ROAD_VELOCITY_INTENSITY_C20 = road_velocity_intensity(256e-6, 20.0)
+"""Class C (G_d(n0) = 256e-6 m^3) at 20 m/s: 1.01e-3 m^2/s."""
+
+NOMINAL_SENSOR_NOISE = {"body_acc": 0.02, "wheel_acc": 0.2, "wheel_travel": 2e-4}
+"""Standard deviations (SI) the filter assumes for noise-free sensors: a good MEMS body
+accelerometer (0.02 m/s^2), a wheel accelerometer in a harsher place (0.2 m/s^2), a travel
+potentiometer (0.2 mm)."""
+
+DEFAULT_FORCE_NOISE = 1.0e6
+"""Intensity (N^2/s) of the white noise driving the unmodelled forces ``f_s``, ``f_u`` (stationary
+std ``sqrt(q tau / 2)`` = 224 N at tau = 0.1 s). Chosen from a sweep on iso:C:20 8 s (RMS velocity
+errors, body / wheel, m/s): passive 1e5: 0.00055 / 0.028, 1e6: 0.00066 / 0.0071, 1e7: 0.0012 /
+0.0059; hybrid 1e5: 0.0028 / 0.064, 1e6: 0.0028 / 0.010, 1e7: 0.0027 / 0.0096 (leaky
+integrator: passive 0.024 / 0.022, hybrid 0.018 / 0.023)."""
+
+DEFAULT_FORCE_TIME_CONSTANT = 0.1
+"""Correlation time (s) of the unmodelled forces (Gauss-Markov; a pure random walk makes the
+Riccati equation marginal)."""
+
+
+@dataclass(frozen=True)
+class QuarterCarModel:
+    """Continuous linear quarter car ``x' = A x + B u + G w``, ``y = C x + D u`` (module docstring)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    G: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    @classmethod
+    def from_rig(
+        cls, rig: RigDescription, damping: float = DEFAULT_DAMPING, force_time_constant: float = DEFAULT_FORCE_TIME_CONSTANT
+    ) -> "QuarterCarModel":
+        ms, mu = rig.sprung_mass, rig.unsprung_mass
+        k, kt, c, i = rig.wheel_rate, rig.tire_stiffness, damping, rig.transmission_ratio
+        a = np.array([
+            [0.0, 1.0, 0.0, -1.0],
+            [-k / ms, -c / ms, 0.0, c / ms],
+            [0.0, 0.0, 0.0, 1.0],
+            [k / mu, c / mu, -kt / mu, -c / mu],
+        ])
+        a = np.pad(a, ((0, 2), (0, 2)))
+        a[1, 4] = 1.0 / ms  # unmodelled force on the body
+        a[3, 5] = 1.0 / mu  # unmodelled force on the wheel
+        a[4, 4] = a[5, 5] = -1.0 / force_time_constant
+        f = np.array([i, k / i])  # force at the wheel per unit of [F_a, x_r - x_r0]
+        b = np.array([np.zeros(2), f / ms, np.zeros(2), -f / mu, np.zeros(2), np.zeros(2)])
+        # Process noise inputs: road velocity, then the rates of the two unmodelled forces.
+        g = np.zeros((6, 3))
+        g[2, 0] = -1.0
+        g[4, 1] = 1.0
+        g[5, 2] = 1.0
+        cm = np.array([a[1], a[3], [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+        d = np.array([b[1], b[3], np.zeros(2)])
+        return cls(a, b, g, cm, d)
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, gqg: np.ndarray, dt: float):
+    """Exact ZOH ``(A_d, B_d)`` and Van Loan's discrete process noise ``Q_d``."""
+    n, m = b.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a
+    aug[:n, n:] = b
+    e = expm(aug * dt)
+    ad, bd = e[:n, :n], e[:n, n:]
+    van = np.zeros((2 * n, 2 * n))
+    van[:n, :n] = -a
+    van[:n, n:] = gqg
+    van[n:, n:] = a.T
+    ev = expm(van * dt)
+    qd = ev[n:, n:].T @ ev[:n, n:]
+    return ad, bd, 0.5 * (qd + qd.T)
+
+
+class KalmanEstimator:
+    """Steady-state discrete Kalman filter of the quarter car (module docstring).
+
+    ``update(y, u)`` with ``y = (body_acc, wheel_acc, wheel_travel)`` and
+    ``u = (F_a, x_r - x_r0)`` (the inputs acting now) returns the a-posteriori state; the
+    properties give the estimates in the rig's terms. ``sensor_noise`` (std devs by signal name)
+    raises the assumed measurement noise above :data:`NOMINAL_SENSOR_NOISE`. ``K``, ``P``
+    (a-priori covariance), ``Ad``, ``Bd``, ``Qd``, ``R`` are kept as attributes.
+    """
+
+    def __init__(
+        self,
+        rig: RigDescription,
+        dt: float | None = None,
+        damping: float = DEFAULT_DAMPING,
+        road_intensity: float = ROAD_VELOCITY_INTENSITY_C20,
+        force_noise_intensity: float = DEFAULT_FORCE_NOISE,
+        wheel_force_noise_intensity: float | None = None,
+        force_time_constant: float = DEFAULT_FORCE_TIME_CONSTANT,
+        sensor_noise: dict[str, float] | None = None,
+    ) -> None:
+        dt = rig.control_period if dt is None else dt
+        for name, value, positive in (
+            ("dt", dt, True), ("damping", damping, False), ("road_intensity", road_intensity, True),
+            ("force_noise_intensity", force_noise_intensity, True),
+            ("force_time_constant", force_time_constant, True),
+        ):
+            if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+                raise ValueError(f"Kalman estimator {name} must be a finite number {'>' if positive else '>='} 0, got {value!r}")
+        self.rig = rig
+        self.dt = dt
+        self.model = QuarterCarModel.from_rig(rig, damping, force_time_constant)
+        self.n = self.model.A.shape[0]
+        noise = dict(NOMINAL_SENSOR_NOISE)
+        for key, sigma in (sensor_noise or {}).items():
+            if key in noise and sigma > 0:
+                noise[key] = max(float(sigma), noise[key])
+        self.sensor_sigma = noise
+        mdl = self.model
+        qu = force_noise_intensity if wheel_force_noise_intensity is None else wheel_force_noise_intensity
+        qc = np.diag([road_intensity, force_noise_intensity, qu])
+        self.Ad, self.Bd, self.Qd = _zoh(mdl.A, mdl.B, mdl.G @ qc @ mdl.G.T, dt)
+        self.R = np.diag([noise["body_acc"] ** 2, noise["wheel_acc"] ** 2, noise["wheel_travel"] ** 2])
+        c = mdl.C
+        p = solve_discrete_are(self.Ad.T, c.T, self.Qd, self.R)
+        self.P = p
+        self.K = p @ c.T @ np.linalg.inv(c @ p @ c.T + self.R)
+        ikc = np.eye(self.n) - self.K @ c
+        # x_k = (I - K C) A_d x + (I - K C) B_d u_prev + K y - K D u: one matrix product a tick.
+        self._F = np.hstack([ikc @ self.Ad, ikc @ self.Bd, self.K, -self.K @ mdl.D])
+        self.reset()
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.x = np.zeros(self.n)
+        self._u_prev = np.zeros(2)
+
+    def get_state(self) -> tuple[float, ...]:
+        """The state estimate and the last input (floats), for checkpoints."""
+        return tuple(self.x.tolist()) + tuple(self._u_prev.tolist())
+
+    def set_state(self, state) -> None:
+        state = [float(v) for v in state]
+        if len(state) != self.n + 2:
+            raise ValueError(f"Kalman estimator state has {self.n + 2} values, got {len(state)}")
+        self.x = np.array(state[: self.n])
+        self._u_prev = np.array(state[self.n :])
+
+    # -- filter ------------------------------------------------------------------------------
+    @property
+    def error_dynamics(self) -> np.ndarray:
+        """``(I - K C) A_d``: the a-posteriori estimation error's transition matrix."""
+        return (np.eye(self.n) - self.K @ self.model.C) @ self.Ad
+
+    def update(self, y, u=(0.0, 0.0)) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        z = np.concatenate([self.x, self._u_prev, np.asarray(y, dtype=float), u])
+        self.x = self._F @ z
+        self._u_prev = u
+        return self.x
+
+    @property
+    def body_vel(self) -> float:
+        return float(self.x[1])
+
+    @property
+    def wheel_vel(self) -> float:
+        return float(self.x[3])
+
+    @property
+    def deflection(self) -> float:
+        """Suspension stroke ``z_s - z_u`` (m, > 0 in rebound; minus the wheel travel)."""
+        return float(self.x[0])
+
+    @property
+    def tire_deflection(self) -> float:
+        """Dynamic tire deflection ``z_u - z_r`` (m, < 0 compresses the tire)."""
+        return float(self.x[2])
+
+    @property
+    def dynamic_tire_force(self) -> float:
+        """Dynamic wheel load ``-k_t (z_u - z_r)`` (N, > 0 presses the tire)."""
+        return -self.rig.tire_stiffness * float(self.x[2])
