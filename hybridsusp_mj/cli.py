@@ -102,6 +102,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
     p.add_argument("--params", type=Path, help="JSON {configuration: {controller parameter: value}}")
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
+    p.add_argument("--executor", metavar="SPEC", default=None,
+                   help="where runs go: processes (default, one per core), processes:N, threads:N, "
+                        "serial, dask (a local Dask cluster), dask:ADDRESS (needs hybridsusp-mj[cluster])")
     p.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
@@ -111,6 +114,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
     p.add_argument("--budget", type=_positive_int, default=12, help="controller evaluations (12)")
     p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    p.add_argument("--executor", metavar="SPEC", default=None,
+                   help="where runs go: processes (default, one per core), processes:N, threads:N, "
+                        "serial, dask (a local Dask cluster), dask:ADDRESS (needs hybridsusp-mj[cluster])")
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
     p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
 
@@ -285,10 +291,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             params = json.loads(args.params.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise ValueError(f"--params {args.params}: {exc}") from None
-    result = run_comparison(
-        roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
-        actuator_mode=args.actuator_mode,
-    )
+    from hybridsusp_mj.executors import make_executor
+
+    with make_executor(args.executor) as executor:
+        result = run_comparison(
+            roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
+            actuator_mode=args.actuator_mode, executor=executor,
+        )
     write_comparison(result, args.out)
     if args.json:
         json.dump({k: v for k, v in result.items() if not k.startswith("_")}, sys.stdout, indent=1, default=float)
@@ -302,10 +311,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from hybridsusp_mj.tuning import tune
 
-    result = tune(
-        args.configuration, road=args.road, duration=args.duration, budget=args.budget,
-        seed=args.seed, actuator_mode=args.actuator_mode,
-    )
+    from hybridsusp_mj.executors import make_executor
+
+    with make_executor(args.executor) as executor:
+        result = tune(
+            args.configuration, road=args.road, duration=args.duration, budget=args.budget,
+            seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
+        )
     if args.json:
         json.dump(result.to_dict(), sys.stdout, indent=1, default=float)
         sys.stdout.write("\n")

@@ -1,0 +1,132 @@
+"""Executors for sweeps (:func:`hybridsusp_mj.tuning.tune`, :func:`hybridsusp_mj.compare.run_comparison`).
+
+Both take any :class:`concurrent.futures.Executor`; :func:`make_executor` builds one from a short
+spec (the CLI's ``--executor SPEC``):
+
+``None`` / ``"processes"``
+    :class:`~concurrent.futures.ProcessPoolExecutor` with ``os.cpu_count()`` workers (the default).
+``"processes:N"`` / ``"threads:N"``
+    a process / thread pool of ``N`` workers.
+``"serial"``
+    :class:`SerialExecutor`: every call runs at once in the calling process (debugging, pdb).
+``"dask"``
+    a Dask ``LocalCluster`` (one single-threaded worker process per core) through
+    ``Client.get_executor()``.
+``"dask:ADDRESS"``
+    an existing Dask scheduler, e.g. ``dask:tcp://10.0.0.5:8786``; its workers need the same
+    hybridsusp-mj installed, because tasks refer to its functions by name.
+
+Dask is the optional extra ``hybridsusp-mj[cluster]`` and is imported only for a ``dask`` spec.
+The results never depend on the executor (every simulation is deterministic and the candidate
+lists are fixed by the seed). Close the returned executor (``with make_executor(spec) as ex:``);
+for ``dask`` specs that also closes the client and any LocalCluster it started.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+
+__all__ = ["SerialExecutor", "make_executor", "EXECUTOR_SPECS"]
+
+EXECUTOR_SPECS = "processes, processes:N, threads:N, serial, dask, dask:ADDRESS"
+
+
+class SerialExecutor(Executor):
+    """Runs each submitted call immediately, in the calling thread (for debugging)."""
+
+    def __init__(self) -> None:
+        self._shutdown = False
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        if self._shutdown:
+            raise RuntimeError("cannot schedule new futures after shutdown")
+        future: Future = Future()
+        try:
+            result = fn(*args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - delivered through the future, as a pool would
+            future.set_exception(exc)
+        else:
+            future.set_result(result)
+        return future
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._shutdown = True
+
+
+class _DaskExecutor(Executor):
+    """``Client.get_executor()`` whose shutdown also closes the client (and its LocalCluster)."""
+
+    def __init__(self, client, cluster=None) -> None:
+        self.client = client
+        self.cluster = cluster
+        # pure=False: every submit runs, as with any concurrent.futures executor.
+        self._inner = client.get_executor(pure=False)
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        return self._inner.submit(fn, *args, **kwargs)
+
+    def map(self, fn, *iterables, timeout=None, chunksize=1):
+        return self._inner.map(fn, *iterables, timeout=timeout)  # one client.map for the batch
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        try:
+            self._inner.shutdown(wait=wait and not cancel_futures)
+        finally:
+            try:
+                self.client.close()
+            finally:
+                if self.cluster is not None:
+                    self.cluster.close()
+
+
+def _count(kind: str, arg: str) -> int:
+    try:
+        n = int(arg)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"executor {kind}:{arg}: the number of workers must be a whole number >= 1")
+    return n
+
+
+def _dask(address: str | None) -> Executor:
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ValueError("the dask executor needs Dask: install hybridsusp-mj[cluster]") from None
+    if address is None:
+        cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
+                               dashboard_address=None)
+        try:
+            return _DaskExecutor(Client(cluster), cluster)
+        except BaseException:
+            cluster.close()
+            raise
+    try:
+        client = Client(address)
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"executor dask:{address}: cannot reach the scheduler ({exc})") from None
+    return _DaskExecutor(client)
+
+
+def make_executor(spec: str | None = None) -> Executor:
+    """An executor for ``spec`` (module docstring); ``ValueError`` for an unknown or bad spec."""
+    if spec is None:
+        spec = "processes"
+    kind, sep, arg = spec.strip().partition(":")
+    kind, arg = kind.strip().lower(), arg.strip()
+    if kind == "dask":
+        if sep and not arg:
+            raise ValueError("executor dask: give a scheduler address after 'dask:' or use 'dask'")
+        return _dask(arg or None)
+    if kind in ("processes", "threads"):
+        if kind == "threads" and not sep:
+            raise ValueError("executor threads: give the number of threads, e.g. threads:4")
+        n = _count(kind, arg) if sep else (os.cpu_count() or 1)
+        return ProcessPoolExecutor(max_workers=n) if kind == "processes" else ThreadPoolExecutor(max_workers=n)
+    if kind == "serial":
+        if sep:
+            raise ValueError(f"executor {spec!r}: 'serial' takes no argument")
+        return SerialExecutor()
+    raise ValueError(f"unknown executor {spec!r}; one of {EXECUTOR_SPECS}")
