@@ -14,7 +14,7 @@ from hybridsusp_mj.control import Commands, Measurements, RigDescription
 
 __all__ = [
     "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
-    "ActiveLQR",
+    "ActiveLQR", "HybridLQR",
 ]
 
 
@@ -141,17 +141,20 @@ class ActiveLQR(_Base):
     """Fully active reference: LQR on the linear quarter car with the ideal parallel force.
 
     States ``x = [z_s - z_u, v_s, z_u - z_r, v_u]`` (suspension stroke, body velocity, tire
-    deflection, wheel velocity); cost ``integral(a_s^2 + q_defl (z_s - z_u)^2 + q_tire (k_t
-    (z_u - z_r))^2 / F_static^2 ... )`` written as weights on body acceleration, stroke and
-    dynamic tire force (the usual comfort/safety trade-off). The road velocity is the unknown
-    disturbance. The states come from measurements: stroke = -wheel travel, velocities from the
-    estimator, tire deflection change from the dynamic wheel load ``m_s a_s + m_u a_u``.
+    deflection, wheel velocity); the cost weighs body acceleration (1), stroke
+    (``q_deflection``) and dynamic tire force relative to the static wheel load (``q_tire``),
+    the usual comfort/safety trade-off; the road velocity is the unknown disturbance. The model
+    includes the damping that acts in parallel (``model_damping`` at the wheel: the passive damper
+    at 0.6 A, linearised). The states come from measurements: stroke = -wheel travel, velocities
+    from the estimator, tire deflection change from the dynamic wheel load ``m_s a_s + m_u a_u``.
     """
 
     q_deflection: float = 2.0e3
     """Weight on suspension stroke ((m/s^2)^2 per m^2)."""
     q_tire: float = 2.0
     """Weight on dynamic tire force relative to the static wheel load ((m/s^2)^2 per unit)."""
+    model_damping: float = 0.0
+    """Linear damping in parallel with the force (N s/m at the wheel) in the design model."""
 
     def reset(self, rig: RigDescription) -> None:
         import numpy as np
@@ -159,10 +162,12 @@ class ActiveLQR(_Base):
 
         super().reset(rig)
         ms, mu, k, kt = rig.sprung_mass, rig.unsprung_mass, rig.wheel_rate, rig.tire_stiffness
-        a = np.array([[0, 1, 0, -1], [-k / ms, 0, 0, 0], [0, 0, 0, 1], [k / mu, 0, -kt / mu, 0]])
+        c_d = self.model_damping
+        body = [-k / ms, -c_d / ms, 0.0, c_d / ms]
+        a = np.array([[0, 1, 0, -1], body, [0, 0, 0, 1], [k / mu, c_d / mu, -kt / mu, -c_d / mu]])
         b = np.array([[0], [1 / ms], [0], [-1 / mu]])
         # Body acceleration a_s = C x + D u; the other outputs are weighted states.
-        c = np.array([[-k / ms, 0, 0, 0]])
+        c = np.array([body])
         d = np.array([[1 / ms]])
         w_tire = self.q_tire * (kt / rig.static_wheel_load) ** 2
         q = c.T @ c + np.diag([self.q_deflection, 0.0, w_tire, 0.0])
@@ -171,10 +176,45 @@ class ActiveLQR(_Base):
         p = solve_continuous_are(a, b, q, r, s=n)
         self.gain = np.linalg.solve(r, b.T @ p + n.T)[0]
 
-    def update(self, t: float, y: Measurements) -> Commands:
+    def wheel_force(self, y: Measurements) -> float:
+        """Optimal force at the wheel (N, > 0 lifts the body and pushes the wheel down)."""
         r = self.rig
         # Dynamic wheel load m_s a_s + m_u a_u compresses the tire: z_u - z_r falls by it / k_t.
         tire_deflection = -(r.sprung_mass * y.body_acc + r.unsprung_mass * y.wheel_acc) / r.tire_stiffness
         x = (-y.wheel_travel, y.body_vel, tire_deflection, y.wheel_vel)
-        force_at_wheel = -sum(g * xi for g, xi in zip(self.gain, x))
-        return Commands(active_force=force_at_wheel / r.transmission_ratio)
+        return -sum(g * xi for g, xi in zip(self.gain, x))
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        return Commands(active_force=self.wheel_force(y) / self.rig.transmission_ratio)
+
+
+@dataclass
+class HybridLQR(ActiveLQR):
+    """Hybrid: the LQR force of a fully active suspension, split by frequency between the two
+    actuators of the hybrid strut. Below ``split_hz`` the series actuator realises it (an
+    extension ``dx`` changes the wheel force by ``i k dx``); the rest goes to the CVD as a force
+    demand through its inverse map (clipped to what a damper can do). The design model has no
+    parallel damping: the CVD is the damping."""
+
+    model_damping: float = 0.0
+    split_hz: float = 2.0
+    """Crossover of the first-order split between actuator (below) and damper (above)."""
+    margin: float = 0.004
+    """Distance (m) the actuator reference keeps from the end stops."""
+
+    def reset(self, rig: RigDescription) -> None:
+        import math
+
+        super().reset(rig)
+        self._low = 0.0
+        self._a = math.exp(-2.0 * math.pi * self.split_hz * rig.control_period)
+
+    def update(self, t: float, y: Measurements) -> Commands:
+        r = self.rig
+        i = r.transmission_ratio
+        force = self.wheel_force(y)
+        self._low = self._a * self._low + (1.0 - self._a) * force
+        spring_rate = r.wheel_rate / i**2
+        reference = r.actuator_operating_point + self._low / (i * spring_rate)
+        reference = min(max(reference, self.margin), r.actuator_stroke - self.margin)
+        return Commands(actuator_reference=reference, damper_force=-(force - self._low) / i)

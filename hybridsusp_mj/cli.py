@@ -113,6 +113,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
     p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
     p.add_argument("--budget", type=_positive_int, default=12, help="controller evaluations (12)")
+    p.add_argument("--controller", help="tune this controller instead of the configuration's default")
     p.add_argument("--seed", type=int, default=0, help="random seed (0)")
     p.add_argument("--executor", metavar="SPEC", default=None,
                    help="where runs go: processes (default, one per core), processes:N, threads:N, "
@@ -317,6 +318,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         result = tune(
             args.configuration, road=args.road, duration=args.duration, budget=args.budget,
             seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
+            controller=args.controller,
         )
     if args.json:
         json.dump(result.to_dict(), sys.stdout, indent=1, default=float)

@@ -109,6 +109,7 @@ BUILTIN = {
     "actuator-skyhook": "hybridsusp_mj.controllers.builtin:ActuatorSkyhook",
     "active-skyhook": "hybridsusp_mj.controllers.builtin:ActiveSkyhook",
     "active-lqr": "hybridsusp_mj.controllers.builtin:ActiveLQR",
+    "hybrid-lqr": "hybridsusp_mj.controllers.builtin:HybridLQR",
 }
 """Built-in controllers by name, as lazy ``module:Class`` strings."""
 

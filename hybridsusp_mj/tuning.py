@@ -84,13 +84,28 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
 """Searched parameters of each configuration's default controller and their (low, high) box;
 fields not named (e.g. the actuator's stop ``margin``) keep their defaults."""
 
+CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
+    "active-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (0.05, 20.0)},
+    "hybrid-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (0.05, 20.0), "split_hz": (0.5, 5.0)},
+}
+"""Searched parameters of controllers other than a configuration's default (``controller=``)."""
 
-def default_params(configuration: str) -> dict[str, float]:
-    """The default controller's current values of the searched parameters."""
+
+def search_space(configuration: str, controller: str | None = None) -> dict[str, tuple[float, float]]:
+    """The searched box of ``controller`` (default: the configuration's own controller)."""
+    if controller is None or controller == CONFIGURATIONS[configuration]:
+        return SPACES[configuration]
+    if controller not in CONTROLLER_SPACES:
+        raise ValueError(f"no search space for controller {controller!r}; known: {sorted(CONTROLLER_SPACES)}")
+    return CONTROLLER_SPACES[controller]
+
+
+def default_params(configuration: str, controller: str | None = None) -> dict[str, float]:
+    """The controller's current values of the searched parameters."""
     from hybridsusp_mj.control import load_controller
 
-    ctrl = load_controller(CONFIGURATIONS[configuration])
-    return {name: float(getattr(ctrl, name)) for name in SPACES[configuration]}
+    ctrl = load_controller(controller or CONFIGURATIONS[configuration])
+    return {name: float(getattr(ctrl, name)) for name in search_space(configuration, controller)}
 
 
 # --- one evaluation ----------------------------------------------------------------------------
@@ -105,6 +120,7 @@ class EvalTask:
     params: dict[str, float] = field(default_factory=dict)
     actuator_mode: str = "hydraulic"
     discard: float = 1.0
+    controller: str | None = None
 
 
 def evaluate(task: EvalTask) -> dict[str, Any]:
@@ -117,6 +133,7 @@ def evaluate(task: EvalTask) -> dict[str, Any]:
             road=task.road,
             duration=task.duration,
             configuration=task.configuration,
+            controller=task.controller,
             controller_params=dict(task.params),
             actuator_mode=task.actuator_mode,
             discard=task.discard,
@@ -228,6 +245,7 @@ def tune(
     discard: float = 1.0,
     space: dict[str, tuple[float, float]] | None = None,
     passive_metrics: dict[str, float] | None = None,
+    controller: str | None = None,
 ) -> TuningResult:
     """Seeded search of ``configuration``'s controller parameters (module docstring).
 
@@ -243,15 +261,15 @@ def tune(
         raise ValueError(f"budget must be an integer >= 1, got {budget!r}")
     if not (isinstance(seed, int) and seed >= 0):
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    space = dict(SPACES[configuration] if space is None else space)
+    space = dict(search_space(configuration, controller) if space is None else space)
     own = executor is None
     if own:
         executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
     try:
         def task(params: dict[str, float]) -> EvalTask:
-            return EvalTask(configuration, road, duration, params, actuator_mode, discard)
+            return EvalTask(configuration, road, duration, params, actuator_mode, discard, controller)
 
-        defaults = default_params(configuration) if space else {}
+        defaults = default_params(configuration, controller) if space else {}
         defaults = {k: v for k, v in defaults.items() if k in space}
         stage1 = [("default", defaults)] + [
             ("lhs", p) for p in _candidates_lhs(space, (budget + 1) // 2 - 1, seed)

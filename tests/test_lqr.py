@@ -48,3 +48,18 @@ def test_lqr_runs_in_the_fully_active_rig_within_the_force_limit():
     force = result.recording["active_force"]
     assert np.all(np.isfinite(force)) and np.max(np.abs(force)) <= 4000.0 + 1e-9
     assert np.max(np.abs(force)) > 10.0
+
+
+def test_hybrid_lqr_sends_slow_force_to_the_actuator_and_fast_force_to_the_damper():
+    ctrl = load_controller("hybrid-lqr")
+    ctrl.reset(RIG)
+    y = _still(body_vel=0.02)
+    first = ctrl.update(0.0, y)
+    # A sudden demand goes to the damper first ...
+    assert abs(first.damper_force) > 0.9 * abs(ctrl.wheel_force(y)) / RIG.transmission_ratio
+    for k in range(3000):  # 3 s at 1 kHz, far beyond the 2 Hz split
+        last = ctrl.update(k * 1e-3, y)
+    # ... and a lasting one to the actuator, within its stroke.
+    assert abs(last.damper_force) < 1e-3 * abs(first.damper_force)
+    assert ctrl.margin <= last.actuator_reference <= RIG.actuator_stroke - ctrl.margin
+    assert last.actuator_reference != RIG.actuator_operating_point
