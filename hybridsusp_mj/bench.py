@@ -10,7 +10,8 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
   process because the GL backend is chosen at import);
 * ``hydraulic_element_us``: ``HydraulicCylinder.prepare + commit`` alone, and its ratio;
 * ``sweep``: runs per second of a parameter sweep with 1 worker and with all cores
-  (``ProcessPoolExecutor``);
+  (``ProcessPoolExecutor.map`` with a chunksize), raw (pool start-up included) and with the
+  workers warmed up; see :func:`sweep_scaling` for what limits it;
 * ``length_scaling``: cost of runs of growing length (linear: cost per simulated second flat) and
   the peak traced Python memory while streaming to a sink (flat);
 * ``soak`` (``--soak-hours``): an ISO class E run of that length, streamed to disk.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -130,24 +132,85 @@ def render_fps(frames: int = 30) -> dict:
         return {"fps": None, "backend": env["MUJOCO_GL"], "error": str(exc)}
 
 
-def _sweep_case(k_comp: float) -> float:
+SWEEP_RUN_S = 2.0
+"""Simulated seconds per sweep run: long enough (about 0.5 s of wall time) that building the
+simulator and the pool's dispatch are a small part of each run."""
+
+
+def _sweep_case(k_comp: float, duration: float = SWEEP_RUN_S) -> float:
     sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:10",
                    controller_params={"k_comp": k_comp}).make_simulator()
-    rec = sim.run(1.0)
+    rec = sim.run(duration)
     return float(np.std(rec["body_acc"]))
 
 
-def sweep_scaling(n_runs: int) -> dict:
-    """Runs per second of a parameter sweep with 1 worker and with all cores."""
-    values = list(np.linspace(0.0, 1.0, n_runs))
+def _sweep_warm(_: int) -> int:
+    """Import everything and build and run one short simulation in a worker; its pid."""
+    _sweep_case(0.5, 0.2)
+    return os.getpid()
+
+
+def _warm_pool(pool: ProcessPoolExecutor, workers: int) -> None:
+    """Until every worker has run :func:`_sweep_warm` (each warm-up takes long enough that the
+    idle workers pick up the others)."""
+    seen: set[int] = set()
+    for _ in range(10):
+        seen.update(pool.map(_sweep_warm, range(workers)))
+        if len(seen) >= workers:
+            return
+
+
+_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def sweep_scaling(n_runs: int, duration: float = SWEEP_RUN_S, blas_threads: int | None = 1) -> dict:
+    """Runs per second of a parameter sweep of ``duration`` s runs with 1 worker and with all
+    cores, ``executor.map(..., chunksize=...)``, each worker with ``blas_threads`` OpenBLAS/OpenMP
+    threads (spawned workers, the thread variables set before numpy loads).
+
+    ``raw``: timed from creating the pool, cold workers included (what a user's sweep sees);
+    warmed: every worker has imported the package and built a simulator before the clock
+    starts. What limits it on the reference machine (2 cores, 1 thread each): OpenBLAS. A
+    single run left with OpenBLAS's default thread pool keeps both cores busy (0.13 s wall for
+    0.24 s CPU per 2 s run), so a 1-worker baseline already uses the whole machine and more
+    workers only oversubscribe it (measured x1.34 warmed, x1.06 with fork; the former figure,
+    1 s runs without warm-up, x1.24 to x1.43). With one BLAS thread per worker (the default
+    here) the baseline is one core: 8 runs of 2 s, warmed 3.5 -> 6.1 runs/s (x1.75), raw
+    2.8 -> 4.0 (x1.44); the rest of the gap to x2 is the main process, the OS and the shared
+    caches on the same 2 cores. Pool start-up (spawn, ``import mujoco``/scipy, the first rig:
+    about 1 s per worker) is what separates the raw figure from the warmed one. The throughput
+    on all cores is the same either way (about 6 runs/s).
+    """
+    from functools import partial
+
+    values = [float(v) for v in np.linspace(0.0, 1.0, n_runs)]
     cores = os.cpu_count() or 1
-    out = {"cores": cores}
-    for workers in sorted({1, cores}):
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(_sweep_case, values[:workers]))  # start the workers
+    case = partial(_sweep_case, duration=duration)
+    out: dict = {"cores": cores, "runs": n_runs, "run_s": duration, "blas_threads": blas_threads}
+    saved = {k: os.environ.get(k) for k in _BLAS_VARS}
+    if blas_threads is not None:
+        os.environ.update({k: str(blas_threads) for k in _BLAS_VARS})
+    context = multiprocessing.get_context("spawn")
+    try:
+        for workers in sorted({1, cores}):
+            chunksize = max(1, n_runs // (4 * workers))
             t0 = time.perf_counter()
-            list(pool.map(_sweep_case, values))
-            out[f"runs_per_s_{workers}"] = n_runs / (time.perf_counter() - t0)
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                list(pool.map(case, values, chunksize=chunksize))
+            out[f"runs_per_s_{workers}_raw"] = n_runs / (time.perf_counter() - t0)
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                _warm_pool(pool, workers)
+                t0 = time.perf_counter()
+                list(pool.map(case, values, chunksize=chunksize))
+                out[f"runs_per_s_{workers}"] = n_runs / (time.perf_counter() - t0)
+            out[f"chunksize_{workers}"] = chunksize
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    out["speedup_raw"] = out[f"runs_per_s_{cores}_raw"] / out["runs_per_s_1_raw"]
     out["speedup"] = out[f"runs_per_s_{cores}"] / out["runs_per_s_1"]
     return out
 
@@ -207,7 +270,8 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
     result["hydraulic_element_us"] = hyd
     result["hydraulic_element_ratio_to_bare"] = hyd / bare
     result["render"] = render_fps(20 if quick else 100) if render else {"fps": None, "skipped": True}
-    result["sweep"] = sweep_scaling(4 * (os.cpu_count() or 1) if quick else 16 * (os.cpu_count() or 1))
+    result["sweep"] = sweep_scaling(4 * (os.cpu_count() or 1) if quick else 16 * (os.cpu_count() or 1),
+                                    duration=SWEEP_RUN_S if quick else 4 * SWEEP_RUN_S)
     result["length_scaling"] = length_scaling([2.0, 4.0, 8.0] if quick else [10.0, 20.0, 40.0])
     if soak_hours > 0:
         result["soak"] = soak(soak_hours)
@@ -227,8 +291,10 @@ def format_table(r: dict) -> str:
                  + (f"{rend['fps']:.1f} fps" if rend.get("fps") else f"n/a {rend.get('error', '')}"))
     s = r["sweep"]
     all_cores = s["runs_per_s_" + str(s["cores"])]
-    lines.append(f"sweep: {s['runs_per_s_1']:.2f} runs/s at 1 worker, {all_cores:.2f} at "
-                 f"{s['cores']} (x{s['speedup']:.2f})")
+    raw_all = s["runs_per_s_" + str(s["cores"]) + "_raw"]
+    lines.append(f"sweep ({s['runs']} runs of {s['run_s']:g} s), warmed: {s['runs_per_s_1']:.2f} runs/s at 1 worker, "
+                 f"{all_cores:.2f} at {s['cores']} (x{s['speedup']:.2f}); raw (pool start-up included): "
+                 f"{s['runs_per_s_1_raw']:.2f}, {raw_all:.2f} (x{s['speedup_raw']:.2f})")
     for row in r["length_scaling"]["runs"]:
         lines.append(f"length {row['duration_s']:6.1f} s: {row['wall_per_sim_s'] * 1e3:7.1f} ms wall per sim s, "
                      f"peak traced {row['peak_traced_MiB_streamed']:.2f} MiB (streamed)")

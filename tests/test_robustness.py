@@ -6,7 +6,6 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.integrate import trapezoid
 
 from hybridsusp_mj.configurations import SuspensionSettings
 from hybridsusp_mj.damper import DamperDynamicsParams
@@ -120,34 +119,83 @@ def test_streamed_run_writes_the_same_signals_in_chunks(tmp_path):
 
 
 # -- soak and energy balance ------------------------------------------------------------------------
+BALANCE_TOLERANCE = 0.003
+"""Closure of the exact energy ledger, as a fraction of the energy dissipated.
+
+The ledger (``Simulator.start_energy_ledger``) books every generalized force MuJoCo applied in
+each physics step over the displacement it integrated, plus semi-implicit Euler's own quadratic
+energy error (``D_integrator``). What is left is geometry the ledger does not linearise (the
+mass matrix changing over a step against the Coriolis work, the tire's curvature, dead-band and
+lift-off crossings): measured 0.029 % over 20 s of ``iso:E:20`` (hydraulic, 9 J of 31.8 kJ),
+0.033 % over 5 s, 0.013 % over 2 s in servo mode. 0.3 % is ten times that, and still below the
+smallest term a sign error or a missing term would show (the strut support, 0.74 %; the cylinder
+2.4 %; the integrator's own error 1.6 %; the damper 65 %).
+"""
+
+
+def _assert_balance_closes(sim, rec):
+    b = sim.energy_balance()
+    assert b["dissipated"] > 1e3, b
+    assert abs(b["residual"]) < BALANCE_TOLERANCE * b["dissipated"], b
+    # The integrator's numerical energy error (O(h): halves at h = 0.25 ms) stays a small part
+    # of the physics: -1.6 % over 20 s hydraulic, -4.6 % over 2 s servo.
+    assert abs(b["D_integrator"]) < 0.08 * b["dissipated"], b
+    # The recorded cumulative signals end where the balance is (rows are taken before a step,
+    # so the last row lags the final state by one control period).
+    assert rec["ledger_W_ram"][0] == 0.0
+    assert 0.0 < rec["ledger_W_ram"][-1] <= b["W_ram"] + 0.01 * abs(b["W_ram"])
+    return b
+
+
 def test_soak_iso_E_hybrid_has_no_warnings_and_its_energy_balance_closes():
     """20 s of ISO class E with the hybrid controller (hydraulic actuator).
 
     Balance: ram work + actuator work (cylinder, parallel support, servo lock) = dissipation
-    (damper, tire, joint damping, constraint softness) + change of stored energy (kinetic,
-    gravity, spring, tire). Tolerance 8 % of the energy dissipated: the powers are sampled at the
-    1 kHz control ticks (2 physics steps) with forces of step k and velocities of step k+1, and
-    the implicit integrator's own numerical dissipation is O(h); measured 4.5 % here (0.8 % on
-    5 s), mostly the rough class E road's tire lift-offs and end-stop contacts. A
-    sign error or a missing term (the damper is 70 % of the dissipation, the rod friction 25 %,
-    the tire 6 %) breaks it by far more.
+    (damper, tire, joint damping, constraint softness, integrator) + change of stored energy
+    (kinetic, gravity, spring, tire), accumulated exactly per physics step (see
+    :data:`BALANCE_TOLERANCE`). The former balance from powers sampled at the 1 kHz ticks
+    closed only to -7.2 %: -1.8 kJ of it the sampling (the tire force of step k times the road
+    velocity of step k+1, every second step), -0.5 kJ the integrator's own error (the explicit
+    tire spring against the rough road creates 3.1 kJ, the implicit velocity update dissipates
+    2.8 kJ).
     """
     scenario = Scenario(scene="hybrid", road="iso:E:20", configuration="hybrid")
     sim = scenario.make_simulator()
-    sim.signal_sources.append(sim.energy_signals)
+    sim.start_energy_ledger()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rec = sim.run(20.0)
     assert all(w.number == 0 for w in sim.data.warning)
     for key, values in rec.signals.items():
         assert np.all(np.isfinite(values)), key
-    t = rec.time
-    stored = rec["E_kin"] + rec["E_grav"] + rec["E_spring"] + rec["E_tire"]
-    work_in = sum(trapezoid(rec[k], t) for k in ("P_ram", "P_cylinder", "P_active", "P_support", "P_servo"))
-    dissipated = sum(trapezoid(rec[k], t) for k in ("D_damper", "D_tire", "D_joints", "D_constraints"))
-    residual = work_in - dissipated - (stored[-1] - stored[0])
-    assert dissipated > 1e3
-    assert abs(residual) < 0.08 * dissipated, (residual, dissipated)
+    b = _assert_balance_closes(sim, rec)
+    assert b["W_cylinder"] > 0.01 * b["dissipated"] and b["D_damper"] > 0.5 * b["dissipated"], b
+
+
+def test_hybrid_servo_energy_balance_closes():
+    """2 s of ISO class E, hybrid controller, actuator as a position servo (lock constraint)."""
+    scenario = Scenario(scene="hybrid", road="iso:E:20", configuration="hybrid", actuator_mode="servo")
+    sim = scenario.make_simulator()
+    sim.start_energy_ledger()
+    rec = sim.run(2.0)
+    b = _assert_balance_closes(sim, rec)
+    assert abs(b["W_servo"]) > 1.0, b  # the servo does work through the lock constraint
+
+
+def test_energy_ledger_is_off_by_default_and_survives_a_checkpoint():
+    scenario = Scenario(scene="hybrid", road="iso:D:10", configuration="hybrid")
+    sim = scenario.make_simulator()
+    assert sim.energy_ledger is None
+    with pytest.raises(RuntimeError, match="ledger"):
+        sim.energy_balance()
+    sim.start_energy_ledger(record=False)
+    sim.run(0.5, record=False)
+    checkpoint = sim.get_checkpoint()
+    sim.run(0.5, record=False)
+    fresh = scenario.make_simulator()
+    fresh.set_checkpoint(checkpoint)
+    fresh.run(0.5, record=False)
+    assert fresh.energy_balance() == sim.energy_balance()
 
 
 # -- bad parameters ---------------------------------------------------------------------------------
