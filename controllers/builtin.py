@@ -151,8 +151,9 @@ class ActiveLQR(_Base):
 
     q_deflection: float = 2.0e3
     """Weight on suspension stroke ((m/s^2)^2 per m^2)."""
-    q_tire: float = 2.0
-    """Weight on dynamic tire force relative to the static wheel load ((m/s^2)^2 per unit)."""
+    q_tire: float = 100.0
+    """Weight on dynamic tire force relative to the static wheel load ((m/s^2)^2 per unit;
+    1 mm of tire deflection is 0.0047 of that unit, so useful values are 1e1..1e3)."""
     model_damping: float = 0.0
     """Linear damping in parallel with the force (N s/m at the wheel) in the design model."""
 

@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
                    help="road spec (repeatable; default iso:C:20, iso:D:20 and a bump)")
     p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
-    p.add_argument("--params", type=Path, help="JSON {configuration: {controller parameter: value}}")
+    p.add_argument("--params", type=Path, help='JSON {configuration: {"controller": name (optional), parameter: value}}')
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
     p.add_argument("--executor", metavar="SPEC", default=None,
                    help="where runs go: processes (default, one per core), processes:N, threads:N, "

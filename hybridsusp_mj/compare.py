@@ -100,9 +100,12 @@ def run_one(task: RunTask) -> dict[str, Any]:
     """One run (top-level, picklable): metrics plus what ``keep`` asks for, as lists."""
     from hybridsusp_mj.scenario import Scenario, run_scenario
 
+    params = dict(task.params)
+    controller = params.pop("controller", None)
     scenario = Scenario(scene=task.configuration, road=task.road, duration=task.duration,
-                        configuration=task.configuration, controller_params=dict(task.params),
-                        actuator_mode=task.actuator_mode, discard=task.discard)
+                        configuration=task.configuration, controller=controller,
+                        controller_params=params, actuator_mode=task.actuator_mode,
+                        discard=task.discard)
     res = run_scenario(scenario, out_root=None)
     out: dict[str, Any] = {"metrics": res.metrics}
     rec = res.recording
@@ -168,7 +171,8 @@ def run_comparison(
     discard: float = 1.0,
 ) -> dict[str, Any]:
     """Every configuration on every road (module docstring). ``params[config]`` are controller
-    keyword parameters (default: the controller's defaults); ``duration`` None takes each road's
+    keyword parameters (default: the controller's defaults), with an optional ``"controller"``
+    entry naming another controller for that configuration; ``duration`` None takes each road's
     own; ``series_road`` (default the first road) is the one whose time histories are kept;
     ``frequency_road`` None skips the frequency responses."""
     roads = list(roads)

@@ -85,8 +85,8 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
 fields not named (e.g. the actuator's stop ``margin``) keep their defaults."""
 
 CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
-    "active-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (0.05, 20.0)},
-    "hybrid-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (0.05, 20.0), "split_hz": (0.5, 5.0)},
+    "active-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (1.0, 1000.0), "model_damping": (0.0, 3000.0)},
+    "hybrid-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (1.0, 1000.0), "split_hz": (0.5, 5.0)},
 }
 """Searched parameters of controllers other than a configuration's default (``controller=``)."""
 
