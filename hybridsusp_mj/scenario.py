@@ -78,16 +78,18 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: Path, **overrides: Any) -> "Scenario":
-        """A scenario from a TOML file whose keys are this class's fields; ``overrides`` (not
-        None) win over the file."""
+        """A scenario from a TOML (or, for ``.json``, JSON) file whose keys are this class's
+        fields; ``overrides`` (not None) win over the file."""
         import tomllib
 
         try:
-            data = tomllib.loads(Path(path).read_text())
+            text = Path(path).read_text()
+            # A result folder's scenario.json re-runs as it is.
+            data = json.loads(text) if Path(path).suffix == ".json" else tomllib.loads(text)
         except FileNotFoundError:
             raise ValueError(f"scenario file {path} does not exist") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"scenario file {path} is not valid TOML: {exc}") from None
+        except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"scenario file {path} is not valid {Path(path).suffix[1:].upper() or 'TOML'}: {exc}") from None
         data.update({k: v for k, v in overrides.items() if v is not None})
         return cls.from_dict(data, source=str(path))
 

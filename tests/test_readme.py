@@ -55,3 +55,11 @@ def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch):
     rows = (folder / "signals.csv").read_text().splitlines()
     assert 500 <= len(rows) - 1 <= 601, "the 0.6 s before the failure are kept"
     assert info.value.recording.time[-1] == pytest.approx(0.6, abs=2e-3)
+
+
+def test_scenario_json_of_a_result_folder_re_runs_identically(tmp_path):
+    scenario = Scenario(scene="semi_active", road="bump:height=0.03,length=0.5,speed=5,start=1.2", duration=2.0)
+    first = run_scenario(scenario, out_root=tmp_path)
+    again = Scenario.from_toml(first.folder / "scenario.json")
+    assert again == scenario
+    assert run_scenario(again, out_root=None).metrics == first.metrics
