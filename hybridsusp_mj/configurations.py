@@ -199,6 +199,13 @@ class Suspension:
         self._command = Commands()
         self._u = 0.0
         self._x_ref = x0
+        # Per-tick constants (settings and rig parameters are frozen).
+        self._x0 = x0
+        self._stroke = p.hydraulics.stroke
+        self._p_static = rig.static.cylinder_pressure
+        self._noise_index = [NOISY_SIGNALS.index(k) for k, _ in self._noise]
+        self._sim = None
+        self._sensor_reader = None
 
     def _describe(self) -> RigDescription:
         rig = self.rig
@@ -227,44 +234,47 @@ class Suspension:
         self._lock = lock
         self._active_id = sim.model.actuator("active_force").id
         self._strut_vel_adr = int(sim.model.sensor_adr[sim.model.sensor("strut_vel").id])
+        # The attached simulator's sensors as a tuple (no dict) at each tick.
+        self._sensor_reader = getattr(sim, "sensor_values", None)
 
     # -- one control tick --------------------------------------------------------------------
     def _measure(self, sim) -> Measurements:
-        y = sim.sensor_measurements() if hasattr(sim, "sensor_measurements") else sim.measurements()
-        y["cylinder_pressure"] = (
-            self.cylinder.get_state()[0] if self.cylinder else self.rig.static.cylinder_pressure
-        )
+        if sim is self._sim and self._sensor_reader is not None:
+            # (body_acc, wheel_acc, wheel_travel, actuator_pos, strut_length, strut_vel, tire_force, road)
+            body_acc, wheel_acc, wheel_travel, actuator_pos, _, strut_vel, _, _ = self._sensor_reader()
+        else:
+            y = sim.sensor_measurements() if hasattr(sim, "sensor_measurements") else sim.measurements()
+            body_acc, wheel_acc, wheel_travel = y["body_acc"], y["wheel_acc"], y["wheel_travel"]
+            actuator_pos, strut_vel = y["actuator_pos"], y["strut_vel"]
+        cylinder = self.cylinder
+        cylinder_pressure = cylinder._s[0] if cylinder is not None else self._p_static
         if self._noise:
             draws = self._rng.standard_normal(len(self._noise)) * self._noise_sigma
-            for (key, _), e in zip(self._noise, draws.tolist()):
-                y[key] = y[key] + e
+            # NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure
+            v = [body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure]
+            for k, e in zip(self._noise_index, draws.tolist()):
+                v[k] = v[k] + e
+            body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure = v
         a = self._a_est
         dt = self.control_period
-        self._est[0] = a * self._est[0] + dt * y["body_acc"]
-        self._est[1] = a * self._est[1] + dt * y["wheel_acc"]
-        if self.estimator is not None:
-            x0 = self.rig.params.actuator_operating_point
-            u = (self._active, y["actuator_pos"] - x0 if self.settings.actuator_controlled else 0.0)
-            self.estimator.update((y["body_acc"], y["wheel_acc"], y["wheel_travel"]), u)
+        est = self._est
+        est[0] = a * est[0] + dt * body_acc
+        est[1] = a * est[1] + dt * wheel_acc
+        estimator = self.estimator
+        if estimator is not None:
+            u = (self._active, actuator_pos - self._x0 if self.settings.actuator_controlled else 0.0)
+            estimator.update((body_acc, wheel_acc, wheel_travel), u)
         if self.settings.true_states:
             body_vel = float(sim.sensor("body_vel")[2])
             wheel_vel = float(sim.sensor("wheel_vel")[2])
-        elif self.estimator is not None:
-            body_vel, wheel_vel = self.estimator.body_vel, self.estimator.wheel_vel
+        elif estimator is not None:
+            x = estimator.x
+            body_vel, wheel_vel = float(x[1]), float(x[3])  # KalmanEstimator.body_vel, .wheel_vel
         else:
-            body_vel, wheel_vel = self._est
+            body_vel, wheel_vel = est
         damper = self.damper.get_state()  # (i_c, i_r, F_d, v, ...): no map evaluation
-        return Measurements(
-            body_acc=y["body_acc"],
-            wheel_acc=y["wheel_acc"],
-            wheel_travel=y["wheel_travel"],
-            strut_vel=y["strut_vel"],
-            actuator_pos=y["actuator_pos"],
-            cylinder_pressure=y["cylinder_pressure"],
-            damper_currents=(damper[0], damper[1]),
-            body_vel=body_vel,
-            wheel_vel=wheel_vel,
-        )
+        return Measurements(body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure,
+                            (damper[0], damper[1]), body_vel, wheel_vel)
 
     def estimates(self) -> dict[str, float]:
         """The velocity estimator's current estimates (SI units): body and wheel velocity from
@@ -287,15 +297,19 @@ class Suspension:
         self._command = cmd
         s = self.settings
         if s.damper_controlled:
-            if cmd.damper_currents is not None:
-                self.damper.set_command(*cmd.damper_currents)
-            elif cmd.damper_force is not None:
-                inv = self.damper.map.inverse(cmd.damper_force, y.strut_vel)
-                self.damper.set_command(float(inv.i_c), float(inv.i_r))
+            currents = cmd.damper_currents
+            if currents is not None:
+                self.damper.set_command(*currents)
+            else:
+                demand = cmd.damper_force
+                if demand is not None:
+                    inv = self.damper.map.inverse(demand, y.strut_vel)
+                    self.damper.set_command(float(inv.i_c), float(inv.i_r))
         if s.actuator_controlled:
-            stroke = self.rig.params.hydraulics.stroke
-            ref = cmd.actuator_reference if cmd.actuator_reference is not None else self.rig.params.actuator_operating_point
-            self._x_ref = min(max(ref, 0.0), stroke)
+            ref = cmd.actuator_reference
+            if ref is None:
+                ref = self._x0
+            self._x_ref = min(max(ref, 0.0), self._stroke)
             if self.cylinder is not None:
                 self._u = self.position_controller.update(self._x_ref, y.actuator_pos, y.cylinder_pressure)
                 self.cylinder.u = self._u
@@ -322,14 +336,15 @@ class Suspension:
             "active_force": self._active,
             "active_power": self._active * strut_vel,
         }
-        if self.cylinder is not None:
-            hyd = self.cylinder.signals()
-            out.update(
-                cylinder_pressure=hyd["p_c"],
-                valve_voltage=hyd["u"],
-                hydraulic_power=hyd["P_supply"],
-                valve_flow=hyd["q_v"],
-            )
+        cylinder = self.cylinder
+        if cylinder is not None:
+            # HydraulicCylinder.signals()' p_c, u, P_supply, q_v without its other entries.
+            state = cylinder._s
+            q_v = cylinder.valve_flow()
+            out["cylinder_pressure"] = state[0]
+            out["valve_voltage"] = state[5]
+            out["hydraulic_power"] = cylinder.params.p_V * max(q_v, 0.0)
+            out["valve_flow"] = q_v
         elif self.servo is not None:
             d = sim.data
             n = d.nefc

@@ -54,7 +54,7 @@ class RigDescription:
     active_force_limit: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Measurements:
     """What the real rig measures at one control tick (SI units, accelerations without g).
 
@@ -73,8 +73,19 @@ class Measurements:
     body_vel: float
     wheel_vel: float
 
+    # Built once per control tick: the dataclass's frozen __init__ (one object.__setattr__ per
+    # field) costs three times this; same signature, same frozen instance.
+    def __init__(self, body_acc: float, wheel_acc: float, wheel_travel: float, strut_vel: float,
+                 actuator_pos: float, cylinder_pressure: float, damper_currents: tuple[float, float],
+                 body_vel: float, wheel_vel: float) -> None:
+        self.__dict__.update(
+            body_acc=body_acc, wheel_acc=wheel_acc, wheel_travel=wheel_travel, strut_vel=strut_vel,
+            actuator_pos=actuator_pos, cylinder_pressure=cylinder_pressure,
+            damper_currents=damper_currents, body_vel=body_vel, wheel_vel=wheel_vel,
+        )
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, init=False)
 class Commands:
     """A controller's outputs; ``None`` leaves an input at its passive default."""
 
@@ -87,7 +98,22 @@ class Commands:
     active_force: float | None = None
     """Force of the ideal parallel actuator (N, > 0 extends the strut), fully active only."""
 
+    # Built by the controller every tick: a cheaper __init__ than the frozen dataclass's, with
+    # the same signature, checks (in the same order) and messages as __post_init__.
+    def __init__(self, actuator_reference: float | None = None, damper_force: float | None = None,
+                 damper_currents: tuple[float, float] | None = None, active_force: float | None = None) -> None:
+        self.__dict__.update(actuator_reference=actuator_reference, damper_force=damper_force,
+                             damper_currents=damper_currents, active_force=active_force)
+        isfinite = math.isfinite
+        if actuator_reference is not None and not isfinite(actuator_reference):
+            raise ValueError(f"controller command actuator_reference is {actuator_reference}")
+        if damper_force is not None and not isfinite(damper_force):
+            raise ValueError(f"controller command damper_force is {damper_force}")
+        if active_force is not None and not isfinite(active_force):
+            raise ValueError(f"controller command active_force is {active_force}")
+
     def __post_init__(self) -> None:
+        # Run by the generated __init__ of dataclass subclasses.
         for name in ("actuator_reference", "damper_force", "active_force"):
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):

@@ -219,18 +219,18 @@ class KalmanEstimator:
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
         self.x = np.zeros(self.n)
-        self._u_prev = np.zeros(2)
+        self._u_prev = [0.0, 0.0]  # floats: the last input, as update() received it
 
     def get_state(self) -> tuple[float, ...]:
         """The state estimate and the last input (floats), for checkpoints."""
-        return tuple(self.x.tolist()) + tuple(self._u_prev.tolist())
+        return tuple(self.x.tolist()) + tuple(float(v) for v in self._u_prev)
 
     def set_state(self, state) -> None:
         state = [float(v) for v in state]
         if len(state) != self.n + 2:
             raise ValueError(f"Kalman estimator state has {self.n + 2} values, got {len(state)}")
         self.x = np.array(state[: self.n])
-        self._u_prev = np.array(state[self.n :])
+        self._u_prev = state[self.n :]
 
     # -- filter ------------------------------------------------------------------------------
     @property
@@ -239,10 +239,17 @@ class KalmanEstimator:
         return (np.eye(self.n) - self.K @ self.model.C) @ self.Ad
 
     def update(self, y, u=(0.0, 0.0)) -> np.ndarray:
-        u = np.asarray(u, dtype=float)
-        z = np.concatenate([self.x, self._u_prev, np.asarray(y, dtype=float), u])
-        self.x = self._F @ z
-        self._u_prev = u
+        # z = [x, u_prev, y, u] as one float array converted from a list (instead of three
+        # arrays and a concatenation): the same values, so the same product.
+        z = self.x.tolist()
+        z += self._u_prev
+        z.extend(y)
+        n = len(z)
+        z.extend(u)
+        if n != self.n + 5 or len(z) != n + 2:
+            raise ValueError(f"Kalman estimator update needs 3 measurements and 2 inputs, got {n - self.n - 2} and {len(z) - n}")
+        self.x = self._F @ np.array(z, dtype=float)
+        self._u_prev = z[n:]
         return self.x
 
     @property

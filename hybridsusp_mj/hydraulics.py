@@ -388,6 +388,17 @@ def simulate_reference(
     return ReferenceResult(t=ts, x=xs, u=us)
 
 
+_new = object.__new__
+
+
+def _step_force(force: float, damping: float) -> StepForce:
+    """``StepForce(force, damping)`` without the frozen dataclass's ``__init__`` (half the cost;
+    the same frozen instance)."""
+    sf = _new(StepForce)
+    sf.__dict__.update(force=force, damping=damping)
+    return sf
+
+
 def _spool_matrices(h: float, par: HydraulicParams) -> tuple[float, float, float, float, float, float]:
     """Exact zero-order-hold discretisation of the spool (seed eq. 2, rows 6-7) over ``h``.
 
@@ -448,6 +459,7 @@ class HydraulicCylinder:
         self.joint = joint
         self.substeps = substeps
         self._spool_cache: dict[float, tuple[float, ...]] = {}
+        self._consts: tuple | None = None
         self._pending: tuple[float, ...] | None = None
         p = params.p_c0
         self._s = [p, p, 0.0, 0.0, 0.0, 0.0, 0.5 * params.stroke, 0.0]
@@ -487,29 +499,113 @@ class HydraulicCylinder:
             mats = self._spool_cache[h] = _spool_matrices(h, self.params)
         return mats
 
+    def _step_constants(self, h: float) -> tuple:
+        """What :meth:`prepare` needs for a step ``h`` that does not depend on the state,
+        computed as it did inline (same operations, same order), kept for the last ``h``."""
+        par = self.params
+        n = self.substeps
+        tm = self.theta_min
+        k = self._consts
+        if k is not None and k[0] == h and k[1] is par and k[2] == n and k[3] == tm:
+            return k
+        hs = h / n
+        beta, A = par.beta, par.A
+        k = self._consts = (
+            h, par, n, tm,
+            hs, self._spool(hs), hs / par.C_h, hs / par.L_h,
+            beta * A * A * h * h, par.m_r, par.V0, A, 1.0 - tm,
+            hs * beta, par.k_sv, -par.k_sv, par.dp_lam * par.dp_lam, par.p_V, par.p_T, par.p_cav,
+        )
+        return k
+
     def prepare(self, t: float, h: float, q: float, qd: float) -> StepForce:
         """Affine force over the step ``t .. t+h`` given the rod position ``q`` and velocity ``qd``."""
-        par = self.params
+        # The valve flow and its slopes (_valve_flow_and_slopes) are inlined and the constants
+        # hoisted (_step_constants); every expression keeps the original's operation order, so
+        # the result is the same to the bit.
+        (_, _, n, tm, hs, (f11, f12, f21, f22, g1, g2), c, ell, om2_num, m_r, V0, A, tm1, hs_beta,
+         k_sv, nk_sv, lam2, p_V, p_T, p_cav) = self._step_constants(h)
         p_c, p_v, q_c, x_v, dx_v, u = self._s[:6]
-        n = self.substeps
-        hs = h / n
-        f11, f12, f21, f22, g1, g2 = self._spool(hs)
-        A, k_sv, lam = par.A, par.k_sv, par.dp_lam
-        c = hs / par.C_h
-        ell = hs / par.L_h
-        om2 = par.beta * A * A * h * h / (par.m_r * par.volume(q))
-        th = self.theta_min + (1.0 - self.theta_min) * om2 / (1.0 + om2)
+        om2 = om2_num / (m_r * (V0 + A * (0.0 if 0.0 > q else q)))  # par.volume(q): max(q, 0.0)
+        th = tm + tm1 * om2 / (1.0 + om2)
         th1 = 1.0 - th
+        sqrt = math.sqrt
+        if n == 1:
+            # One substep: the loop below with the sensitivities starting at 0, whose terms
+            # vanish exactly (``0.0 + a * 0.0`` is 0.0 for finite ``a``), written out.
+            if x_v >= 0.0:
+                d = p_V - p_v
+                q_n = k_sv * x_v * (d / sqrt(sqrt(d * d + lam2)))
+            else:
+                d = p_v - p_T
+                q_n = k_sv * x_v * (d / sqrt(sqrt(d * d + lam2)))
+            x_v, dx_v = f11 * x_v + f12 * dx_v + g1 * u, f21 * x_v + f22 * dx_v + g2 * u
+            if x_v >= 0.0:
+                d = p_V - p_v
+                sd = d * d + lam2
+                rs = sqrt(sqrt(sd))
+                q_v = k_sv * x_v * (d / rs)
+                dq_dp = nk_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+            else:
+                d = p_v - p_T
+                sd = d * d + lam2
+                rs = sqrt(sqrt(sd))
+                q_v = k_sv * x_v * (d / rs)
+                dq_dp = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+            ha = hs_beta / (V0 + A * (q if q > 0.0 else 0.0))
+            w = c / (1.0 - c * th * dq_dp)
+            gam = th * w
+            den = 1.0 + ell * th * (gam + th * ha)
+            pv_star = p_v + w * (th1 * (q_n - q_c) + th * q_v)
+            pc_star = p_c + ha * th1 * q_c
+            f_sum = 0.0 + th1 * p_c
+            ell_th_ha_A = ell * th * ha * A
+            q_c = (q_c + ell * (th1 * (p_v - p_c) + th * (pv_star - pc_star)) + ell_th_ha_A * qd) / den
+            p_c = pc_star + ha * (th * q_c - A * qd)
+            p_v = pv_star - gam * q_c
+            s_qc = (0.0 + ell_th_ha_A) / den
+            s_pc = 0.0 + ha * (th * s_qc - A)
+            s_pv = 0.0 - gam * s_qc
+            f_sum += th * p_c
+            s_sum = 0.0 + th * s_pc
+            if p_c >= p_cav:
+                self._pending = (p_c, p_v, q_c, x_v, dx_v, s_pc, s_pv, s_qc, qd)
+                return _step_force(A * (f_sum - s_sum * qd), -A * s_sum)
+            return self._cavitating(c, ell, A, (x_v,), x_v, dx_v, qd)
         s_pc = s_pv = s_qc = 0.0  # sensitivities of the states to qd_next
         f_sum = s_sum = 0.0  # theta-weighted cylinder pressure summed over the substeps
         spool = []
         x = q
         for _ in range(n):
-            q_n, dq_n, _ = _valve_flow_and_slopes(x_v, p_v, par)
+            # q_n, dq_n = _valve_flow_and_slopes(x_v, p_v)[:2]
+            if x_v >= 0.0:
+                d = p_V - p_v
+                sd = d * d + lam2
+                rs = sqrt(sqrt(sd))
+                q_n = k_sv * x_v * (d / rs)
+                dq_n = nk_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+            else:
+                d = p_v - p_T
+                sd = d * d + lam2
+                rs = sqrt(sqrt(sd))
+                q_n = k_sv * x_v * (d / rs)
+                dq_n = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
             x_v, dx_v = f11 * x_v + f12 * dx_v + g1 * u, f21 * x_v + f22 * dx_v + g2 * u
             spool.append(x_v)
-            q_v, dq_dp, _ = _valve_flow_and_slopes(x_v, p_v, par)
-            ha = hs * par.beta / (par.V0 + A * (x if x > 0.0 else 0.0))
+            # q_v, dq_dp = _valve_flow_and_slopes(x_v, p_v)[:2]
+            if x_v >= 0.0:
+                d = p_V - p_v
+                sd = d * d + lam2
+                rs = sqrt(sqrt(sd))
+                q_v = k_sv * x_v * (d / rs)
+                dq_dp = nk_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+            else:
+                d = p_v - p_T
+                sd = d * d + lam2
+                rs = sqrt(sqrt(sd))
+                q_v = k_sv * x_v * (d / rs)
+                dq_dp = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+            ha = hs_beta / (V0 + A * (x if x > 0.0 else 0.0))
             w = c / (1.0 - c * th * dq_dp)
             gam = th * w
             den = 1.0 + ell * th * (gam + th * ha)
@@ -530,11 +626,15 @@ class HydraulicCylinder:
             f_sum += th * p_c
             s_sum += th * s_pc
             x += hs * qd
-        if p_c >= par.p_cav:
+        if p_c >= p_cav:
             self._pending = (p_c, p_v, q_c, x_v, dx_v, s_pc, s_pv, s_qc, qd)
             f_sum /= n
             s_sum /= n
-            return StepForce(force=A * (f_sum - s_sum * qd), damping=-A * s_sum)
+            return _step_force(A * (f_sum - s_sum * qd), -A * s_sum)
+        return self._cavitating(c, ell, A, spool, x_v, dx_v, qd)
+
+    def _cavitating(self, c: float, ell: float, A: float, spool, x_v: float, dx_v: float, qd: float) -> StepForce:
+        par = self.params
         p_c, p_v, q_c = self._s[:3]
         for x_v_k in spool:  # cavitating step: tube only, p_c held at the floor
             q_v, dq_dp, _ = _valve_flow_and_slopes(x_v_k, p_v, par)
@@ -547,14 +647,17 @@ class HydraulicCylinder:
 
     def commit(self, t: float, h: float, q: float, qd: float) -> None:
         """Take the step prepared last with the rod's new position ``q`` and velocity ``qd``."""
-        if self._pending is None:
+        pending = self._pending
+        if pending is None:
             raise RuntimeError("commit() called without a preceding prepare()")
-        p_c, p_v, q_c, x_v, dx_v, s_pc, s_pv, s_qc, qd0 = self._pending
+        p_c, p_v, q_c, x_v, dx_v, s_pc, s_pv, s_qc, qd0 = pending
         dv = qd - qd0
         floor = self.params.p_cav
-        p_c = max(p_c + s_pc * dv, floor)
-        p_v = max(p_v + s_pv * dv, floor)
-        self._s = [p_c, p_v, q_c + s_qc * dv, x_v, dx_v, self._s[5], float(q), float(qd)]
+        p_c = p_c + s_pc * dv
+        p_v = p_v + s_pv * dv
+        # max(value, floor), NaN kept as max() keeps it
+        self._s = [floor if floor > p_c else p_c, floor if floor > p_v else p_v, q_c + s_qc * dv,
+                   x_v, dx_v, self._s[5], float(q), float(qd)]
         self._pending = None
 
     def valve_flow(self) -> float:

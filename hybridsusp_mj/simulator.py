@@ -86,6 +86,9 @@ _INSTABILITY_WARNINGS = tuple(int(w) for w in (
     mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL))
 
 
+_W0, _W1, _W2, _W3 = _INSTABILITY_WARNINGS
+
+
 class RoadInput(Protocol):
     """Vertical ram plate displacement (m) and velocity (m/s) as functions of time."""
 
@@ -287,8 +290,11 @@ class Simulator:
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
         self._ctrl, self._sensordata = d.ctrl, d.sensordata
         self._biasprm = m.actuator_biasprm
+        self._energy = d.energy  # (the efc_* arrays are views sized at each access: not cached)
+        self._warning_number = d.warning.number  # live view on d.warning[i].number
         self._road_vectorised = isinstance(self.road, Road)
         self._road_buf: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._road_cache: tuple | None = None
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
         self._energy_setup()
         self._warnings0 = self._instability_warnings()
@@ -327,6 +333,14 @@ class Simulator:
             "tire_force": s.item(i6),
             "road": self._qpos.item(self._ram_qpos),
         }
+
+    def sensor_values(self) -> tuple[float, float, float, float, float, float, float, float]:
+        """:meth:`sensor_measurements` as a tuple in its key order (``body_acc, wheel_acc,
+        wheel_travel, actuator_pos, strut_length, strut_vel, tire_force, road``), without the dict."""
+        s = self._sensordata
+        i0, i1, i2, i3, i4, i5, i6 = self._adr
+        return (s.item(i0) - GRAVITY, s.item(i1) - GRAVITY, s.item(i2) - self.rig.design_wheel_height,
+                s.item(i3), s.item(i4), s.item(i5), s.item(i6), self._qpos.item(self._ram_qpos))
 
     def measurements(self) -> dict[str, float]:
         """What the real rig measures, in SI units (accelerations without gravity), plus the
@@ -586,15 +600,28 @@ class Simulator:
         self._road_buf = (self.step_count, times, z, v)
         return self._road_buf
 
+    def _road_lists(self, buf: tuple[int, np.ndarray, np.ndarray, np.ndarray]) -> tuple:
+        """``buf``'s times, displacements and velocities as lists of floats (cheaper to index
+        than the arrays, same values), kept until the buffer changes."""
+        lists = self._road_cache
+        if lists is None or lists[0] is not buf:
+            lists = self._road_cache = (buf, buf[1].tolist(), buf[2].tolist(), buf[3].tolist())
+        return lists
+
     def _prescribe_ram(self) -> None:
         t = float(self.data.time)
         if self._road_vectorised:
             buf = self._road_buf
-            k = -1 if buf is None else self.step_count - buf[0]
-            if not (0 <= k < ROAD_CHUNK and buf[1][k] == t):
-                buf = self._road_chunk()
+            if buf is None:
+                lists = self._road_lists(self._road_chunk())
                 k = 0
-            z, v = buf[2][k], buf[3][k]
+            else:
+                lists = self._road_lists(buf)
+                k = self.step_count - buf[0]
+                if not (0 <= k < ROAD_CHUNK and lists[1][k] == t):
+                    lists = self._road_lists(self._road_chunk())
+                    k = 0
+            z, v = lists[2][k], lists[3][k]
         else:
             z, v = self.road.displacement(t), self.road.velocity(t)
         self._qpos[self._ram_qpos] = z
@@ -612,15 +639,11 @@ class Simulator:
         qpos, qvel, ctrl, bias = self._qpos, self._qvel, self._ctrl, self._biasprm
         for element, qadr, dadr, act in self._element_slots:
             force = element.prepare(t, h, qpos.item(qadr), qvel.item(dadr))
-            if not (math.isfinite(force.force) and math.isfinite(force.damping)):
-                name = f"{type(element).__name__} on joint {element.joint!r}"
-                raise SimulationDiverged(
-                    f"t={t:.4f} s: {name} returned force {force.force} N, damping {force.damping} N s/m "
-                    f"at q={qpos.item(qadr):.6g}, qd={qvel.item(dadr):.6g}",
-                    time=float(t), element=name, values={"force": force.force, "damping": force.damping},
-                )
-            ctrl[act] = force.force
-            bias[act, 2] = -force.damping
+            f, damping = force.force, force.damping
+            if not (math.isfinite(f) and math.isfinite(damping)):
+                self._bad_force(element, t, f, damping, qadr, dadr)
+            ctrl[act] = f
+            bias[act, 2] = -damping
         ledger = self.energy_ledger
         if ledger is not None:
             q0, v0 = qpos.copy(), qvel.copy()
@@ -634,24 +657,110 @@ class Simulator:
         if ledger is not None:
             self._ledger_step(ledger, q0, v0)
 
+    def _bad_force(self, element, t: float, f: float, damping: float, qadr: int, dadr: int) -> None:
+        qpos, qvel = self._qpos, self._qvel
+        name = f"{type(element).__name__} on joint {element.joint!r}"
+        raise SimulationDiverged(
+            f"t={t:.4f} s: {name} returned force {f} N, damping {damping} N s/m "
+            f"at q={qpos.item(qadr):.6g}, qd={qvel.item(dadr):.6g}",
+            time=float(t), element=name, values={"force": f, "damping": damping},
+        )
+
+    def _fast_stepper(self) -> Callable[[], None]:
+        """:meth:`step` as a closure over everything it looks up (what :meth:`run` calls when
+        ``step`` is not overridden): the same operations in the same order, bit for bit."""
+        m, d = self.model, self.data
+        h = self._h
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        controller = self.controller
+        every = self.control_every
+        qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
+        bias = self._biasprm
+        ncol = bias.shape[1]
+        flat = bias.reshape(-1)
+        if not np.shares_memory(flat, bias):  # pragma: no cover - MuJoCo's arrays are contiguous
+            return self.step
+        isfinite = math.isfinite
+        slots = [(e.prepare, e.commit, qadr, dadr, act, act * ncol + 2, e)
+                 for e, qadr, dadr, act in self._element_slots]
+        prepares = [(p, qadr, dadr, act, b, e) for p, _, qadr, dadr, act, b, e in slots]
+        commits = [(c, qadr, dadr) for _, c, qadr, dadr, _, _, _ in slots]
+        qi, vi = qpos.item, qvel.item
+        if not self._road_vectorised:
+            return self.step
+        ram_q, ram_v = self._ram_qpos, self._ram_dof
+        road_chunk, road_lists = self._road_chunk, self._road_lists
+        chunk = ROAD_CHUNK
+        ledger_step = self._ledger_step
+
+        def step() -> None:
+            step1(m, d)
+            n = self.step_count
+            if controller is not None and n % every == 0:
+                controller(d.time, self)
+            t = d.time
+            for prepare, qadr, dadr, act, b, element in prepares:
+                force = prepare(t, h, qi(qadr), vi(dadr))
+                f, damping = force.force, force.damping
+                if not (isfinite(f) and isfinite(damping)):
+                    self._bad_force(element, t, f, damping, qadr, dadr)
+                ctrl[act] = f
+                flat[b] = -damping
+            ledger = self.energy_ledger
+            if ledger is not None:
+                q0, v0 = qpos.copy(), qvel.copy()
+            step2(m, d)
+            for commit, qadr, dadr in commits:
+                commit(t, h, qi(qadr), vi(dadr))
+            n += 1
+            self.step_count = n
+            # _prescribe_ram, inlined
+            t = d.time
+            buf = self._road_buf
+            if buf is None:
+                lists = road_lists(road_chunk())
+                k = 0
+            else:
+                lists = road_lists(buf)
+                k = n - buf[0]
+                if not (0 <= k < chunk and lists[1][k] == t):
+                    lists = road_lists(road_chunk())
+                    k = 0
+            v = lists[3][k]
+            qpos[ram_q] = lists[2][k]
+            qvel[ram_v] = v
+            self._ram_v = v
+            if ledger is not None:
+                ledger_step(ledger, q0, v0)
+
+        return step
+
     def _fast_health(self) -> bool:
-        """Cheap test of the whole state; :meth:`check_health` finds and names the culprit."""
-        if self._instability_warnings() != self._warnings0:
+        """Cheap test of the whole state; :meth:`check_health` finds and names the culprit.
+
+        Run at every control tick, on plain floats (a few small numpy reductions cost more than
+        the whole test): the MuJoCo instability warnings unchanged, ``qpos + qvel + qacc`` and
+        every element's state finite (a sum is not finite when a term is not), no loop-closure
+        violation beyond :data:`EQUALITY_VIOLATION_LIMIT`, kinetic energy within
+        :data:`KINETIC_ENERGY_LIMIT`."""
+        w = self._warning_number
+        if (w.item(_W0), w.item(_W1), w.item(_W2), w.item(_W3)) != self._warnings0:
             return False
-        s = self._qpos.sum() + self._qvel.sum() + self._qacc.sum()
-        if not math.isfinite(s):
+        if not math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist()) + sum(self._qacc.tolist())):
             return False
-        for element, *_ in self._element_slots:
-            if not math.isfinite(math.fsum(element.get_state())):
+        for element in self.elements:
+            if not math.isfinite(sum(element.get_state())):
                 return False
         d = self.data
-        if d.ne and float(np.abs(d.efc_pos[: d.ne]).max()) > EQUALITY_VIOLATION_LIMIT:
+        ne = d.ne
+        if ne and max(map(abs, d.efc_pos[:ne].tolist())) > EQUALITY_VIOLATION_LIMIT:
             return False
-        return self.kinetic_energy() <= KINETIC_ENERGY_LIMIT
+        v = self._ram_v
+        return self._energy.item(1) - 0.5 * self._ram_mass * v * v <= KINETIC_ENERGY_LIMIT
 
     def _instability_warnings(self) -> tuple[int, ...]:
-        w = self.data.warning
-        return tuple(int(w[i].number) for i in _INSTABILITY_WARNINGS)
+        w = self._warning_number
+        return tuple(int(w[i]) for i in _INSTABILITY_WARNINGS)
 
     def kinetic_energy(self) -> float:
         """Kinetic energy (J) of the rig without the prescribed ram, from MuJoCo's last
@@ -813,6 +922,16 @@ class Simulator:
         tick = 0
         every = self.control_every
         fast_health = self._fast_health
+        # A subclass or a patched ``step`` is called as such; otherwise its closure.
+        if type(self).step is _STEP and "step" not in self.__dict__:
+            step = self._fast_stepper()
+        else:
+            step = self.step
+        row_of = self._row
+        # The columns in the key order of the last row: a row with the same keys in the same
+        # order (every row, in practice) is written by position.
+        row_keys: tuple[str, ...] = ()
+        row_columns: list[np.ndarray] = []
 
         def flush() -> None:
             nonlocal tick
@@ -843,15 +962,22 @@ class Simulator:
                         if resumed:
                             t, row = pending[1], pending[2]
                         else:
-                            t, row = float(self.data.time), self._row()
+                            t, row = float(self.data.time), row_of()
                         times[tick] = t
-                        for key, value in row.items():
-                            column = columns.get(key)
-                            if column is None:
-                                column = columns[key] = np.full(n_buf, np.nan)
-                            column[tick] = value
+                        keys = tuple(row)
+                        if keys == row_keys:
+                            for column, value in zip(row_columns, row.values()):
+                                column[tick] = value
+                        else:
+                            for key, value in row.items():
+                                column = columns.get(key)
+                                if column is None:
+                                    column = columns[key] = np.full(n_buf, np.nan)
+                                column[tick] = value
+                            row_keys = keys
+                            row_columns = [columns[key] for key in keys]
                         tick += 1
-                self.step()
+                step()
             if not fast_health():
                 self.check_health()
                 raise SimulationDiverged(f"t={self.time:.4f} s: state not finite", time=self.time, element="state")
@@ -869,3 +995,7 @@ class Simulator:
             result = Recording(time=times[:tick] if record else times[:0], signals=columns if record else {})
         self.last_recording = result
         return result
+
+
+_STEP = Simulator.step
+"""The original :meth:`Simulator.step`: :meth:`Simulator.run` uses its closure unless replaced."""
