@@ -11,10 +11,12 @@ MuJoCo two numbers::
 
     generalized force on the joint during the step  =  force - damping * qvel_next
 
-``force`` is added to ``qfrc_applied`` and ``damping`` (N s/m, >= 0) to the joint's
-``dof_damping`` for this one step, which MuJoCo's Euler/implicitfast integrators treat
-implicitly. After ``mj_step2`` the element is told the new joint position and velocity and
-commits its internal states consistently with them (an implicit-Euler coupling).
+The simulator writes ``force`` into the ``ctrl`` of the MuJoCo force actuator on that joint and
+``-damping`` (N s/m, damping >= 0) into its affine bias ``biasprm[2]``; ``implicitfast``
+differentiates the actuator force in velocity and so integrates the damping implicitly, in the
+same ``mj_step2`` that applies the force. After ``mj_step2`` the element is told the new joint
+position and velocity and commits its internal states consistently with them (an
+implicit-Euler coupling).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ class StepForce:
     """Force an element applies over one physics step: ``force - damping * qvel_next``."""
 
     force: float
-    """Generalized force on the joint (N for a slide joint), added to ``qfrc_applied``."""
+    """Generalized force on the joint (N for a slide joint), the actuator's ``ctrl``."""
     damping: float = 0.0
     """Extra viscous coefficient (N s/m, >= 0) MuJoCo integrates implicitly for this step."""
 
