@@ -303,8 +303,7 @@ class Suspension:
             else:
                 demand = cmd.damper_force
                 if demand is not None:
-                    inv = self.damper.map.inverse(demand, y.strut_vel)
-                    self.damper.set_command(float(inv.i_c), float(inv.i_r))
+                    self.damper.set_command(*self.damper.map.inverse_currents(demand, y.strut_vel))
         if s.actuator_controlled:
             ref = cmd.actuator_reference
             if ref is None:

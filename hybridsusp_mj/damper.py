@@ -18,7 +18,7 @@ from __future__ import annotations
 import csv
 import math
 from bisect import bisect_right
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
 
@@ -40,6 +40,9 @@ __all__ = [
 ]
 
 _CSV_HEADER = ("velocity_mps", "current_A", "force_N")
+
+_tanh, _expm1, _isfinite = math.tanh, math.expm1, math.isfinite
+_new = object.__new__
 
 
 def _finite_in(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
@@ -173,6 +176,51 @@ class DamperCommand:
     """Why, see the class docstring."""
 
 
+def _plain_fields(cls: type, names: tuple[str, ...]) -> bool:
+    """True if the frozen dataclass ``cls`` keeps exactly the fields ``names`` in its instance
+    ``__dict__`` (no slots, no ``__post_init__``), so the hot path may fill the ``__dict__``
+    directly instead of going through the generated ``__init__`` (one ``object.__setattr__``
+    per field); the instance is then equal to, and indistinguishable from, a constructed one."""
+    try:
+        probe = _new(cls)
+        probe.__dict__  # noqa: B018 - raises without a __dict__ (slots)
+    except (AttributeError, TypeError):
+        return False
+    return (tuple(f.name for f in fields(cls)) == names
+            and not hasattr(cls, "__post_init__"))
+
+
+_FAST_COMMAND = _plain_fields(
+    DamperCommand, ("i_c", "i_r", "force_achievable", "saturated", "reason"))
+_FAST_STEP_FORCE = _plain_fields(StepForce, ("force", "damping"))
+
+
+def _command(i_c, i_r, force_achievable, saturated, reason) -> DamperCommand:
+    """``DamperCommand(...)`` without the per-field ``object.__setattr__`` of its ``__init__``."""
+    if not _FAST_COMMAND:  # pragma: no cover - only if DamperCommand changes shape
+        return DamperCommand(i_c=i_c, i_r=i_r, force_achievable=force_achievable,
+                             saturated=saturated, reason=reason)
+    cmd = _new(DamperCommand)
+    d = cmd.__dict__
+    d["i_c"] = i_c
+    d["i_r"] = i_r
+    d["force_achievable"] = force_achievable
+    d["saturated"] = saturated
+    d["reason"] = reason
+    return cmd
+
+
+def _step_force(force: float, damping: float) -> StepForce:
+    """``StepForce(force, damping)`` the fast way (see :func:`_plain_fields`)."""
+    if not _FAST_STEP_FORCE:  # pragma: no cover - only if StepForce changes shape
+        return StepForce(force=force, damping=damping)
+    sf = _new(StepForce)
+    d = sf.__dict__
+    d["force"] = force
+    d["damping"] = damping
+    return sf
+
+
 @runtime_checkable
 class DamperMap(Protocol):
     """Static damper characteristic ``F_ds(v, i_c, i_r)`` (sign convention: module docstring)."""
@@ -220,6 +268,10 @@ class _MapBase:
     :meth:`dforce_dv_scalar` and :meth:`inverse` / :meth:`force` / :meth:`dforce_dv` on scalar
     inputs use them. They follow the array code operation by operation, so the two paths agree
     to a few ulp (``math`` and numpy may round ``tanh``/``expm1`` differently in the last bit).
+    :meth:`inverse_currents` is the controller's variant of the scalar inverse: the same
+    currents, bit for bit, as a plain ``(i_c, i_r)`` tuple without building a
+    :class:`DamperCommand`. :class:`ParametricDamperMap` fuses these paths further (one call,
+    both curves evaluated once, a per-valve weight memo) without changing any operation.
     """
 
     i_max: float
@@ -296,8 +348,39 @@ class _MapBase:
                 i_r = active
             else:
                 i_c = active
-        return DamperCommand(i_c=i_c, i_r=i_r, force_achievable=self._signed1(v, i_c, i_r),
-                             saturated=saturated, reason=reason)
+        return _command(i_c, i_r, self._signed1(v, i_c, i_r), saturated, reason)
+
+    def inverse_currents(self, force_des: float, v_est: float) -> tuple[float, float]:
+        """``(i_c, i_r)`` of :meth:`inverse`, bit for bit, without building a DamperCommand.
+
+        The controller's per-tick call: plain floats in, a plain tuple of floats out (no reason,
+        no achievable force). Arrays are accepted too and give ``inverse``'s two arrays."""
+        if type(force_des) is not float or type(v_est) is not float:
+            if not (_is_scalar(force_des) and _is_scalar(v_est)):
+                cmd = self.inverse(force_des, v_est)
+                return cmd.i_c, cmd.i_r
+            force_des, v_est = float(force_des), float(v_est)
+        return self._inverse_currents1(force_des, v_est)
+
+    def _inverse_currents1(self, f: float, v: float) -> tuple[float, float]:
+        """:meth:`_inverse1`'s currents (same cases in the same order), on floats."""
+        if not (_isfinite(f) and _isfinite(v)):
+            raise ValueError("force_des and v_est must be finite")
+        i_max = self.i_max
+        if v == 0.0:
+            return i_max, i_max
+        rebound = v > 0.0
+        speed = v if rebound else -v
+        mag = abs(f)
+        if f * v < 0.0:
+            active = i_max
+        elif mag > self._magnitude1(rebound, speed, 0.0):
+            active = 0.0
+        elif mag < self._magnitude1(rebound, speed, i_max):
+            active = i_max
+        else:
+            active = self._current_for1(rebound, speed, mag)
+        return (i_max, active) if rebound else (active, i_max)
 
     def _inputs(self, v: ArrayLike, i_c: ArrayLike, i_r: ArrayLike) -> tuple[NDArray, ...]:
         v_, ic, ir = np.broadcast_arrays(
@@ -341,6 +424,8 @@ class _MapBase:
         """Valve currents for ``force_des`` (N) at ``v_est`` (m/s), see :class:`DamperCommand`.
 
         Two scalars take the scalar fast path (fields are then Python floats, bool and str)."""
+        if type(force_des) is float and type(v_est) is float:  # the per-tick call
+            return self._inverse1(force_des, v_est)
         if _is_scalar(force_des) and _is_scalar(v_est):
             return self._inverse1(float(force_des), float(v_est))
         f, v = np.broadcast_arrays(np.asarray(force_des, dtype=float), np.asarray(v_est, float))
@@ -400,6 +485,18 @@ class ParametricDamperMap(_MapBase):
         self._k1 = {True: (consts(params.rebound_hard), consts(params.rebound_soft)),
                     False: (consts(params.compression_hard), consts(params.compression_soft))}
         self._em1 = math.expm1(-params.current_shape)
+        # Fused hot path (force_scalar, dforce_dv_scalar, _inverse1, _inverse_currents1): the
+        # same constants flat per direction, (hard c_high, (c_low-c_high) v_knee, v_knee,
+        # c_low-c_high, then the soft curve's four).
+        self._r8 = sum(self._k1[True], ())
+        self._c8 = sum(self._k1[False], ())
+        # Per-current weight memo, one per valve, as one (current, weight) tuple each (a single
+        # attribute, so a reader never pairs a current with another current's weight). The
+        # element evaluates the map twice per step (prepare, commit) with the same currents, and
+        # a held command settles to an exactly constant current.
+        self._wm_c = self._wm_r = (math.nan, math.nan)
+        self._w0 = self._weight1(0.0)  # 1.0, as _weight1 gives it
+        self._wmax = self._weight1(params.i_max)  # 0.0, as _weight1 gives it
 
     def _curves(self, rebound: bool) -> tuple[DigressiveCurve, DigressiveCurve]:
         p = self.params
@@ -437,12 +534,141 @@ class ParametricDamperMap(_MapBase):
 
     # -- scalar path: the array formulas above, on floats ------------------------------------
     def _weight1(self, i: float) -> float:
-        x = self._clip1(i) / self.i_max
+        i_max = self.i_max
+        x = (0.0 if i < 0.0 else (i_max if i > i_max else i)) / i_max  # _clip1, inlined
         k = self._params.current_shape
         if k == 0.0:
             return 1.0 - x
         em = self._em1
         return (math.expm1(-k * x) - em) / -em
+
+    def _weight_memo1(self, rebound: bool, i: float) -> float:
+        """:meth:`_weight1` through the valve's one-entry memo (same value, bit for bit)."""
+        if rebound:
+            key, w = self._wm_r
+            if i != key:  # also NaN: recomputed, never stored as a hit
+                w = self._weight1(i)
+                self._wm_r = (i, w)
+        else:
+            key, w = self._wm_c
+            if i != key:
+                w = self._weight1(i)
+                self._wm_c = (i, w)
+        return w
+
+    def force_scalar(self, v: float, i_c: float, i_r: float) -> float:
+        """:meth:`force` for one sample: ``_signed1(v, clip(i_c), clip(i_r))`` fused into one
+        call, the same operations in the same order, with the weight memo."""
+        if v > 0.0:
+            key, w = self._wm_r
+            if i_r != key:
+                w = self._weight1(i_r)
+                self._wm_r = (i_r, w)
+            hc, ha, hv, _, sc, sa, sv, _ = self._r8
+            m_soft = sc * v + sa * _tanh(v / sv)
+            return m_soft + w * (hc * v + ha * _tanh(v / hv) - m_soft)
+        if v < 0.0:
+            key, w = self._wm_c
+            if i_c != key:
+                w = self._weight1(i_c)
+                self._wm_c = (i_c, w)
+            hc, ha, hv, _, sc, sa, sv, _ = self._c8
+            s = -v
+            m_soft = sc * s + sa * _tanh(s / sv)
+            return -(m_soft + w * (hc * s + ha * _tanh(s / hv) - m_soft))
+        return v if v != v else 0.0  # NaN stays NaN, +-0 gives 0.0
+
+    def dforce_dv_scalar(self, v: float, i_c: float, i_r: float) -> float:
+        """:meth:`dforce_dv` for one sample (fused like :meth:`force_scalar`)."""
+        if v > 0.0:
+            return self._slope_w1(self._r8, v, self._weight_memo1(True, i_r))
+        if v < 0.0:
+            return self._slope_w1(self._c8, -v, self._weight_memo1(False, i_c))
+        up = self._slope_w1(self._r8, abs(v), self._weight_memo1(True, i_r))
+        down = self._slope_w1(self._c8, abs(v), self._weight_memo1(False, i_c))
+        return down if down > up else up
+
+    @staticmethod
+    def _slope_w1(k8: tuple, speed: float, w: float) -> float:
+        """:meth:`_magnitude_slope1` with the weight given."""
+        hc, _, hv, hd, sc, _, sv, sd = k8
+        th = _tanh(speed / sv)
+        s_soft = sc + sd * (1.0 - th * th)
+        th = _tanh(speed / hv)
+        return s_soft + w * (hc + hd * (1.0 - th * th) - s_soft)
+
+    def _active1(self, mag: float, m_soft: float, diff: float) -> float:
+        """:meth:`_current_for1` with the soft magnitude and hard - soft already evaluated."""
+        w = (mag - m_soft) / diff
+        w = 0.0 if w < 0.0 else (1.0 if w > 1.0 else w)
+        k = self._params.current_shape
+        if k == 0.0:
+            x = 1.0 - w
+        else:
+            em = self._em1
+            x = -math.log1p(-w * em + em) / k
+        return (0.0 if x < 0.0 else (1.0 if x > 1.0 else x)) * self.i_max
+
+    def _inverse_currents1(self, f: float, v: float) -> tuple[float, float]:
+        """:meth:`_MapBase._inverse_currents1` fused: both curves evaluated once per call."""
+        if not (_isfinite(f) and _isfinite(v)):
+            raise ValueError("force_des and v_est must be finite")
+        i_max = self.i_max
+        if v == 0.0 or f * v < 0.0:
+            return i_max, i_max
+        if v > 0.0:
+            k8, speed = self._r8, v
+        else:
+            k8, speed = self._c8, -v
+        hc, ha, hv, _, sc, sa, sv, _ = k8
+        mag = abs(f)
+        m_soft = sc * speed + sa * _tanh(speed / sv)
+        diff = hc * speed + ha * _tanh(speed / hv) - m_soft
+        if mag > m_soft + self._w0 * diff:
+            active = 0.0
+        elif mag < m_soft + self._wmax * diff:
+            active = i_max
+        else:
+            active = self._active1(mag, m_soft, diff)
+        return (i_max, active) if v > 0.0 else (active, i_max)
+
+    def _inverse1(self, f: float, v: float) -> DamperCommand:
+        """:meth:`_MapBase._inverse1` fused: both curves evaluated once per call."""
+        if not (_isfinite(f) and _isfinite(v)):
+            raise ValueError("force_des and v_est must be finite")
+        i_max = self.i_max
+        if v == 0.0:
+            if f == 0.0:
+                return _command(i_max, i_max, 0.0, False, "ok")
+            return _command(i_max, i_max, 0.0, True, "zero_velocity")
+        rebound = v > 0.0
+        if rebound:
+            hc, ha, hv, _, sc, sa, sv, _ = self._r8
+            speed = v
+        else:
+            hc, ha, hv, _, sc, sa, sv, _ = self._c8
+            speed = -v
+        mag = abs(f)
+        m_soft = sc * speed + sa * _tanh(speed / sv)
+        diff = hc * speed + ha * _tanh(speed / hv) - m_soft
+        if f * v < 0.0:
+            reason, saturated, active = "wrong_sign", True, i_max
+            m = m_soft + self._wmax * diff
+        else:
+            hard = m_soft + self._w0 * diff
+            if mag > hard:
+                reason, saturated, active, m = "too_hard", True, 0.0, hard
+            else:
+                soft = m_soft + self._wmax * diff
+                if mag < soft:
+                    reason, saturated, active, m = "too_soft", True, i_max, soft
+                else:
+                    reason, saturated = "ok", False
+                    active = self._active1(mag, m_soft, diff)
+                    m = m_soft + self._weight1(active) * diff
+        if rebound:
+            return _command(i_max, active, m, saturated, reason)
+        return _command(active, i_max, -m, saturated, reason)
 
     def _magnitude1(self, rebound: bool, speed: float, i: float) -> float:
         (hc, ha, hv, _), (sc, sa, sv, _) = self._k1[rebound]
@@ -849,6 +1075,11 @@ class ContinuouslyVariableDamper:
 
     The lag stores energy like the spring of a Maxwell element: right after a velocity reversal
     ``F_d v`` is briefly negative; the static map itself is passive.
+
+    Hot path: ``exp(-h/T_el)``, ``a`` and ``1 + a`` are cached on ``h`` (dropped when
+    ``dynamics`` is assigned; ``h`` is validated whenever it changes), and the map's weight memo
+    lets ``commit`` reuse the per-current work of ``prepare``; results are bit-identical to
+    recomputing everything.
     """
 
     def __init__(
@@ -860,7 +1091,7 @@ class ContinuouslyVariableDamper:
         lag: bool = True,
     ) -> None:
         self.map = damper_map
-        self.dynamics = dynamics
+        self.dynamics = dynamics  # also resets the per-step-size constants
         self.joint = joint
         self.lag = lag
         # Plain floats, not arrays: prepare/commit run every physics step (scalar fast path).
@@ -868,6 +1099,29 @@ class ContinuouslyVariableDamper:
         self._cmd_c = self._cmd_r = 0.0  # their commands, A
         self._f = 0.0  # F_d, N
         self._v = 0.0  # strut velocity at the last commit, m/s
+
+    @property
+    def dynamics(self) -> DamperDynamicsParams:
+        """The lags' time constants; assigning new ones drops the cached step constants."""
+        return self._dynamics
+
+    @dynamics.setter
+    def dynamics(self, dynamics: DamperDynamicsParams) -> None:
+        self._dynamics = dynamics
+        self._h = None  # step size of the cached constants below; None: none cached
+
+    def _set_step(self, h: float) -> None:
+        """Validate ``h`` and cache its constants: ``exp(-h/T_el)``, ``a = h/T_mech``, ``1 + a``.
+
+        Cached on ``h``: a fixed-step simulation computes them once; they are the same
+        expressions as before, so every step rounds exactly as if they were recomputed."""
+        if not 0.0 < h <= 1.0:  # also NaN
+            _finite_in("h", h, 0.0, 1.0, lo_open=True)
+        dyn = self._dynamics
+        self._e = math.exp(-h / dyn.T_el)
+        self._a = a = h / dyn.T_mech
+        self._opa = 1.0 + a
+        self._h = h
 
     @property
     def map(self) -> DamperMap:
@@ -895,31 +1149,49 @@ class ContinuouslyVariableDamper:
         self._cmd_r = 0.0 if i_r < 0.0 else (i_max if i_r > i_max else i_r)
 
     def _currents_after(self, h: float) -> tuple[float, float]:
-        if not 0.0 < h <= 1.0:  # also NaN
-            _finite_in("h", h, 0.0, 1.0, lo_open=True)
-        e = math.exp(-h / self.dynamics.T_el)
+        if h != self._h:
+            self._set_step(h)
+        e = self._e
         c, r = self._cmd_c, self._cmd_r
         return c + (self._i_c - c) * e, r + (self._i_r - r) * e
 
     def prepare(self, t: float, h: float, q: float, qd: float) -> StepForce:
         """Linearised joint force ``-F_d`` over the step (see the class docstring)."""
-        i_c, i_r = self._currents_after(h)
+        # Hot path (every physics step): _currents_after and the StepForce inlined.
+        if h != self._h:
+            self._set_step(h)
+        e = self._e
+        c = self._cmd_c
+        i_c = c + (self._i_c - c) * e
+        c = self._cmd_r
+        i_r = c + (self._i_r - c) * e
         if qd != 0.0:
             c = self._force1(qd, i_c, i_r) / qd
         else:
             c = self._slope1(qd, i_c, i_r)
         if not self.lag:
-            return StepForce(force=0.0, damping=c)
-        a = h / self.dynamics.T_mech
-        return StepForce(force=-self._f / (1.0 + a), damping=a * c / (1.0 + a))
+            return _step_force(0.0, c)
+        opa = self._opa
+        if not _FAST_STEP_FORCE:  # pragma: no cover - only if StepForce changes shape
+            return StepForce(force=-self._f / opa, damping=self._a * c / opa)
+        sf = _new(StepForce)
+        d = sf.__dict__
+        d["force"] = -self._f / opa
+        d["damping"] = self._a * c / opa
+        return sf
 
     def commit(self, t: float, h: float, q: float, qd: float) -> None:
         """Advance currents and ``F_d`` to ``t + h`` with the new strut velocity ``qd``."""
-        self._i_c, self._i_r = i_c, i_r = self._currents_after(h)
+        if h != self._h:
+            self._set_step(h)
+        e = self._e
+        c = self._cmd_c
+        self._i_c = i_c = c + (self._i_c - c) * e
+        c = self._cmd_r
+        self._i_r = i_r = c + (self._i_r - c) * e
         f_s = self._force1(qd, i_c, i_r)
         if self.lag:
-            a = h / self.dynamics.T_mech
-            self._f = (self._f + a * f_s) / (1.0 + a)
+            self._f = (self._f + self._a * f_s) / self._opa
         else:
             self._f = f_s
         self._v = float(qd)

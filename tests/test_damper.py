@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from hybridsusp_mj.damper import (
     ContinuouslyVariableDamper,
+    DamperCommand,
     DamperDynamicsParams,
     DamperMap,
     DamperMapParams,
@@ -21,7 +22,7 @@ from hybridsusp_mj.damper import (
     ParametricDamperMap,
     TabulatedDamperMap,
 )
-from hybridsusp_mj.forces import JointForceElement
+from hybridsusp_mj.forces import JointForceElement, StepForce
 from hybridsusp_mj.validate_damper import run_damper_validation
 
 PARAMETRIC = ParametricDamperMap()
@@ -567,3 +568,170 @@ def test_element_fast_path_matches_array_map(name: str) -> None:
     for key, value in slow.signals().items():
         assert fast.signals()[key] == pytest.approx(value, rel=1e-12, abs=1e-9), key
     assert all(type(x) is float for x in fast.get_state())
+
+
+# --- hot-path caches: bit-identical to the uncached formulas -----------------------------------
+
+
+def _bits(x: float) -> bytes:
+    return np.float64(x).tobytes()
+
+
+@pytest.mark.parametrize("name", SCALAR_MAPS)
+def test_inverse_currents_equals_inverse_exactly(name: str) -> None:
+    """``inverse_currents`` is ``inverse()``'s (i_c, i_r), bit for bit, for every reason."""
+    m = SCALAR_MAPS[name]
+    v, i_c, i_r = _seeded_samples()
+    rng = np.random.default_rng(11)
+    f = m.force(v, i_c, i_r) * rng.uniform(-0.3, 1.5, v.size)
+    f[:25] = 0.0
+    f[25:50] = rng.uniform(-500, 500, 25)
+    f[320:400] = m.force(v[320:400], 0.0, 0.0) * 3.0
+    reasons = set()
+    for a, b in zip(f.tolist(), v.tolist()):
+        cmd = m.inverse(a, b)
+        reasons.add(cmd.reason)
+        fast = m.inverse_currents(a, b)
+        assert type(fast) is tuple and len(fast) == 2
+        assert type(fast[0]) is float and type(fast[1]) is float
+        assert (_bits(fast[0]), _bits(fast[1])) == (_bits(cmd.i_c), _bits(cmd.i_r))
+    assert reasons == {"ok", "wrong_sign", "too_hard", "too_soft", "zero_velocity"}
+    # numpy / int scalars convert like inverse(); arrays give inverse()'s arrays
+    assert m.inverse_currents(np.float64(f[400]), np.float64(v[400])) == m.inverse_currents(
+        float(f[400]), float(v[400]))
+    assert m.inverse_currents(0, 0) == (m.i_max, m.i_max)
+    ic, ir = m.inverse_currents(f, v)
+    arr = m.inverse(f, v)
+    np.testing.assert_array_equal(ic, arr.i_c)
+    np.testing.assert_array_equal(ir, arr.i_r)
+    with pytest.raises(ValueError, match="finite"):
+        m.inverse_currents(math.nan, 0.1)
+    with pytest.raises(ValueError, match="finite"):
+        m.inverse_currents(100.0, math.inf)
+
+
+@pytest.mark.parametrize("name", SCALAR_MAPS)
+def test_fast_command_and_step_force_are_ordinary_instances(name: str) -> None:
+    m = SCALAR_MAPS[name]
+    cmd = m.inverse(800.0, 0.13)
+    assert type(cmd) is DamperCommand
+    assert cmd == DamperCommand(i_c=cmd.i_c, i_r=cmd.i_r, force_achievable=cmd.force_achievable,
+                                saturated=cmd.saturated, reason=cmd.reason)
+    with pytest.raises(AttributeError):
+        cmd.i_c = 0.0  # still frozen
+    d = ContinuouslyVariableDamper(m)
+    sf = d.prepare(0.0, H, 0.0, 0.2)
+    assert type(sf) is StepForce and sf == StepForce(force=sf.force, damping=sf.damping)
+    assert hash(sf) == hash(StepForce(force=sf.force, damping=sf.damping))
+    with pytest.raises(AttributeError):
+        sf.force = 1.0
+
+
+def test_fused_parametric_scalar_path_equals_unfused() -> None:
+    """The fused ``force_scalar`` / ``dforce_dv_scalar`` (with the weight memo) give exactly
+    the generic per-direction composition, and a new ``params`` drops the memo."""
+    for m in (PARAMETRIC, SCALAR_MAPS["parametric_linear_weight"]):
+        v, i_c, i_r = _seeded_samples()
+        for a, b, c in zip(v.tolist(), i_c.tolist(), i_r.tolist()):
+            for _ in range(2):  # second time through the memo
+                ref = m._signed1(a, m._clip1(b), m._clip1(c))
+                assert _bits(m.force_scalar(a, b, c)) == _bits(ref)
+                cc, rr = m._clip1(b), m._clip1(c)
+                if a > 0:
+                    s_ref = m._magnitude_slope1(True, a, rr)
+                elif a < 0:
+                    s_ref = m._magnitude_slope1(False, -a, cc)
+                else:
+                    s_ref = max(m._magnitude_slope1(True, 0.0, rr),
+                                m._magnitude_slope1(False, 0.0, cc))
+                assert _bits(m.dforce_dv_scalar(a, b, c)) == _bits(s_ref)
+    m = ParametricDamperMap()
+    before = m.force_scalar(0.3, 0.5, 0.5)
+    m.params = DamperMapParams().scaled(2.0)
+    assert m.force_scalar(0.3, 0.5, 0.5) == ParametricDamperMap(
+        DamperMapParams().scaled(2.0)).force_scalar(0.3, 0.5, 0.5) != before
+
+
+class _ReferenceElement:
+    """The element's step written out without any cache (the formulas of the class docstring,
+    every constant recomputed, the map's generic unfused scalar path)."""
+
+    def __init__(self, m, dynamics: DamperDynamicsParams, lag: bool) -> None:
+        self.m, self.dyn, self.lag = m, dynamics, lag
+        self.i_c = self.i_r = self.cmd_c = self.cmd_r = self.f = self.v = 0.0
+
+    def _force(self, v: float, i_c: float, i_r: float) -> float:
+        m = self.m
+        return m._signed1(v, m._clip1(i_c), m._clip1(i_r))
+
+    def _currents(self, h: float) -> tuple[float, float]:
+        e = math.exp(-h / self.dyn.T_el)
+        c, r = self.cmd_c, self.cmd_r
+        return c + (self.i_c - c) * e, r + (self.i_r - r) * e
+
+    def prepare(self, h: float, qd: float) -> tuple[float, float]:
+        i_c, i_r = self._currents(h)
+        c = self._force(qd, i_c, i_r) / qd if qd != 0.0 else self.m.dforce_dv_scalar(qd, i_c, i_r)
+        if not self.lag:
+            return 0.0, c
+        a = h / self.dyn.T_mech
+        return -self.f / (1.0 + a), a * c / (1.0 + a)
+
+    def commit(self, h: float, qd: float) -> None:
+        self.i_c, self.i_r = i_c, i_r = self._currents(h)
+        f_s = self._force(qd, i_c, i_r)
+        if self.lag:
+            a = h / self.dyn.T_mech
+            self.f = (self.f + a * f_s) / (1.0 + a)
+        else:
+            self.f = f_s
+        self.v = qd
+
+
+@pytest.mark.parametrize("lag", [True, False])
+@pytest.mark.parametrize("name", SCALAR_MAPS)
+def test_element_caches_are_bit_identical(name: str, lag: bool) -> None:
+    """Cached step constants and weights change no bit: changing and held commands (currents
+    settling exactly), zero velocity, sign changes within a step, a change of ``h`` and of
+    ``dynamics`` mid-run."""
+    m = SCALAR_MAPS[name]
+    dyn = DamperDynamicsParams()
+    d, ref = ContinuouslyVariableDamper(m, dyn, lag=lag), _ReferenceElement(m, dyn, lag)
+    rng = np.random.default_rng(5)
+    for k in range(6000):
+        if k % 2 == 0:
+            held = (k // 1000) % 2 or k >= 3500  # the last 2500 steps settle
+            cmd = [0.6, 0.6] if held else rng.uniform(-0.2, 1.8, 2).tolist()
+            d.set_command(*cmd)
+            ref.cmd_c, ref.cmd_r = (min(max(x, 0.0), m.i_max) for x in cmd)
+        h = (H, 2.5e-4, 1e-3)[(k // 700) % 3]
+        if k == 3000:
+            d.dynamics = ref.dyn = DamperDynamicsParams(T_el=0.02, T_mech=0.005)
+        v = 0.0 if k % 97 == 0 else float(rng.uniform(-1.5, 1.5))
+        sf = d.prepare(k * H, h, 0.0, v)
+        f, damping = ref.prepare(h, v)
+        assert (_bits(sf.force), _bits(sf.damping)) == (_bits(f), _bits(damping))
+        v2 = -v if k % 11 == 0 else v + float(rng.uniform(-0.01, 0.01))
+        d.commit(k * H, h, 0.0, v2)
+        ref.commit(h, v2)
+        state = (ref.i_c, ref.i_r, ref.f, ref.v, ref.cmd_c, ref.cmd_r)
+        assert [_bits(x) for x in d.get_state()] == [_bits(x) for x in state]
+    # A held command: the currents reach a fixed point (the command or an ulp from it, where
+    # ``c + (i - c) e`` rounds back to ``i``), so the weight memo also hits across steps.
+    before = d.get_state()[:2]
+    d.prepare(0.0, h, 0.0, 0.1)
+    d.commit(0.0, h, 0.0, 0.1)
+    assert d.get_state()[:2] == before
+    assert before == pytest.approx((0.6, 0.6), abs=1e-12)
+
+
+def test_cached_step_size_still_validated() -> None:
+    d = ContinuouslyVariableDamper(PARAMETRIC)
+    d.prepare(0.0, H, 0.0, 0.1)
+    d.commit(0.0, H, 0.0, 0.1)
+    for bad in (math.nan, 0.0, -H, 2.0):
+        with pytest.raises(ValueError, match="h must be"):
+            d.prepare(0.0, bad, 0.0, 0.1)
+        with pytest.raises(ValueError, match="h must be"):
+            d.commit(0.0, bad, 0.0, 0.1)
+    d.prepare(0.0, H, 0.0, 0.1)  # the good step size still works after the failures
