@@ -32,7 +32,6 @@ ROADS = {
     "noise": "noise:rms=0.003,fmax=20",
     "iso": "iso:C:20",
 }
-CHEAP_ROADS = ("zero", "bump", "iso")
 
 STROKE = HydraulicParams().stroke
 I_MAX = 1.6
@@ -72,9 +71,7 @@ def cached_run(configuration: str, road: str, actuator_mode: str = "hydraulic"):
 
 
 def matrix():
-    cases = [(c, r) for c in CONFIGURATIONS for r in CHEAP_ROADS]
-    cases += [("hybrid", r) for r in ROADS if r not in CHEAP_ROADS]
-    return cases
+    return [(c, r) for c in CONFIGURATIONS for r in ROADS]
 
 
 # -- every configuration, every road -------------------------------------------------------------
