@@ -12,6 +12,7 @@ from hybridsusp_mj.kinematics import corner_kinematics  # noqa: E402
 from hybridsusp_mj.plots import plot_kinematics  # noqa: E402
 from hybridsusp_mj.resources import scene_path  # noqa: E402
 from hybridsusp_mj.rig import build_rig  # noqa: E402
+from hybridsusp_mj.roads import IsoRoad, plot_iso_road_psd  # noqa: E402
 
 DOCS = Path(__file__).parent
 
@@ -24,6 +25,10 @@ def main() -> None:
             renderer.update_scene(data, camera=camera)
             mediapy.write_image(DOCS / f"{camera}.png", renderer.render())
     plot_kinematics(corner_kinematics(build_rig()), DOCS / "kinematics.png")
+    ax = plot_iso_road_psd(IsoRoad("C", speed=20.0, seed=1, duration=200.0))
+    ax.set_ylim(1e-8, 1e-2)
+    ax.set_xlim(5e-3, 5.0)
+    ax.figure.savefig(DOCS / "iso_road_psd.png", dpi=90, bbox_inches="tight")
 
 
 if __name__ == "__main__":
