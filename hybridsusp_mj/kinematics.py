@@ -29,7 +29,8 @@ from scipy.linalg import null_space
 from hybridsusp_mj.rig import Rig, closure_jacobian
 
 __all__ = ["LINKAGE_JOINTS", "CornerKinematics", "pose_at_travel", "linkage_motion", "corner_kinematics",
-           "travel_limits", "tendon_jacobian"]
+           "travel_limits", "tendon_jacobian",
+           "effective_unsprung_mass"]
 
 LINKAGE_JOINTS = ("lower_arm_pivot", "lower_ball_joint", "upper_arm_pivot", "strut_top_mount", "strut")
 """Joints that move when the wheel travels relative to the chassis (chassis and actuator fixed)."""
@@ -122,6 +123,21 @@ def linkage_motion(rig: Rig, data: mujoco.MjData) -> tuple[float, float]:
     strut_rate = float(tendon_jacobian(m, data, "strut_axis") @ qvel)
     wheel_rate = float(_wheel_z_jacobian(m, data) @ qvel)
     return strut_rate, wheel_rate
+
+
+def effective_unsprung_mass(rig: Rig) -> float:
+    """Mass seen at the wheel centre (kg): kinetic energy of the linkage's free motion per
+    wheel-centre vertical velocity squared, at the static keyframe (chassis and actuator fixed)."""
+    m = rig.model
+    data = rig.make_data()
+    dofs = _dofs(rig)
+    _, jac = closure_jacobian(m, data)
+    qvel = np.zeros(m.nv)
+    qvel[dofs] = null_space(jac[:, dofs], rcond=1e-9)[:, 0]
+    mass = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, data, mass)
+    _, wheel_rate = linkage_motion(rig, data)
+    return float(qvel @ mass @ qvel / wheel_rate**2)
 
 
 def _camber_deg(data: mujoco.MjData) -> float:

@@ -154,19 +154,10 @@ def test_virtual_work_strut_force_times_ratio_is_wheel_load_share(rig):
 
 def test_effective_unsprung_mass_near_70kg(rig):
     """Kinetic energy of the linkage per wheel velocity squared (the mass seen at the wheel)."""
-    from scipy.linalg import null_space
+    from hybridsusp_mj.kinematics import effective_unsprung_mass
 
-    from hybridsusp_mj.kinematics import LINKAGE_JOINTS
-    from hybridsusp_mj.rig import closure_jacobian
-
-    m = rig.model
-    d = rig.make_data()
-    dofs = [m.joint(j).dofadr[0] for j in LINKAGE_JOINTS]
-    _, jac = closure_jacobian(m, d)
-    qvel = np.zeros(m.nv)
-    qvel[dofs] = null_space(jac[:, dofs])[:, 0]
-    mass = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, mass)
-    _, wheel_rate = linkage_motion(rig, d)
-    m_eff = qvel @ mass @ qvel / wheel_rate**2
+    m_eff = effective_unsprung_mass(rig)
     assert 65.0 <= m_eff <= 75.0
+    # Below the summed link masses: the arms and the strut tube move less than the wheel.
+    links = sum(rig.model.body(b).mass[0] for b in ("upright", "lower_arm", "upper_arm", "damper_tube"))
+    assert m_eff < links

@@ -8,14 +8,11 @@ design-height wheel rate and ratio; the rig's transmission ratio changes by 0.2 
 adds a little numerical damping near the wheel hop.
 """
 
-import mujoco
 import numpy as np
 import pytest
-from scipy.linalg import null_space
 
-from hybridsusp_mj.kinematics import LINKAGE_JOINTS, corner_kinematics, linkage_motion
+from hybridsusp_mj.kinematics import corner_kinematics, effective_unsprung_mass
 from hybridsusp_mj.metrics import quarter_car_response
-from hybridsusp_mj.rig import closure_jacobian
 from hybridsusp_mj.roads import FadeIn, Sine
 from hybridsusp_mj.simulator import Simulator
 
@@ -24,20 +21,11 @@ AMPLITUDE = 0.002
 
 @pytest.fixture(scope="module")
 def linear_model(rig):
-    m = rig.model
-    d = rig.make_data()
-    dofs = [m.joint(j).dofadr[0] for j in LINKAGE_JOINTS]
-    _, jac = closure_jacobian(m, d)
-    qvel = np.zeros(m.nv)
-    qvel[dofs] = null_space(jac[:, dofs])[:, 0]
-    mass = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, mass)
-    _, wheel_rate = linkage_motion(rig, d)
     kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
     ratio = kin.transmission_ratio[1]
     return dict(
         ms=rig.sprung_mass,
-        mu=float(qvel @ mass @ qvel / wheel_rate**2),
+        mu=effective_unsprung_mass(rig),
         ks=kin.wheel_rate_N_per_m[1],
         cs=rig.params.strut_damping * ratio**2,
         kt=rig.params.tire_stiffness,
