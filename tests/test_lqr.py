@@ -63,3 +63,75 @@ def test_hybrid_lqr_sends_slow_force_to_the_actuator_and_fast_force_to_the_dampe
     assert abs(last.damper_force) < 1e-3 * abs(first.damper_force)
     assert ctrl.margin <= last.actuator_reference <= RIG.actuator_stroke - ctrl.margin
     assert last.actuator_reference != RIG.actuator_operating_point
+
+
+# --- W_k-weighted LQR (weighting="wk") -----------------------------------------------------------
+
+def _response(a, b, c, d, f):
+    return np.array([(c @ np.linalg.solve(2j * np.pi * fi * np.eye(len(a)) - a, b) + d)[0, 0] for fi in f])
+
+
+@pytest.mark.parametrize("order, bound, bound_above_1hz", [(4, 0.19, 0.015), (6, 0.002, 0.002)])
+def test_wk_state_space_fits_the_iso_weighting_over_the_ride_band(order, bound, bound_above_1hz):
+    from hybridsusp_mj.controllers.builtin import wk_state_space
+    from hybridsusp_mj.metrics import wk_analog_response
+
+    f = np.geomspace(0.5, 20.0, 300)
+    a, b, c, d = wk_state_space(order)
+    assert a.shape == (order, order)
+    assert np.max(np.linalg.eigvals(a).real) < 0
+    error = np.abs(np.abs(_response(a, b, c, d, f)) / np.abs(wk_analog_response(f)) - 1.0)
+    assert np.max(error) < bound
+    assert np.max(error[f >= 1.0]) < bound_above_1hz
+
+
+@pytest.mark.parametrize("order", [4, 6])
+def test_wk_lqr_stabilises_the_augmented_quarter_car(order):
+    ctrl = load_controller("active-lqr", weighting="wk", wk_order=order, q_tire=40.0, q_deflection=200.0)
+    ctrl.reset(RIG)
+    a, b, q, r, n = ctrl.design_model(RIG)
+    assert a.shape == (4 + order, 4 + order) and ctrl.gain.shape == (4 + order,)
+    assert np.max(np.linalg.eigvals(a - b @ ctrl.gain[None, :]).real) < -0.1
+    # The quarter-car part alone, with the filter states as known inputs, is also damped.
+    assert np.max(np.linalg.eigvals(a[:4, :4] - b[:4] @ ctrl.gain[None, :4]).real) < 0
+    # Same sign as the raw design: a rising body is pushed down (filter states at rest).
+    assert ctrl.update(0.0, _still(body_vel=0.1)).active_force < 0
+
+
+def test_wk_lqr_filter_tracks_the_continuous_filter_on_the_measured_acceleration():
+    from scipy.signal import lsim
+
+    from hybridsusp_mj.controllers.builtin import wk_state_space
+
+    ctrl = load_controller("active-lqr", weighting="wk")
+    ctrl.reset(RIG)
+    t = np.arange(2000) * RIG.control_period
+    acc = np.sin(2 * np.pi * 4.0 * t)
+    states = []
+    for ti, ai in zip(t, acc):
+        states.append(ctrl._xf.copy())
+        ctrl.update(ti, _still(body_acc=ai))
+    a, b, c, d = wk_state_space(4)
+    _, _, x = lsim((a, b, c, d), acc, t, interp=False)
+    assert np.allclose(np.array(states), x, rtol=1e-6, atol=1e-9 * np.max(np.abs(x)))
+
+
+def test_weighting_is_checked():
+    with pytest.raises(ValueError, match="weighting"):
+        load_controller("active-lqr", weighting="iso").reset(RIG)
+    with pytest.raises(ValueError, match="q_acc_raw"):
+        load_controller("active-lqr", weighting="wk", q_acc_raw=0.0).reset(RIG)
+
+
+@pytest.mark.parametrize("scene, name", [("fully_active", "active-lqr"), ("hybrid", "hybrid-lqr")])
+def test_wk_lqr_runs_in_the_rig_within_the_force_limit(scene, name):
+    params = {"weighting": "wk", "q_deflection": 200.0, "q_tire": 40.0, "q_acc_raw": 0.05}
+    result = run_scenario(
+        Scenario(scene=scene, controller=name, road="iso:C:20", duration=2.0, controller_params=params),
+        out_root=None,
+    )
+    assert np.isfinite(result.metrics["body_acc_wk_rms"]) and result.metrics["stop_share"] == 0.0
+    if scene == "fully_active":
+        force = result.recording["active_force"]
+        assert np.all(np.isfinite(force)) and np.max(np.abs(force)) <= 4000.0 + 1e-9
+        assert np.max(np.abs(force)) > 10.0
