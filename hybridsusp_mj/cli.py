@@ -219,8 +219,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     except RenderError as exc:
         if os.environ.get("MUJOCO_GL", "egl") == "egl" and not os.environ.get("HYBRIDSUSP_GL_RETRY"):
             print(f"hybridsusp: {exc}; retrying with OSMesa", file=sys.stderr)
-            env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", HYBRIDSUSP_GL_RETRY="1")
-            return subprocess.call([sys.executable, "-m", "hybridsusp_mj.cli", *sys.argv[1:]], env=env)
+            return _retry_with_osmesa(sys.argv[1:])
         raise RenderError(f"{exc}. Install EGL (libegl1) or OSMesa (libosmesa6) for offscreen rendering")
     print(f"wrote {frames} frames to {args.out}")
     return 0
@@ -352,10 +351,38 @@ COMMANDS = {
 }
 
 
+def _mujoco_import_error() -> str | None:
+    """MuJoCo loads its OpenGL backend (MUJOCO_GL) at import; say why that failed, if it did."""
+    try:
+        import mujoco  # noqa: F401
+    except Exception as exc:  # the GL libraries fail with several exception types
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def _retry_with_osmesa(argv: list[str]) -> int:
+    env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", HYBRIDSUSP_GL_RETRY="1")
+    return subprocess.call([sys.executable, "-m", "hybridsusp_mj.cli", *argv], env=env)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hybridsusp`` console script."""
+    chosen = "MUJOCO_GL" in os.environ
     os.environ.setdefault("MUJOCO_GL", "egl")
     argv = sys.argv[1:] if argv is None else argv
+    problem = _mujoco_import_error()
+    if problem is not None:
+        backend = os.environ["MUJOCO_GL"]
+        if backend == "egl" and not chosen and not os.environ.get("HYBRIDSUSP_GL_RETRY"):
+            print(f"hybridsusp: EGL unavailable ({problem}); retrying with OSMesa", file=sys.stderr)
+            return _retry_with_osmesa(argv)
+        print(
+            f"hybridsusp: error: MuJoCo could not load its OpenGL backend MUJOCO_GL={backend} "
+            f"({' '.join(problem.split())}); install EGL (libegl1) or OSMesa (libosmesa6), "
+            "or set MUJOCO_GL=egl",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     if argv[:1] == ["bench"]:
         # The benchmark has its own argument parser (hybridsusp bench --help).
         from hybridsusp_mj.bench import main as bench_main
@@ -367,6 +394,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hybridsusp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (`hybridsusp kinematics | head`): stop quietly.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, KeyError, OSError, RuntimeError) as exc:
         # User mistakes, missing files, diverging simulations, rendering: one line each.
         if args.debug:

@@ -199,3 +199,16 @@ def test_malformed_scene_file_names_the_xml_problem(error_runs):
     assert code == 2 and "Traceback" not in err
     assert err.startswith("hybridsusp: error:") and "XML" in err
 
+
+
+def test_unusable_gl_backend_is_one_line_not_a_traceback(tmp_path):
+    """MuJoCo loads MUJOCO_GL at import; a backend it cannot load is a clear user error."""
+    env = dict(os.environ, MUJOCO_GL="no-such-backend")
+    proc = subprocess.run(
+        [sys.executable, "-m", "hybridsusp_mj.cli", "scenes"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "MUJOCO_GL=no-such-backend" in lines[0]
