@@ -69,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a rig parameter, e.g. --set spring_rate=90000 (repeatable)")
     p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+    p.add_argument("--video", action="store_true", help="also render video.mp4 into the result folder")
+    p.add_argument("--camera", default="corner", help="video camera (corner, wheel, strut, wide)")
+    p.add_argument("--panel", action="store_true", help="video with live plots next to the 3-D view")
 
     p = sub.add_parser("render", help="render a scene offscreen to an MP4 video")
     p.add_argument("scene", help="scene name or MJCF file")
@@ -166,7 +169,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = Scenario.from_dict({k: v for k, v in options.items() if v is not None})
     if rig:
         scenario = Scenario.from_dict({**asdict(scenario), "rig": {**scenario.rig, **rig}})
-    result = run_scenario(scenario, out_root=args.out, progress=_progress_bar(args, scenario.scene))
+    video = None
+    if args.video:
+        from hybridsusp_mj.render import VideoSettings
+
+        video = VideoSettings(camera=args.camera, panel=args.panel)
+    result = run_scenario(scenario, out_root=args.out, progress=_progress_bar(args, scenario.scene), video=video)
     if args.json:
         json.dump(result.metrics, sys.stdout, indent=1)
         sys.stdout.write("\n")

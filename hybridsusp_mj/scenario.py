@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -23,6 +23,9 @@ from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
 from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
 from hybridsusp_mj.simulator import Recording, SimulationDiverged, Simulator
+
+if TYPE_CHECKING:
+    from hybridsusp_mj.render import VideoSettings
 
 __all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals"]
 
@@ -230,9 +233,11 @@ def run_scenario(
     scenario: Scenario,
     out_root: Path | None = Path("results"),
     progress: Callable[[float], None] | None = None,
+    video: "VideoSettings | None" = None,
 ) -> RunResult:
     """Run a scenario; with ``out_root`` also write its result folder. ``progress`` is called
-    with the fraction done (0..1) as the run advances."""
+    with the fraction done (0..1) as the run advances. With ``video`` (and ``out_root``) the
+    folder also gets ``video.mp4``, rendered from a second, identical simulation."""
     sim = scenario.make_simulator()
     folder = None
     if out_root is not None:
@@ -263,5 +268,9 @@ def run_scenario(
         from hybridsusp_mj.plots import plot_time_histories
 
         plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png")
+        if video is not None:
+            from hybridsusp_mj.render import render_video
+
+            render_video(scenario.make_simulator(), scenario.run_duration(), partial / "video.mp4", video)
         partial.rename(folder)
     return RunResult(folder=folder, recording=recording, metrics=metrics)

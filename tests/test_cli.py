@@ -212,3 +212,14 @@ def test_unusable_gl_backend_is_one_line_not_a_traceback(tmp_path):
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "MUJOCO_GL=no-such-backend" in lines[0]
+
+
+def test_run_with_video_puts_a_decodable_clip_with_panel_in_the_result_folder(tmp_path):
+    proc = cli("--quiet", "run", "passive", "--duration", "0.5", "--video", "--panel",
+               "--camera", "wheel", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (folder,) = (tmp_path / "out").iterdir()
+    frames = decode_video(folder / "video.mp4")
+    # 30 fps over 0.5 s; the panel (as wide as the video is high) sits right of the 640x480 view.
+    assert frames.shape == (15, 480, 640 + 480, 3)
+    assert (folder / "metrics.json").exists()
