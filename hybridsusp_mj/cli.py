@@ -228,7 +228,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         if os.environ.get("MUJOCO_GL", "egl") == "egl" and not os.environ.get("HYBRIDSUSP_GL_RETRY"):
             print(f"hybridsusp: {exc}; retrying with OSMesa", file=sys.stderr)
             return _retry_with_osmesa(sys.argv[1:])
-        raise RenderError(f"{exc}. Install EGL (libegl1) or OSMesa (libosmesa6) for offscreen rendering")
+        raise RenderError(f"{exc}. Install EGL (libegl1) or OSMesa (libosmesa6) for offscreen rendering") from exc
     print(f"wrote {frames} frames to {args.out}")
     return 0
 

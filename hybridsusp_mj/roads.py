@@ -524,7 +524,7 @@ class BandLimitedWhiteNoise(_PeriodicRoad):
         _seed(self.seed)
         T = self.duration
         k_lo, k_hi = max(1, math.ceil(self.f_lo * T)), math.floor(self.f_hi * T)
-        _check(k_hi >= k_lo, "duration", f">= 1/(fmax - fmin) to hold one spectral line", T)
+        _check(k_hi >= k_lo, "duration", ">= 1/(fmax - fmin) to hold one spectral line", T)
         n = k_hi - k_lo + 1
         amplitudes = np.full(n, self.rms * math.sqrt(2.0 / n))
         rng = np.random.default_rng(self.seed)
