@@ -592,7 +592,6 @@ class HydraulicCylinder:
                 dq_n = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
             x_v, dx_v = f11 * x_v + f12 * dx_v + g1 * u, f21 * x_v + f22 * dx_v + g2 * u
             spool.append(x_v)
-            # q_v, dq_dp = _valve_flow_and_slopes(x_v, p_v)[:2]
             if x_v >= 0.0:
                 d = p_V - p_v
                 sd = d * d + lam2
