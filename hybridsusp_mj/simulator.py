@@ -255,6 +255,7 @@ class Simulator(EnergyAccounting):
         self._prescribe_ram()
         mujoco.mj_forward(m, self.data)
         self.energy_ledger: EnergyLedger | None = None
+        self._stepper: Callable[[], None] | None = None
         if record_energy:
             self.start_energy_ledger()
 
@@ -349,32 +350,10 @@ class Simulator(EnergyAccounting):
 
     def step(self) -> None:
         """Advance one physics step."""
-        m, d = self.model, self.data
-        h = self._h
-        mujoco.mj_step1(m, d)
-        if self.controller is not None and self.step_count % self.control_every == 0:
-            self.controller(d.time, self)
-        t = d.time
-        qpos, qvel, ctrl, bias = self._qpos, self._qvel, self._ctrl, self._biasprm
-        for element, qadr, dadr, act in self._element_slots:
-            force = element.prepare(t, h, qpos.item(qadr), qvel.item(dadr))
-            f, damping = force.force, force.damping
-            if not (math.isfinite(f) and math.isfinite(damping)):
-                self._bad_force(element, t, f, damping, qadr, dadr)
-            ctrl[act] = f
-            bias[act, 2] = -damping
-        ledger = self.energy_ledger
-        if ledger is not None:
-            q0, v0 = qpos.copy(), qvel.copy()
-        mujoco.mj_step2(m, d)
-        for element, qadr, dadr, _ in self._element_slots:
-            element.commit(t, h, qpos.item(qadr), qvel.item(dadr))
-        self.step_count += 1
-        # mj_step2 also integrated the ram under the tire force; put it back on the road so the
-        # state (and what is measured and checkpointed) at t + h has the prescribed ram.
-        self._prescribe_ram()
-        if ledger is not None:
-            self._ledger_step(ledger, q0, v0)
+        stepper = self._stepper
+        if stepper is None:
+            stepper = self._stepper = self._make_stepper()
+        stepper()
 
     def _bad_force(self, element, t: float, f: float, damping: float, qadr: int, dadr: int) -> None:
         qpos, qvel = self._qpos, self._qvel
@@ -385,9 +364,9 @@ class Simulator(EnergyAccounting):
             time=float(t), element=name, values={"force": f, "damping": damping},
         )
 
-    def _fast_stepper(self) -> Callable[[], None]:
-        """:meth:`step` as a closure over everything it looks up (what :meth:`run` calls when
-        ``step`` is not overridden): the same operations in the same order, bit for bit."""
+    def _make_stepper(self) -> Callable[[], None]:
+        """The physics step as a closure over everything it looks up (built once, on the first
+        :meth:`step`, when the elements and controller are in place)."""
         m, d = self.model, self.data
         h = self._h
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
@@ -396,17 +375,15 @@ class Simulator(EnergyAccounting):
         qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
         bias = self._biasprm
         ncol = bias.shape[1]
-        flat = bias.reshape(-1)
-        if not np.shares_memory(flat, bias):  # pragma: no cover - MuJoCo's arrays are contiguous
-            return self.step
+        flat = bias.reshape(-1)  # a view: MuJoCo's arrays are contiguous
         isfinite = math.isfinite
         slots = [(e.prepare, e.commit, qadr, dadr, act, act * ncol + 2, e)
                  for e, qadr, dadr, act in self._element_slots]
         prepares = [(p, qadr, dadr, act, b, e) for p, _, qadr, dadr, act, b, e in slots]
         commits = [(c, qadr, dadr) for _, c, qadr, dadr, _, _, _ in slots]
         qi, vi = qpos.item, qvel.item
-        if not self._road_vectorised:
-            return self.step
+        vectorised_road = self._road_vectorised
+        prescribe_ram = self._prescribe_ram
         ram_q, ram_v = self._ram_qpos, self._ram_dof
         road_chunk, road_lists = self._road_chunk, self._road_lists
         chunk = ROAD_CHUNK
@@ -433,7 +410,14 @@ class Simulator(EnergyAccounting):
                 commit(t, h, qi(qadr), vi(dadr))
             n += 1
             self.step_count = n
-            # _prescribe_ram, inlined
+            # mj_step2 also integrated the ram under the tire force; put it back on the road so
+            # the state (and what is measured and checkpointed) at t + h has the prescribed ram.
+            if not vectorised_road:
+                prescribe_ram()
+                if ledger is not None:
+                    ledger_step(ledger, q0, v0)
+                return
+            # _prescribe_ram, inlined for the chunked road
             t = d.time
             buf = self._road_buf
             if buf is None:
@@ -641,11 +625,7 @@ class Simulator(EnergyAccounting):
         tick = 0
         every = self.control_every
         fast_health = self._fast_health
-        # A subclass or a patched ``step`` is called as such; otherwise its closure.
-        if type(self).step is _STEP and "step" not in self.__dict__:
-            step = self._fast_stepper()
-        else:
-            step = self.step
+        step = self.step
         row_of = self._row
         # The columns in the key order of the last row: a row with the same keys in the same
         # order (every row, in practice) is written by position.
@@ -716,5 +696,3 @@ class Simulator(EnergyAccounting):
         return result
 
 
-_STEP = Simulator.step
-"""The original :meth:`Simulator.step`: :meth:`Simulator.run` uses its closure unless replaced."""
