@@ -124,7 +124,8 @@ class Scenario:
     def make_rig(self) -> Rig:
         return build_rig(RigParams().with_overrides(**self.rig), xml=scene_path(self.scene))
 
-    def make_simulator(self) -> Simulator:
+    def make_simulator(self, backend: str = "auto") -> Simulator:
+        """The scenario's simulator; ``backend`` as :data:`hybridsusp_mj.simulator.BACKENDS`."""
         rig = self.make_rig()
         settings = SuspensionSettings(
             configuration=self.configuration or scene_configuration(rig),
@@ -147,6 +148,7 @@ class Scenario:
             controller=suspension,
             control_period=self.control_period,
             signal_sources=[suspension.signals],
+            backend=backend,
         )
         suspension.attach(sim)
         return sim

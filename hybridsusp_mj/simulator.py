@@ -54,6 +54,7 @@ __all__ = [
     "RecordingSink",
     "NpyChunkSink",
     "ELEMENT_ACTUATORS",
+    "BACKENDS",
     "EnergyLedger",
 ]
 
@@ -72,6 +73,12 @@ CHECKPOINT_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 """What a checkpoint takes with ``mj_getState``: ``mjSTATE_FULLPHYSICS`` (time, qpos, qvel, act,
 history, plugin and plastic state) plus the solver warm start (without it a resumed run differs
 at the 1e-12 level), ctrl, eq_active and the applied forces."""
+
+BACKENDS = ("auto", "compiled", "python")
+"""How :meth:`Simulator.run` steps: ``"compiled"`` (:mod:`hybridsusp_mj.compiled`: one numba
+kernel, bit-identical to the Python backend, for a Suspension's supported configurations; an
+error where unsupported), ``"python"`` (the readable reference loop), ``"auto"`` (compiled
+where supported, else Python)."""
 
 ROAD_CHUNK = 1024
 """Physics steps of road input sampled at once with the vectorised :class:`Road` methods."""
@@ -188,7 +195,11 @@ class Simulator(EnergyAccounting):
         control_period: float = 0.001,
         signal_sources: Sequence[Callable[[], dict[str, float]]] = (),
         record_energy: bool = False,
+        backend: str = "auto",
     ) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        self.backend = backend
         self.rig = rig
         # Own copy: the simulator edits actuator bias and lock data in its model each step.
         self.model = copy.deepcopy(rig.model)
@@ -306,10 +317,11 @@ class Simulator(EnergyAccounting):
         return out
 
     # -- stepping ----------------------------------------------------------------------------
-    def _road_chunk(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-        """Road displacement and velocity for the next :data:`ROAD_CHUNK` steps, at the times
-        MuJoCo will reach (``time += h`` in double precision, as ``mj_step`` does)."""
-        t = float(self.data.time)
+    def _road_chunk(self, start: tuple[int, float] | None = None) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """Road displacement and velocity for :data:`ROAD_CHUNK` steps from ``start`` = (step
+        count, time), by default now, at the times MuJoCo will reach (``time += h`` in double
+        precision, as ``mj_step`` does); kept as the road buffer."""
+        n, t = start if start is not None else (self.step_count, float(self.data.time))
         h = self._h
         times = np.empty(ROAD_CHUNK)
         for i in range(ROAD_CHUNK):
@@ -317,7 +329,7 @@ class Simulator(EnergyAccounting):
             t += h
         z = np.asarray(self.road.displacement(times), dtype=float)
         v = np.asarray(self.road.velocity(times), dtype=float)
-        self._road_buf = (self.step_count, times, z, v)
+        self._road_buf = (n, times, z, v)
         return self._road_buf
 
     def _road_lists(self, buf: tuple[int, np.ndarray, np.ndarray, np.ndarray]) -> tuple:
@@ -478,10 +490,13 @@ class Simulator(EnergyAccounting):
         t = float(d.time)
         counts = self._instability_warnings()
         if counts != self._warnings0:
-            names = [mujoco.mjtWarning(i).name for i, a, b in zip(_INSTABILITY_WARNINGS, counts, self._warnings0) if a != b]
+            new = [i for i, a, b in zip(_INSTABILITY_WARNINGS, counts, self._warnings0) if a != b]
+            names = [mujoco.mjtWarning(i).name for i in new]
+            where = ", ".join(f"{n} ({self._warning_subject(i)})" for n, i in zip(names, new))
+            t = self.step_count * self._h  # MuJoCo's reset set data.time back to 0
             raise SimulationDiverged(
-                f"t={t:.4f} s: MuJoCo reported {', '.join(names)} (bad qpos/qvel/qacc/ctrl; it resets "
-                f"the state) at {d.warning[_INSTABILITY_WARNINGS[0]].time:.4f} s",
+                f"t={t:.4f} s: MuJoCo reported {where}: a non-finite or huge value; MuJoCo reset "
+                f"the state",
                 time=t, element="MuJoCo", values=dict(zip(names, counts)),
             )
         for name, values in (("qpos", d.qpos), ("qvel", d.qvel), ("qacc", d.qacc)):
@@ -531,6 +546,18 @@ class Simulator(EnergyAccounting):
         rows = d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
         pos = d.efc_pos[: d.nefc][rows]
         return float(np.max(np.abs(pos))) if pos.size else 0.0
+
+    def _warning_subject(self, warning: int) -> str:
+        """What an instability warning's ``lastinfo`` points at: a joint (qpos, qvel, qacc
+        index) or an actuator (ctrl index)."""
+        info = int(self.data.warning[warning].lastinfo)
+        m = self.model
+        if warning == int(mujoco.mjtWarning.mjWARN_BADCTRL):
+            return f"actuator {m.actuator(info).name!r}" if 0 <= info < m.nu else f"ctrl #{info}"
+        if warning == int(mujoco.mjtWarning.mjWARN_BADQPOS):
+            joints = [j for j in range(m.njnt) if m.jnt_qposadr[j] <= info]
+            return f"joint {m.joint(max(joints, key=lambda j: m.jnt_qposadr[j])).name!r}" if joints else f"qpos #{info}"
+        return f"joint {self._dof_joint(info)!r}"
 
     def _dof_joint(self, index: int) -> str:
         if index >= self.model.nv:
@@ -600,6 +627,15 @@ class Simulator(EnergyAccounting):
         self._pending_row = (self.step_count, t, dict(row))
 
     # -- running -----------------------------------------------------------------------------
+    def compiled_plan(self):
+        """The compiled backend's plan for this simulator (:class:`hybridsusp_mj.compiled.backend.
+        CompiledRun`), or a line saying why :meth:`run` takes the Python loop."""
+        if self.backend == "python":
+            return "backend 'python' chosen"
+        from hybridsusp_mj.compiled.backend import plan
+
+        return plan(self)
+
     def _row(self) -> dict[str, float]:
         return self.measurements()
 
@@ -613,6 +649,11 @@ class Simulator(EnergyAccounting):
         """
         if not (math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
+        compiled = self.compiled_plan()
+        if not isinstance(compiled, str):
+            return compiled.run(duration, record, sink)
+        if self.backend == "compiled":
+            raise ValueError(f"backend 'compiled' cannot run this simulator: {compiled}")
         n_steps = int(round(duration / self.timestep))
         n_ticks = -(-n_steps // self.control_every)
         if sink is not None:

@@ -3,6 +3,8 @@
 import re
 from pathlib import Path
 
+import pytest
+
 from hybridsusp_mj.scenario import Scenario, run_scenario
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -29,29 +31,30 @@ def test_progress_reporting_leaves_the_trajectory_unchanged():
     assert fractions[-1] == 1.0 and fractions == sorted(fractions)
 
 
-def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch):
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch, backend):
     """A state that turns NaN mid-run stops it; the folder stays NAME.partial with the signals
-    recorded so far and the reason, and the error names the folder."""
-    import math
+    recorded so far and the reason, and the error names the folder (on either backend)."""
+    import functools
 
-    import pytest
+    import numpy as np
 
-    from hybridsusp_mj.simulator import SimulationDiverged, Simulator
+    from hybridsusp_mj.roads import FadeIn
+    from hybridsusp_mj.simulator import SimulationDiverged
 
-    original = Simulator.step
+    original = FadeIn._displacement
 
-    def step_then_break(self):
-        original(self)
-        if self.step_count == 1200:
-            self.data.qvel[0] = math.nan
+    def road_breaks_at_0_6_s(self, t):
+        return np.where(np.asarray(t) >= 0.6, np.nan, original(self, t))
 
-    monkeypatch.setattr(Simulator, "step", step_then_break)
+    monkeypatch.setattr(FadeIn, "_displacement", road_breaks_at_0_6_s)
+    monkeypatch.setattr(Scenario, "make_simulator", functools.partialmethod(Scenario.make_simulator, backend=backend))
     scenario = Scenario(scene="passive", road="iso:C:20", duration=1.0)
     with pytest.raises(SimulationDiverged, match="partial results in") as info:
         run_scenario(scenario, out_root=tmp_path / "out", progress=lambda f: None)
     (folder,) = (tmp_path / "out").iterdir()
     assert folder.name.endswith(".partial")
-    assert "heave" in (folder / "DIVERGED.txt").read_text()
+    assert "mjWARN_BADQPOS (joint 'ram')" in (folder / "DIVERGED.txt").read_text()
     rows = (folder / "signals.csv").read_text().splitlines()
     assert 500 <= len(rows) - 1 <= 601, "the 0.6 s before the failure are kept"
     assert info.value.recording.time[-1] == pytest.approx(0.6, abs=2e-3)

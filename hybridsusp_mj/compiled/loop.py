@@ -1,0 +1,381 @@
+"""The compiled run loop: :meth:`Simulator.run` with a :class:`Suspension` as one numba kernel.
+
+:func:`advance` repeats, operation for operation, what the Python backend does each physics
+step (see :mod:`hybridsusp_mj.simulator`)::
+
+    every control period from the run's start: health check, record a row
+    mj_step1
+    at a control tick (step count a multiple of it): measure, control, apply the commands
+    elements prepare -> actuator ctrl / biasprm, mj_step2, elements commit, ram <- road
+
+It returns to Python when the window it was given is done, when a Python controller has to be
+called (:data:`NEED_COMMANDS`, then it resumes where it stopped), or when something is wrong
+(a status code and, in ``info``, what :mod:`hybridsusp_mj.compiled.backend` needs to raise the
+Python backend's own error).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from hybridsusp_mj.compiled.control import (
+    KALMAN_BODY_VEL,
+    KALMAN_WHEEL_VEL,
+    controller_update,
+    kalman_update,
+)
+from hybridsusp_mj.compiled.damper import (
+    damper_commit,
+    damper_force,
+    damper_inverse_currents,
+    damper_prepare,
+    damper_set_command,
+)
+from hybridsusp_mj.compiled.hydraulics import (
+    cylinder_commit,
+    cylinder_prepare,
+    cylinder_set_u,
+    cylinder_valve_flow,
+    position_controller_update,
+)
+from hybridsusp_mj.compiled.mujoco_c import call_model_data
+
+# -- status codes ------------------------------------------------------------------------------
+DONE = 0
+NEED_COMMANDS = 1
+UNHEALTHY = 2
+BAD_FORCE = 3
+BAD_COMMAND = 4
+BAD_VOLTAGE = 5
+ROAD_MISMATCH = 6
+
+# -- integer configuration (``icfg``) ----------------------------------------------------------
+I_STEP1, I_STEP2, I_MODEL, I_DATA = 0, 1, 2, 3
+I_EVERY = 4
+I_HAS_CYLINDER, I_DAMPER_CONTROLLED, I_ACTUATOR_CONTROLLED, I_FULLY_ACTIVE = 5, 6, 7, 8
+I_ESTIMATOR = 9  # 0 Kalman, 1 leaky integrator
+I_TRUE_STATES = 10
+I_CONTROLLER = 11  # built-in controller kind, or -1: a Python controller
+I_RECORD = 12
+I_RAM_Q, I_RAM_V = 13, 14
+I_S_BODY_ACC, I_S_WHEEL_ACC, I_S_WHEEL_POS, I_S_ACT_POS, I_S_STRUT_LEN, I_S_STRUT_VEL, I_S_TIRE = range(15, 22)
+I_S_BODY_VEL, I_S_WHEEL_VEL = 22, 23
+I_STRUT_Q, I_STRUT_V, I_ACT_Q, I_ACT_V = 24, 25, 26, 27
+I_DAMPER_ACT, I_CYLINDER_ACT, I_ACTIVE_ACT = 28, 29, 30
+I_LOCK, I_LOCK_QADR = 31, 32
+I_SIZE = 33
+
+# -- float configuration (``fcfg``) ------------------------------------------------------------
+F_H, F_GRAVITY, F_DESIGN_WHEEL = 0, 1, 2
+F_X0, F_STROKE, F_P_STATIC = 3, 4, 5
+F_A_EST, F_DT = 6, 7
+F_A_ACTIVE, F_ACTIVE_LIMIT = 8, 9
+F_RAM_MASS, F_KINETIC_LIMIT, F_EQUALITY_LIMIT = 10, 11, 12
+F_P_SUPPLY = 13
+F_LOCK_QPOS0 = 14
+F_SIZE = 15
+
+# -- tick state (``tick``): the Suspension's own states and the kernel's place ------------------
+T_EST_BODY, T_EST_WHEEL, T_ACTIVE, T_X_REF, T_U = 0, 1, 2, 3, 4
+T_RAM_V = 5
+T_TIME = 6  # MuJoCo's time, accumulated as mj_step does (time += h)
+T_SIZE = 7
+
+# -- progress (``progress``, int64) -----------------------------------------------------------
+P_STEP = 0  # the simulator's step count
+P_ROW = 1  # rows written into ``rows``
+P_NOISE = 2  # noise rows used
+P_PHASE = 3  # 1: waiting for a Python controller's commands (mj_step1 done, measured)
+P_SKIP_FIRST = 4  # 1: the first tick's health check and row were done in Python (a resumed run)
+P_DONE = 5  # physics steps done in this call
+P_RUN_START = 6  # step count at the start of the run: rows are taken every control period from it
+P_SIZE = 7
+
+# measurements (``y``, Measurements field order) and commands (``commands``)
+Y_SIZE = 10
+C_REF_SET, C_REF, C_FORCE_SET, C_FORCE, C_CURRENTS_SET, C_I_C, C_I_R, C_ACTIVE_SET, C_ACTIVE = range(9)
+C_SIZE = 9
+
+N_SENSOR_SIGNALS = 8
+N_SUSPENSION_SIGNALS = 7
+N_CYLINDER_SIGNALS = 4
+
+INFO_SIZE = 4
+
+
+@numba.njit(cache=True)
+def _py_max(a, b):
+    """Python's ``max(a, b)`` on floats (the first argument unless the second is greater)."""
+    return b if b > a else a
+
+
+@numba.njit(cache=True)
+def _py_min(a, b):
+    """Python's ``min(a, b)`` on floats."""
+    return b if b < a else a
+
+
+@numba.njit(cache=True)
+def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
+             connects, eq_active, eq_data, ds, cs):
+    """:meth:`Simulator._fast_health` on the kernel's data."""
+    for k in range(warnings0.shape[0]):
+        if warnings[warnings0[k, 0]] != warnings0[k, 1]:
+            return False
+    total = 0.0
+    for k in range(qpos.size):
+        total += qpos[k]
+    for k in range(qvel.size):
+        total += qvel[k]
+    for k in range(qacc.size):
+        total += qacc[k]
+    for k in range(6):
+        total += ds[k]
+    if icfg[I_HAS_CYLINDER]:
+        for k in range(8):
+            total += cs[k]
+    if not math.isfinite(total):
+        return False
+    limit = fcfg[F_EQUALITY_LIMIT]
+    # Loop-closure violation of the active equalities: the site connects' offset per axis at
+    # the last mj_step1's kinematics (MuJoCo's efc_pos of those rows) and the actuator lock (a
+    # joint equality on one joint, qpos - qpos0 - data[0], at the current qpos).
+    for k in range(connects.shape[0]):
+        if eq_active[connects[k, 0]]:
+            a, b = connects[k, 1], connects[k, 2]
+            for j in range(3):
+                if abs(site_xpos[a, j] - site_xpos[b, j]) > limit:
+                    return False
+    lock = icfg[I_LOCK]
+    if eq_active[lock]:
+        if abs(qpos[icfg[I_LOCK_QADR]] - fcfg[F_LOCK_QPOS0] - eq_data[lock, 0]) > limit:
+            return False
+    v = tick[T_RAM_V]
+    return energy[1] - 0.5 * fcfg[F_RAM_MASS] * v * v <= fcfg[F_KINETIC_LIMIT]
+
+
+@numba.njit(cache=True)
+def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, kp, ks):
+    """``Suspension._measure``: the noisy measurements, the estimators advanced, into ``y``."""
+    g = fcfg[F_GRAVITY]
+    body_acc = sensordata[icfg[I_S_BODY_ACC]] - g
+    wheel_acc = sensordata[icfg[I_S_WHEEL_ACC]] - g
+    wheel_travel = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
+    actuator_pos = sensordata[icfg[I_S_ACT_POS]]
+    strut_vel = sensordata[icfg[I_S_STRUT_VEL]]
+    cylinder_pressure = cs[0] if icfg[I_HAS_CYLINDER] else fcfg[F_P_STATIC]
+    # noise in NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos,
+    # cylinder_pressure
+    for j in range(noise_index.size):
+        e = noise[noise_row, j]
+        k = noise_index[j]
+        if k == 0:
+            body_acc = body_acc + e
+        elif k == 1:
+            wheel_acc = wheel_acc + e
+        elif k == 2:
+            wheel_travel = wheel_travel + e
+        elif k == 3:
+            strut_vel = strut_vel + e
+        elif k == 4:
+            actuator_pos = actuator_pos + e
+        else:
+            cylinder_pressure = cylinder_pressure + e
+    a = fcfg[F_A_EST]
+    dt = fcfg[F_DT]
+    tick[T_EST_BODY] = a * tick[T_EST_BODY] + dt * body_acc
+    tick[T_EST_WHEEL] = a * tick[T_EST_WHEEL] + dt * wheel_acc
+    kalman = icfg[I_ESTIMATOR] == 0
+    if kalman:
+        u1 = actuator_pos - fcfg[F_X0] if icfg[I_ACTUATOR_CONTROLLED] else 0.0
+        kalman_update(kp, ks, body_acc, wheel_acc, wheel_travel, tick[T_ACTIVE], u1)
+    if icfg[I_TRUE_STATES]:
+        body_vel = sensordata[icfg[I_S_BODY_VEL]]
+        wheel_vel = sensordata[icfg[I_S_WHEEL_VEL]]
+    elif kalman:
+        body_vel = ks[KALMAN_BODY_VEL]
+        wheel_vel = ks[KALMAN_WHEEL_VEL]
+    else:
+        body_vel = tick[T_EST_BODY]
+        wheel_vel = tick[T_EST_WHEEL]
+    y[0] = body_acc
+    y[1] = wheel_acc
+    y[2] = wheel_travel
+    y[3] = strut_vel
+    y[4] = actuator_pos
+    y[5] = cylinder_pressure
+    y[6] = ds[0]
+    y[7] = ds[1]
+    y[8] = body_vel
+    y[9] = wheel_vel
+
+
+@numba.njit(cache=True)
+def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
+    """``Suspension.__call__`` after the controller: its commands to the damper, the series
+    actuator's position controller and the parallel force. Returns a status code."""
+    # Commands' own checks, in its order
+    for k, slot in enumerate((C_REF, C_FORCE, C_ACTIVE)):
+        if commands[slot - 1] != 0.0 and not math.isfinite(commands[slot]):
+            info[0] = k
+            info[1] = commands[slot]
+            return BAD_COMMAND
+    if icfg[I_DAMPER_CONTROLLED]:
+        if commands[C_CURRENTS_SET] != 0.0:
+            i_c, i_r = commands[C_I_C], commands[C_I_R]
+            if not (math.isfinite(i_c) and math.isfinite(i_r)):
+                info[0] = 3
+                info[1] = i_c
+                info[2] = i_r
+                return BAD_COMMAND
+            damper_set_command(dp, ds, i_c, i_r)
+        elif commands[C_FORCE_SET] != 0.0:
+            i_c, i_r = damper_inverse_currents(dp, commands[C_FORCE], y[3])
+            damper_set_command(dp, ds, i_c, i_r)
+    if icfg[I_ACTUATOR_CONTROLLED]:
+        ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else fcfg[F_X0]
+        x_ref = _py_min(_py_max(ref, 0.0), fcfg[F_STROKE])
+        tick[T_X_REF] = x_ref
+        u = position_controller_update(pcp, pcs, x_ref, y[4], y[5])
+        tick[T_U] = u
+        if math.isnan(u):
+            return BAD_VOLTAGE
+        cylinder_set_u(cp, cs, u)
+    if icfg[I_FULLY_ACTIVE]:
+        limit = fcfg[F_ACTIVE_LIMIT]
+        force = commands[C_ACTIVE] if commands[C_ACTIVE_SET] != 0.0 and commands[C_ACTIVE] != 0.0 else 0.0
+        demand = _py_min(_py_max(force, -limit), limit)
+        a = fcfg[F_A_ACTIVE]
+        tick[T_ACTIVE] = a * tick[T_ACTIVE] + (1 - a) * demand
+        ctrl[icfg[I_ACTIVE_ACT]] = tick[T_ACTIVE]
+    return DONE
+
+
+@numba.njit(cache=True)
+def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
+    """One row: ``Simulator.sensor_measurements()`` then ``Suspension.signals()``."""
+    g = fcfg[F_GRAVITY]
+    rows[0, row] = sensordata[icfg[I_S_BODY_ACC]] - g
+    rows[1, row] = sensordata[icfg[I_S_WHEEL_ACC]] - g
+    rows[2, row] = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
+    rows[3, row] = sensordata[icfg[I_S_ACT_POS]]
+    rows[4, row] = sensordata[icfg[I_S_STRUT_LEN]]
+    strut_vel = sensordata[icfg[I_S_STRUT_VEL]]
+    rows[5, row] = strut_vel
+    rows[6, row] = sensordata[icfg[I_S_TIRE]]
+    rows[7, row] = qpos[icfg[I_RAM_Q]]
+    f_d, v = ds[2], ds[3]
+    rows[8, row] = f_d
+    rows[9, row] = ds[0]
+    rows[10, row] = ds[1]
+    rows[11, row] = f_d * v
+    rows[12, row] = tick[T_X_REF]
+    active = tick[T_ACTIVE]
+    rows[13, row] = active
+    rows[14, row] = active * strut_vel
+    if icfg[I_HAS_CYLINDER]:
+        q_v = cylinder_valve_flow(cp, cs)
+        rows[15, row] = cs[0]
+        rows[16, row] = cs[5]
+        rows[17, row] = fcfg[F_P_SUPPLY] * _py_max(q_v, 0.0)
+        rows[18, row] = q_v
+
+
+@numba.njit(cache=True)
+def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
+            qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
+            site_xpos, connects, eq_active, eq_data,
+            road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
+            dp, ds, cp, cs, pcp, pcs, kp, ks, controller_kind, ctp, cts):
+    """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
+
+    ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
+    ``road_start + k``; the caller gives no more steps than it covers. ``times`` and the
+    columns ``rows[signal, row]`` receive the recorded rows from ``progress[P_ROW]`` on;
+    ``noise`` holds the pre-drawn sensor noise, one row per control tick from
+    ``progress[P_NOISE]`` on.
+    """
+    step1, step2 = icfg[I_STEP1], icfg[I_STEP2]
+    m, d = icfg[I_MODEL], icfg[I_DATA]
+    every = icfg[I_EVERY]
+    has_cylinder = icfg[I_HAS_CYLINDER]
+    h = fcfg[F_H]
+    strut_v = icfg[I_STRUT_V]
+    act_q, act_v = icfg[I_ACT_Q], icfg[I_ACT_V]
+    damper_act, cylinder_act = icfg[I_DAMPER_ACT], icfg[I_CYLINDER_ACT]
+    ram_q, ram_v = icfg[I_RAM_Q], icfg[I_RAM_V]
+    done = 0
+    while done < n_steps:
+        n = progress[P_STEP]
+        if progress[P_PHASE] == 1:
+            # resumed: the Python controller's commands are in ``commands``
+            progress[P_PHASE] = 0
+            status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+            if status != DONE:
+                return status
+        else:
+            if (n - progress[P_RUN_START]) % every == 0:
+                if progress[P_SKIP_FIRST] == 1:
+                    progress[P_SKIP_FIRST] = 0
+                else:
+                    if not _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy,
+                                    site_xpos, connects, eq_active, eq_data, ds, cs):
+                        return UNHEALTHY
+                    if icfg[I_RECORD]:
+                        row = progress[P_ROW]
+                        times[row] = tick[T_TIME]
+                        _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs)
+                        progress[P_ROW] = row + 1
+            call_model_data(step1, m, d)
+            if n % every == 0:
+                _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, progress[P_NOISE], y,
+                         ds, cs, kp, ks)
+                progress[P_NOISE] += 1
+                if controller_kind < 0:
+                    progress[P_PHASE] = 1
+                    return NEED_COMMANDS
+                code = controller_update(controller_kind, ctp, cts, tick[T_TIME], y, commands)
+                if code != 0:
+                    info[0] = code - 1  # the first non-finite command, in Commands' order
+                    if code > 0:
+                        info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
+                    return BAD_COMMAND
+                status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+                if status != DONE:
+                    return status
+        # elements, in the simulator's order: the damper on the strut, the cylinder
+        f, damping = damper_prepare(dp, ds, h, qvel[strut_v])
+        if not (math.isfinite(f) and math.isfinite(damping)):
+            info[0], info[1], info[2] = 0, f, damping
+            return BAD_FORCE
+        ctrl[damper_act] = f
+        biasprm[damper_act, 2] = -damping
+        if has_cylinder:
+            f, damping = cylinder_prepare(cp, cs, qpos[act_q], qvel[act_v])
+            if not (math.isfinite(f) and math.isfinite(damping)):
+                info[0], info[1], info[2] = 1, f, damping
+                return BAD_FORCE
+            ctrl[cylinder_act] = f
+            biasprm[cylinder_act, 2] = -damping
+        call_model_data(step2, m, d)
+        damper_commit(dp, ds, h, qvel[strut_v])
+        if has_cylinder:
+            cylinder_commit(cp, cs, qpos[act_q], qvel[act_v])
+        n += 1
+        progress[P_STEP] = n
+        tick[T_TIME] = tick[T_TIME] + h
+        # the ram back on the road at t + h (mj_step2 integrated it under the tire force)
+        k = n - road_start
+        if road_time[k] != tick[T_TIME]:
+            info[0] = k
+            return ROAD_MISMATCH
+        v = road_v[k]
+        qpos[ram_q] = road_z[k]
+        qvel[ram_v] = v
+        tick[T_RAM_V] = v
+        done += 1
+        progress[P_DONE] = done
+    return DONE
