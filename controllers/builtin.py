@@ -125,15 +125,17 @@ class HybridSkyhook(ActuatorSkyhook):
 
 @dataclass
 class ActiveSkyhook(_Base):
-    """Fully active reference: ideal parallel force ``-c_sky v_body / i`` plus groundhook
-    damping of the wheel, within the force limit (applied by the rig)."""
+    """Fully active reference: ideal parallel force ``(-c_sky v_body + c_ground v_wheel) / i``,
+    a skyhook force ``-c_sky v_body`` on the body and a groundhook force ``-c_ground v_wheel``
+    on the wheel (which the strut force pushes the other way), within the force limit (applied
+    by the rig)."""
 
     c_sky: float = 6000.0
     c_ground: float = 1000.0
 
     def update(self, t: float, y: Measurements) -> Commands:
         i = self.rig.transmission_ratio
-        return Commands(active_force=-(self.c_sky * y.body_vel + self.c_ground * y.wheel_vel) / i)
+        return Commands(active_force=(-self.c_sky * y.body_vel + self.c_ground * y.wheel_vel) / i)
 
 
 def wk_state_space(order: int = 4):

@@ -4,8 +4,9 @@ hold on a noisy machine.
 Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a table or JSON):
 
 * ``bare_step_us``: ``mj_step`` of the hybrid rig without Python (``mujoco.rollout``);
-* per configuration and actuator mode: cost per physics step of the full run (road, hydraulic
-  ODE, damper, controller, logging), its ratio to the bare step and the real-time factor;
+* per configuration, actuator mode and backend (the Python loop, and the compiled one where it
+  takes the configuration): cost per physics step of the full run (road, hydraulic ODE, damper,
+  estimator, controller, logging), its ratio to the bare step and the real-time factor;
 * ``render_fps``: offscreen frames per second at 640x480 (``MUJOCO_GL=egl``, run in a child
   process because the GL backend is chosen at import);
 * ``hydraulic_element_us``: ``HydraulicCylinder.prepare + commit`` alone, and its ratio;
@@ -14,7 +15,9 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
   workers warmed up; see :func:`sweep_scaling` for what limits it;
 * ``length_scaling``: cost of runs of growing length (linear: cost per simulated second flat) and
   the peak traced Python memory while streaming to a sink (flat);
-* ``soak`` (``--soak-hours``): an ISO class E run of that length, streamed to disk.
+* ``soak`` (``--soak-hours``): an ISO class E run of that length with the hybrid controller and
+  the hydraulic actuator, streamed to disk: real-time factor, MuJoCo warnings, non-finite
+  samples and peak traced memory.
 """
 
 from __future__ import annotations
@@ -68,16 +71,23 @@ def bare_step_us(n_steps: int = 20_000) -> float:
         return _best(loop, 3) / n_steps * 1e6
 
 
-def run_cost(configuration: str, actuator_mode: str, duration: float, repeats: int = 2) -> dict:
-    """Cost per physics step (us) and real-time factor of a full run."""
+def run_cost(configuration: str, actuator_mode: str, duration: float, repeats: int = 2,
+             backend: str = "auto") -> dict:
+    """Cost per physics step (us) and real-time factor of a full run on ``backend``, and the
+    backend that ran it. The compiled kernels are loaded (or compiled) before the clock starts."""
+    scenario = Scenario(configuration=configuration, actuator_mode=actuator_mode, road="iso:C:20:duration=100")
+    warm = scenario.make_simulator(backend=backend)
+    warm.run(0.01)
+    used = "python" if isinstance(warm.compiled_plan(), str) else "compiled"
+
     def once():
-        sim = Scenario(configuration=configuration, actuator_mode=actuator_mode, road="iso:C:100").make_simulator()
+        sim = scenario.make_simulator(backend=backend)
         t0 = time.perf_counter()
         sim.run(duration)
         return time.perf_counter() - t0, sim.step_count
 
     best, steps = min(once() for _ in range(repeats))
-    return {"step_us": best / steps * 1e6, "rtf": duration / best}
+    return {"step_us": best / steps * 1e6, "rtf": duration / best, "backend": used}
 
 
 def hydraulic_element_us(n_steps: int = 20_000) -> float:
@@ -132,13 +142,13 @@ def render_fps(frames: int = 30) -> dict:
         return {"fps": None, "backend": env["MUJOCO_GL"], "error": str(exc)}
 
 
-SWEEP_RUN_S = 2.0
-"""Simulated seconds per sweep run: long enough (about 0.5 s of wall time) that building the
-simulator and the pool's dispatch are a small part of each run."""
+SWEEP_RUN_S = 10.0
+"""Simulated seconds per sweep run: long enough (about 0.15 s of wall time compiled) that
+building the simulator (about 40 ms) and the pool's dispatch are a small part of each run."""
 
 
 def _sweep_case(k_comp: float, duration: float = SWEEP_RUN_S) -> float:
-    sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:10",
+    sim = Scenario(configuration="hybrid", road="iso:C:20:duration=100",
                    controller_params={"k_comp": k_comp}).make_simulator()
     rec = sim.run(duration)
     return float(np.std(rec["body_acc"]))
@@ -222,11 +232,13 @@ def length_scaling(durations: list[float]) -> dict:
 
     rows = []
     for duration in durations:
-        sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:200").make_simulator()
+        scenario = Scenario(configuration="hybrid", road="iso:C:20:duration=100")
+        scenario.make_simulator().run(0.01)  # kernels loaded
+        sim = scenario.make_simulator()
         t0 = time.perf_counter()
         sim.run(duration)
         wall = time.perf_counter() - t0
-        sim = Scenario(configuration="hybrid", actuator_mode="servo", road="iso:C:200").make_simulator()
+        sim = scenario.make_simulator()
         with tempfile.TemporaryDirectory() as folder:
             tracemalloc.start()
             sim.run(duration, sink=NpyChunkSink(folder, chunk_rows=1000))
@@ -237,18 +249,34 @@ def length_scaling(durations: list[float]) -> dict:
     return {"runs": rows}
 
 
+SOAK_ROAD_PERIOD_S = 600.0
+
+
 def soak(hours: float) -> dict:
-    """ISO class E, hybrid controller, servo mode, ``hours`` long, streamed to a temporary folder."""
+    """ISO class E, hybrid controller, hydraulic actuator, ``hours`` long, streamed to a
+    temporary folder; then every streamed sample checked finite."""
     from hybridsusp_mj.simulator import NpyChunkSink
 
     duration = hours * 3600.0
-    sim = Scenario(configuration="hybrid", actuator_mode="servo", road=f"iso:E:{duration:g}").make_simulator()
+    # class E at 20 m/s; the generated profile repeats every SOAK_ROAD_PERIOD_S (a longer one
+    # only costs memory for the road's spline, fixed before the run starts)
+    road = f"iso:E:20:duration={min(duration, SOAK_ROAD_PERIOD_S):g}"
+    sim = Scenario(configuration="hybrid", road=road).make_simulator()
     with tempfile.TemporaryDirectory() as folder:
+        sink = NpyChunkSink(folder, chunk_rows=60_000)
+        tracemalloc.start()
         t0 = time.perf_counter()
-        sim.run(duration, sink=NpyChunkSink(folder, chunk_rows=60_000))
+        sim.run(duration, sink=sink)
         wall = time.perf_counter() - t0
-    return {"hours": hours, "wall_s": wall, "rtf": duration / wall,
-            "warnings": int(sum(w.number for w in sim.data.warning))}
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        non_finite = 0
+        for path in sink.files():
+            with np.load(path) as z:
+                non_finite += sum(int(np.count_nonzero(~np.isfinite(z[k]))) for k in z.files)
+    return {"hours": hours, "wall_s": wall, "rtf": duration / wall, "rows": sink.rows,
+            "warnings": int(sum(w.number for w in sim.data.warning)), "non_finite_samples": non_finite,
+            "peak_traced_MiB": peak / 2**20, "backend": "python" if isinstance(sim.compiled_plan(), str) else "compiled"}
 
 
 def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = True) -> dict:
@@ -262,9 +290,12 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
         for mode in ("hydraulic", "servo"):
             if mode == "servo" and configuration not in ("slow_active", "hybrid"):
                 continue
-            r = run_cost(configuration, mode, duration, repeats=1 if quick else 3)
-            r["ratio_to_bare"] = r["step_us"] / bare
-            runs[f"{configuration}/{mode}"] = r
+            for backend in ("python", "auto"):
+                r = run_cost(configuration, mode, duration, repeats=1 if quick else 3, backend=backend)
+                r["ratio_to_bare"] = r["step_us"] / bare
+                key = f"{configuration}/{mode}/{r['backend']}"
+                if key not in runs:
+                    runs[key] = r
     result["runs"] = runs
     hyd = hydraulic_element_us(10_000 if quick else 50_000)
     result["hydraulic_element_us"] = hyd
@@ -281,9 +312,9 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
 def format_table(r: dict) -> str:
     lines = [f"mujoco {r['mujoco']}, {r['cores']} cores{' (quick)' if r['quick'] else ''}",
              f"bare mj_step (rollout)          {r['bare_step_us']:8.2f} us",
-             f"{'run':28s} {'us/step':>9s} {'x bare':>7s} {'RTF':>7s}"]
+             f"{'run (configuration/actuator/backend)':38s} {'us/step':>9s} {'x bare':>7s} {'RTF':>7s}"]
     for name, v in r["runs"].items():
-        lines.append(f"{name:28s} {v['step_us']:9.1f} {v['ratio_to_bare']:7.1f} {v['rtf']:7.2f}")
+        lines.append(f"{name:38s} {v['step_us']:9.1f} {v['ratio_to_bare']:7.2f} {v['rtf']:7.1f}")
     lines.append(f"hydraulic element prepare+commit {r['hydraulic_element_us']:7.2f} us "
                  f"({r['hydraulic_element_ratio_to_bare']:.1f} x bare)")
     rend = r["render"]
@@ -300,7 +331,9 @@ def format_table(r: dict) -> str:
                      f"peak traced {row['peak_traced_MiB_streamed']:.2f} MiB (streamed)")
     if "soak" in r:
         k = r["soak"]
-        lines.append(f"soak {k['hours']} h: wall {k['wall_s']:.0f} s, RTF {k['rtf']:.2f}, warnings {k['warnings']}")
+        lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "
+                     f"{k['rows']} rows, warnings {k['warnings']}, non-finite samples {k['non_finite_samples']}, "
+                     f"peak traced {k['peak_traced_MiB']:.2f} MiB")
     return "\n".join(lines)
 
 

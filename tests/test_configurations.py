@@ -205,6 +205,25 @@ def test_active_force_limit_saturates():
     assert force[-1] == pytest.approx(limit, rel=1e-3)
 
 
+def _active_skyhook_rms(road, signal, c_sky, c_ground):
+    scenario = Scenario(scene="fully_active", road=road, duration=3.0, controller="active-skyhook",
+                        controller_params={"c_sky": c_sky, "c_ground": c_ground})
+    rec = scenario.make_simulator().run(3.0)
+    return float(np.std(rec[signal][rec.time > 1.5]))
+
+
+def test_active_skyhook_damps_the_body_and_groundhook_the_wheel():
+    """The parallel force's two terms act with the right signs, each at its own mode: skyhook
+    lowers the body acceleration at the body mode (1.2 Hz), groundhook the dynamic wheel load at
+    the wheel hop (9.4 Hz); with the groundhook sign flipped the wheel load grows instead."""
+    body = "sine:0.01:1.2"
+    assert _active_skyhook_rms(body, "body_acc", 3000.0, 0.0) < 0.8 * _active_skyhook_rms(body, "body_acc", 0.0, 0.0)
+    hop = "sine:0.002:9.4"
+    off = _active_skyhook_rms(hop, "tire_force", 0.0, 0.0)
+    assert _active_skyhook_rms(hop, "tire_force", 0.0, 1500.0) < 0.97 * off
+    assert _active_skyhook_rms(hop, "tire_force", 0.0, -1500.0) > 1.1 * off
+
+
 # -- servo actuator mode ------------------------------------------------------------------------
 def test_servo_mode_follows_filtered_reference():
     result, sim = cached_run("hybrid", "bump", actuator_mode="servo")

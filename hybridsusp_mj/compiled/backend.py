@@ -24,7 +24,12 @@ import mujoco
 import numpy as np
 
 from hybridsusp_mj.compiled import loop
-from hybridsusp_mj.compiled.control import pack_controller, pack_kalman, unpack_controller, unpack_kalman
+from hybridsusp_mj.compiled.control import (
+    pack_controller,
+    pack_kalman,
+    unpack_controller,
+    unpack_kalman,
+)
 from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
 from hybridsusp_mj.compiled.hydraulics import (
     pack_cylinder,
@@ -36,7 +41,7 @@ from hybridsusp_mj.compiled.mujoco_c import step_functions
 from hybridsusp_mj.control import Commands, Measurements
 from hybridsusp_mj.rig import GRAVITY
 
-__all__ = ["plan", "CompiledRun", "SIGNALS", "CYLINDER_SIGNALS"]
+__all__ = ["CYLINDER_SIGNALS", "SIGNALS", "CompiledRun", "plan"]
 
 SIGNALS = (
     "body_acc", "wheel_acc", "wheel_travel", "actuator_pos", "strut_length", "strut_vel", "tire_force", "road",
@@ -90,7 +95,7 @@ class CompiledRun:
         if sus.estimator is not None:
             state = sus.estimator.get_state()
             self.kalman[1][: len(state)] = state
-        kind, ctp, cts = pack_controller(sus.controller) or (-1, _EMPTY, _EMPTY)
+        _, ctp, cts = pack_controller(sus.controller) or (-1, _EMPTY, _EMPTY)
         self.controller = (ctp, cts)
         t = self.tick
         t[loop.T_EST_BODY], t[loop.T_EST_WHEEL] = sus._est
@@ -121,7 +126,7 @@ class CompiledRun:
         from hybridsusp_mj.simulator import Recording, SimulationDiverged
 
         sim = self.sim
-        n_steps = int(round(duration / sim.timestep))
+        n_steps = round(duration / sim.timestep)
         every = sim.control_every
         n_ticks = -(-n_steps // every)
         if sink is not None:
@@ -217,7 +222,7 @@ class CompiledRun:
                 left, self.icfg, self.fcfg, self.tick, progress, y, commands, info, *views,
                 road_start, road_time, road_z, road_v, noise, self.noise_index, times, rows,
                 *self.damper, *self.cylinder, *self.position_controller, *self.kalman,
-                self.controller_kind, *self.controller,
+                *self.controller,
             )
             left -= int(progress[loop.P_DONE])
             progress[loop.P_DONE] = 0
@@ -260,7 +265,7 @@ class CompiledRun:
         """The Python backend's error for a kernel status, on the synchronised state."""
         from hybridsusp_mj.simulator import SimulationDiverged
 
-        sim, sus = self.sim, self.suspension
+        sim = self.sim
         if status == loop.UNHEALTHY:
             sim.check_health()
             raise SimulationDiverged(
@@ -348,7 +353,7 @@ def plan(sim) -> CompiledRun | str:
     ):
         icfg[slot] = s[name] + k
     strut, actuator = m.joint("strut"), m.joint("actuator")
-    icfg[loop.I_STRUT_Q], icfg[loop.I_STRUT_V] = strut.qposadr[0], strut.dofadr[0]
+    icfg[loop.I_STRUT_V] = strut.dofadr[0]
     icfg[loop.I_ACT_Q], icfg[loop.I_ACT_V] = actuator.qposadr[0], actuator.dofadr[0]
     icfg[loop.I_DAMPER_ACT] = m.actuator("damper").id
     icfg[loop.I_CYLINDER_ACT] = m.actuator("cylinder").id

@@ -485,7 +485,7 @@ def controller_update(kind, params, state, t, y, out):
             return ERR_ACTUATOR_REFERENCE
         return 0 if _finite(force) else ERR_DAMPER_FORCE
     if kind == KIND_ACTIVE_SKYHOOK:
-        force = -(p[_AS_C_SKY] * y[Y_BODY_VEL] + p[_AS_C_GROUND] * y[Y_WHEEL_VEL]) / p[_AS_I]
+        force = (-p[_AS_C_SKY] * y[Y_BODY_VEL] + p[_AS_C_GROUND] * y[Y_WHEEL_VEL]) / p[_AS_I]
         out[OUT_ACTIVE_SET] = 1.0
         out[OUT_ACTIVE_FORCE] = force
         return 0 if _finite(force) else ERR_ACTIVE_FORCE

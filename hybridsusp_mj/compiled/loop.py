@@ -14,12 +14,12 @@ called (:data:`NEED_COMMANDS`, then it resumes where it stopped), or when someth
 Python backend's own error).
 """
 
+# ruff: noqa: FURB136 - Python's max/min written out: numba's differ on NaN and signed zeros
 from __future__ import annotations
 
 import math
 
 import numba
-import numpy as np
 
 from hybridsusp_mj.compiled.control import (
     KALMAN_BODY_VEL,
@@ -29,7 +29,6 @@ from hybridsusp_mj.compiled.control import (
 )
 from hybridsusp_mj.compiled.damper import (
     damper_commit,
-    damper_force,
     damper_inverse_currents,
     damper_prepare,
     damper_set_command,
@@ -63,10 +62,10 @@ I_RECORD = 12
 I_RAM_Q, I_RAM_V = 13, 14
 I_S_BODY_ACC, I_S_WHEEL_ACC, I_S_WHEEL_POS, I_S_ACT_POS, I_S_STRUT_LEN, I_S_STRUT_VEL, I_S_TIRE = range(15, 22)
 I_S_BODY_VEL, I_S_WHEEL_VEL = 22, 23
-I_STRUT_Q, I_STRUT_V, I_ACT_Q, I_ACT_V = 24, 25, 26, 27
-I_DAMPER_ACT, I_CYLINDER_ACT, I_ACTIVE_ACT = 28, 29, 30
-I_LOCK, I_LOCK_QADR = 31, 32
-I_SIZE = 33
+I_STRUT_V, I_ACT_Q, I_ACT_V = 24, 25, 26
+I_DAMPER_ACT, I_CYLINDER_ACT, I_ACTIVE_ACT = 27, 28, 29
+I_LOCK, I_LOCK_QADR = 30, 31
+I_SIZE = 32
 
 # -- float configuration (``fcfg``) ------------------------------------------------------------
 F_H, F_GRAVITY, F_DESIGN_WHEEL = 0, 1, 2
@@ -150,9 +149,8 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
                 if abs(site_xpos[a, j] - site_xpos[b, j]) > limit:
                     return False
     lock = icfg[I_LOCK]
-    if eq_active[lock]:
-        if abs(qpos[icfg[I_LOCK_QADR]] - fcfg[F_LOCK_QPOS0] - eq_data[lock, 0]) > limit:
-            return False
+    if eq_active[lock] and abs(qpos[icfg[I_LOCK_QADR]] - fcfg[F_LOCK_QPOS0] - eq_data[lock, 0]) > limit:
+        return False
     v = tick[T_RAM_V]
     return energy[1] - 0.5 * fcfg[F_RAM_MASS] * v * v <= fcfg[F_KINETIC_LIMIT]
 
@@ -289,7 +287,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            dp, ds, cp, cs, pcp, pcs, kp, ks, controller_kind, ctp, cts):
+            dp, ds, cp, cs, pcp, pcs, kp, ks, ctp, cts):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -301,6 +299,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
     step1, step2 = icfg[I_STEP1], icfg[I_STEP2]
     m, d = icfg[I_MODEL], icfg[I_DATA]
     every = icfg[I_EVERY]
+    controller_kind = icfg[I_CONTROLLER]
     has_cylinder = icfg[I_HAS_CYLINDER]
     h = fcfg[F_H]
     strut_v = icfg[I_STRUT_V]

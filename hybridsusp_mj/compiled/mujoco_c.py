@@ -17,7 +17,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-__all__ = ["step_functions", "call_model_data"]
+__all__ = ["call_model_data", "step_functions"]
 
 
 @functools.cache
