@@ -49,7 +49,7 @@ def _assert_same_states(python, compiled):
     b = list(_leaves(compiled.controller.get_state()))
     assert [p for p, _ in a] == [p for p, _ in b]
     for (path, x), (_, y) in zip(a, b):
-        assert x == y or (x != x and y != y), path  # equal, or both NaN
+        assert x == y or (math.isnan(x) and math.isnan(y)), path
 
 
 @pytest.mark.parametrize("configuration", ["passive", "semi_active", "slow_active", "hybrid", "fully_active"])
@@ -82,7 +82,7 @@ def test_true_states_and_controller_parameters_are_bit_identical():
 def test_a_python_controller_is_called_from_the_compiled_loop(controller):
     configuration = "fully_active" if controller == "active-lqr" else "semi_active"
     scenario = Scenario(scene="hybrid", road="iso:C:2", configuration=configuration, controller=controller)
-    python, compiled, a, b = _both(scenario, 1.0)
+    _, _, a, b = _both(scenario, 1.0)
     _assert_same(a, b)
 
 
@@ -169,4 +169,3 @@ def test_a_non_finite_command_of_a_python_controller_is_refused_as_in_python(tmp
             scenario.make_simulator(backend=backend).run(0.5)
         messages.append(str(info.value))
     assert messages[0] == messages[1] and "finite" in messages[0]
-    assert math.isfinite(len(messages))
