@@ -163,9 +163,12 @@ def test_a_non_finite_command_of_a_python_controller_is_refused_as_in_python(tmp
         "        return Commands(damper_currents=(float('nan'), 0.0)) if t > 0.1 else Commands()\n"
     )
     scenario = Scenario(configuration="semi_active", controller=f"{plugin}:Bad", road="iso:C:1")
-    messages = []
+    messages, sims = [], []
     for backend in ("python", "compiled"):
+        sim = scenario.make_simulator(backend=backend)
         with pytest.raises(ValueError) as info:
-            scenario.make_simulator(backend=backend).run(0.5)
+            sim.run(0.5)
         messages.append(str(info.value))
+        sims.append(sim)
     assert messages[0] == messages[1] and "finite" in messages[0]
+    _assert_same_states(*sims)  # the Python objects hold the state where the run stopped

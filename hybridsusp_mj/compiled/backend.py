@@ -102,6 +102,9 @@ class CompiledRun:
         t[loop.T_ACTIVE], t[loop.T_X_REF], t[loop.T_U] = sus._active, sus._x_ref, sus._u
         t[loop.T_RAM_V] = sim._ram_v
         t[loop.T_TIME] = float(sim.data.time)
+        d = sim.data
+        rows = (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id[: d.nefc] == sim._lock)
+        t[loop.T_LOCK_VIOLATION] = float(d.efc_pos[: d.nefc][rows][0]) if rows.any() else 0.0
 
     def _store(self, progress: np.ndarray) -> None:
         """The kernel's states back into the Python objects."""
@@ -156,9 +159,12 @@ class CompiledRun:
             sink.write(times[: progress[loop.P_ROW]].copy(), columns(progress[loop.P_ROW]))
             progress[loop.P_ROW] = 0
 
+        flushed_ahead = False  # the buffer went to the sink before its next row was checked
+
         def partial() -> Recording:
             if sink is not None:
-                flush()
+                if not (flushed_ahead and progress[loop.P_ROW] == 0):
+                    flush()
                 return Recording(time=times[:0], signals=columns(0))
             count = int(progress[loop.P_ROW])
             return Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
@@ -166,7 +172,8 @@ class CompiledRun:
         end = sim.step_count + n_steps
         try:
             pending = sim._pending_row
-            sim._pending_row = None
+            if n_steps > 0:
+                sim._pending_row = None
             if pending is not None and pending[0] == sim.step_count and n_steps > 0:
                 # a resumed run: its first row (and health check) come from the checkpoint
                 progress[loop.P_SKIP_FIRST] = 1
@@ -183,13 +190,18 @@ class CompiledRun:
                     first_row = start + -(-(n - start) // every) * every
                     if progress[loop.P_ROW] == n_buf and first_row < n + steps:
                         flush()  # (only with a sink: without, n_buf holds every row of the run)
+                        flushed_ahead = True
                     free = n_buf - int(progress[loop.P_ROW])
                     steps = min(steps, first_row + free * every - n)
                 first_tick = -(-n // every) * every
                 noise = self._noise(rng, max(0, -(-(n + steps - first_tick) // every)))
                 progress[loop.P_NOISE] = 0
-                status = self._advance(steps, progress, y, commands, info, views, road, noise, times, rows)
-                self._store(progress)
+                try:
+                    status = self._advance(steps, progress, y, commands, info, views, road, noise, times, rows)
+                finally:  # also when a Python controller raised: the objects stay consistent
+                    self._store(progress)
+                if progress[loop.P_ROW] > 0:
+                    flushed_ahead = False
                 if status != loop.DONE:
                     self._raise(status, info, y)
             if not sim._fast_health():
@@ -240,7 +252,7 @@ class CompiledRun:
                                   (loop.C_ACTIVE_SET, loop.C_ACTIVE, cmd.active_force)):
             if value is not None:
                 commands[flag], commands[slot] = 1.0, value
-        if cmd.damper_currents is not None:
+        if cmd.damper_currents is not None and self.suspension.settings.damper_controlled:
             commands[loop.C_CURRENTS_SET] = 1.0
             commands[loop.C_I_C], commands[loop.C_I_R] = cmd.damper_currents
 
@@ -275,7 +287,7 @@ class CompiledRun:
             sim._bad_force(element, float(self.tick[loop.T_TIME]), float(info[1]), float(info[2]), qadr, dadr)
         if status == loop.BAD_COMMAND:
             k = int(info[0])
-            if k < len(_COMMAND_NAMES):
+            if 0 <= k < len(_COMMAND_NAMES):
                 raise ValueError(f"controller command {_COMMAND_NAMES[k]} is {float(info[1])}")
             if k == 3:
                 raise ValueError(f"valve current commands must be finite, got {[float(info[1]), float(info[2])]}")
@@ -311,6 +323,8 @@ def plan(sim) -> CompiledRun | str:
         return f"the road ({type(sim.road).__name__}) is not a vectorised Road"
     if sus.servo is not None:
         return "the eq. 14 servo actuator mode runs on the Python backend"
+    if sus.damper.joint != "strut" or (sus.cylinder is not None and sus.cylinder.joint != "actuator"):
+        return "force elements on other joints than the strut and the series actuator"
     h = sim._h
     damper = pack_damper(sus.damper, h)
     if damper is None:

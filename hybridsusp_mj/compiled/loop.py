@@ -81,7 +81,8 @@ F_SIZE = 15
 T_EST_BODY, T_EST_WHEEL, T_ACTIVE, T_X_REF, T_U = 0, 1, 2, 3, 4
 T_RAM_V = 5
 T_TIME = 6  # MuJoCo's time, accumulated as mj_step does (time += h)
-T_SIZE = 7
+T_LOCK_VIOLATION = 7  # the actuator lock's efc_pos at the last mj_step1
+T_SIZE = 8
 
 # -- progress (``progress``, int64) -----------------------------------------------------------
 P_STEP = 0  # the simulator's step count
@@ -119,7 +120,7 @@ def _py_min(a, b):
 
 @numba.njit(cache=True)
 def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
-             connects, eq_active, eq_data, ds, cs):
+             connects, eq_active, ds, cs):
     """:meth:`Simulator._fast_health` on the kernel's data."""
     for k in range(warnings0.shape[0]):
         if warnings[warnings0[k, 0]] != warnings0[k, 1]:
@@ -139,17 +140,15 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
     if not math.isfinite(total):
         return False
     limit = fcfg[F_EQUALITY_LIMIT]
-    # Loop-closure violation of the active equalities: the site connects' offset per axis at
-    # the last mj_step1's kinematics (MuJoCo's efc_pos of those rows) and the actuator lock (a
-    # joint equality on one joint, qpos - qpos0 - data[0], at the current qpos).
+    # Loop-closure violation of the active equalities at the last mj_step1 (MuJoCo's efc_pos):
+    # the site connects' offset per axis and the actuator lock (kept by advance).
     for k in range(connects.shape[0]):
         if eq_active[connects[k, 0]]:
             a, b = connects[k, 1], connects[k, 2]
             for j in range(3):
                 if abs(site_xpos[a, j] - site_xpos[b, j]) > limit:
                     return False
-    lock = icfg[I_LOCK]
-    if eq_active[lock] and abs(qpos[icfg[I_LOCK_QADR]] - fcfg[F_LOCK_QPOS0] - eq_data[lock, 0]) > limit:
+    if eq_active[icfg[I_LOCK]] and abs(tick[T_LOCK_VIOLATION]) > limit:
         return False
     v = tick[T_RAM_V]
     return energy[1] - 0.5 * fcfg[F_RAM_MASS] * v * v <= fcfg[F_KINETIC_LIMIT]
@@ -306,6 +305,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
     act_q, act_v = icfg[I_ACT_Q], icfg[I_ACT_V]
     damper_act, cylinder_act = icfg[I_DAMPER_ACT], icfg[I_CYLINDER_ACT]
     ram_q, ram_v = icfg[I_RAM_Q], icfg[I_RAM_V]
+    lock, lock_q, lock_q0 = icfg[I_LOCK], icfg[I_LOCK_QADR], fcfg[F_LOCK_QPOS0]
     done = 0
     while done < n_steps:
         n = progress[P_STEP]
@@ -321,7 +321,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                     progress[P_SKIP_FIRST] = 0
                 else:
                     if not _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy,
-                                    site_xpos, connects, eq_active, eq_data, ds, cs):
+                                    site_xpos, connects, eq_active, ds, cs):
                         return UNHEALTHY
                     if icfg[I_RECORD]:
                         row = progress[P_ROW]
@@ -329,6 +329,8 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                         _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs)
                         progress[P_ROW] = row + 1
             call_model_data(step1, m, d)
+            # the lock's efc_pos of this mj_step1 (a joint equality on one joint)
+            tick[T_LOCK_VIOLATION] = qpos[lock_q] - lock_q0 - eq_data[lock, 0]
             if n % every == 0:
                 _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, progress[P_NOISE], y,
                          ds, cs, kp, ks)
