@@ -50,7 +50,6 @@ Controllers (:data:`CONTROLLER_KINDS`, :func:`pack_controller`, :func:`controlle
 
 # min/max are written as Python's (``b if b > a else a``), not as numba's builtins, whose NaN and
 # signed-zero behaviour is not CPython's.
-# ruff: noqa: FURB136
 
 from __future__ import annotations
 
@@ -61,6 +60,7 @@ import numpy as np
 from numba.core import types
 from numba.extending import intrinsic
 
+from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
 from hybridsusp_mj.controllers.builtin import (
     ActiveSkyhook,
@@ -417,23 +417,13 @@ def command_error(code: int, out: np.ndarray) -> ValueError:
     return ValueError(f"controller command {name} is {float(out[index])}")
 
 
-@numba.njit(cache=True)
-def _py_max(a, b):
-    """Python's ``max(a, b)`` on floats."""
-    return b if b > a else a
-
-
-@numba.njit(cache=True)
-def _py_min(a, b):
-    """Python's ``min(a, b)`` on floats."""
-    return b if b < a else a
 
 
 @numba.njit(cache=True)
 def _actuator_reference(p, y, weight):
     """``ActuatorSkyhook.actuator_reference(y, weight)``."""
     dx = p[_AK_NEG_KCOMP_I] * y[Y_WHEEL_TRAVEL] - p[_AK_C_SKY] * y[Y_BODY_VEL] / p[_AK_DEN]
-    return _py_min(_py_max(p[_AK_OP] + weight * dx, p[_AK_MARGIN]), p[_AK_HI])
+    return py_min(py_max(p[_AK_OP] + weight * dx, p[_AK_MARGIN]), p[_AK_HI])
 
 
 @numba.njit(cache=True)
@@ -465,11 +455,11 @@ def controller_update(kind, params, state, t, y, out):
         wt = y[Y_WHEEL_TRAVEL]
         travel_use = wt / p[_HS_HI] if wt > 0 else wt / p[_HS_LO]
         load_estimate = abs(p[_HS_MS] * y[Y_BODY_ACC] + p[_HS_MU] * y[Y_WHEEL_ACC]) / p[_HS_LOAD]
-        demand = _py_max(
+        demand = py_max(
             (travel_use - p[_HS_TT]) / p[_HS_ONE_MINUS_TT],
             (load_estimate - p[_HS_LT]) / p[_HS_ONE_MINUS_LT],
         )
-        target = _py_min(_py_max(demand, 0.0), 1.0)
+        target = py_min(py_max(demand, 0.0), 1.0)
         safety = state[_HS_SAFETY]
         safety = target if target > safety else safety + (target - safety) * p[_HS_RELEASE]
         state[_HS_SAFETY] = safety

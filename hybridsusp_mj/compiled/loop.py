@@ -14,7 +14,7 @@ called (:data:`NEED_COMMANDS`, then it resumes where it stopped), or when someth
 Python backend's own error).
 """
 
-# ruff: noqa: FURB136 - Python's max/min written out: numba's differ on NaN and signed zeros
+
 from __future__ import annotations
 
 import math
@@ -41,6 +41,7 @@ from hybridsusp_mj.compiled.hydraulics import (
     position_controller_update,
 )
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
+from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -106,16 +107,6 @@ N_CYLINDER_SIGNALS = 4
 INFO_SIZE = 4
 
 
-@numba.njit(cache=True)
-def _py_max(a, b):
-    """Python's ``max(a, b)`` on floats (the first argument unless the second is greater)."""
-    return b if b > a else a
-
-
-@numba.njit(cache=True)
-def _py_min(a, b):
-    """Python's ``min(a, b)`` on floats."""
-    return b if b < a else a
 
 
 @numba.njit(cache=True)
@@ -234,7 +225,7 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
             damper_set_command(dp, ds, i_c, i_r)
     if icfg[I_ACTUATOR_CONTROLLED]:
         ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else fcfg[F_X0]
-        x_ref = _py_min(_py_max(ref, 0.0), fcfg[F_STROKE])
+        x_ref = py_min(py_max(ref, 0.0), fcfg[F_STROKE])
         tick[T_X_REF] = x_ref
         u = position_controller_update(pcp, pcs, x_ref, y[4], y[5])
         tick[T_U] = u
@@ -244,7 +235,7 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
     if icfg[I_FULLY_ACTIVE]:
         limit = fcfg[F_ACTIVE_LIMIT]
         force = commands[C_ACTIVE] if commands[C_ACTIVE_SET] != 0.0 and commands[C_ACTIVE] != 0.0 else 0.0
-        demand = _py_min(_py_max(force, -limit), limit)
+        demand = py_min(py_max(force, -limit), limit)
         a = fcfg[F_A_ACTIVE]
         tick[T_ACTIVE] = a * tick[T_ACTIVE] + (1 - a) * demand
         ctrl[icfg[I_ACTIVE_ACT]] = tick[T_ACTIVE]
@@ -277,7 +268,7 @@ def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
         q_v = cylinder_valve_flow(cp, cs)
         rows[15, row] = cs[0]
         rows[16, row] = cs[5]
-        rows[17, row] = fcfg[F_P_SUPPLY] * _py_max(q_v, 0.0)
+        rows[17, row] = fcfg[F_P_SUPPLY] * py_max(q_v, 0.0)
         rows[18, row] = q_v
 
 
