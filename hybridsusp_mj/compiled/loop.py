@@ -14,7 +14,6 @@ called (:data:`NEED_COMMANDS`, then it resumes where it stopped), or when someth
 Python backend's own error).
 """
 
-
 from __future__ import annotations
 
 import math
