@@ -84,19 +84,10 @@ class CompiledRun:
 
     # -- states between the Python objects and the kernel's arrays ----------------------------
     def _load(self) -> None:
-        """The Python objects' current states into the kernel's arrays (they may have been
-        changed since the last run: a checkpoint restored, a Python-backend run)."""
+        """The Suspension's and simulator's own states into the kernel's tick state (the
+        elements, estimator and controllers were packed from their objects by :func:`plan`,
+        which :meth:`Simulator.run` builds afresh for every run)."""
         sim, sus = self.sim, self.suspension
-        self.damper[1][:6] = sus.damper.get_state()
-        if sus.cylinder is not None:
-            self.cylinder[1][:8] = sus.cylinder.get_state()
-            self.position_controller[1][: len(sus.position_controller.get_state())] = (
-                sus.position_controller.get_state())
-        if sus.estimator is not None:
-            state = sus.estimator.get_state()
-            self.kalman[1][: len(state)] = state
-        _, ctp, cts = pack_controller(sus.controller) or (-1, _EMPTY, _EMPTY)
-        self.controller = (ctp, cts)
         t = self.tick
         t[loop.T_EST_BODY], t[loop.T_EST_WHEEL] = sus._est
         t[loop.T_ACTIVE], t[loop.T_X_REF], t[loop.T_U] = sus._active, sus._x_ref, sus._u
