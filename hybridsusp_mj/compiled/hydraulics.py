@@ -76,13 +76,12 @@ CP_A = 15
 CP_TM1 = 16  # 1 - theta_min
 CP_HS_BETA = 17  # hs * beta
 CP_K_SV = 18
-CP_NK_SV = 19  # -k_sv
-CP_LAM2 = 20  # dp_lam * dp_lam
-CP_P_V = 21  # supply pressure
-CP_P_T = 22  # tank pressure
-CP_P_CAV = 23  # cavitation floor
-CP_U_MAX = 24  # valve voltage limit
-CYL_N_PARAMS = 25
+CP_LAM2 = 19  # dp_lam * dp_lam
+CP_P_V = 20  # supply pressure
+CP_P_T = 21  # tank pressure
+CP_P_CAV = 22  # cavitation floor
+CP_U_MAX = 23  # valve voltage limit
+CYL_N_PARAMS = 24
 
 # --- cylinder state --------------------------------------------------------------------------
 CS_P_C = 0
@@ -141,7 +140,7 @@ def pack_cylinder(cyl: HydraulicCylinder, h: float) -> tuple[np.ndarray, np.ndar
     if type(cyl) is not HydraulicCylinder:
         return None
     (h_, par, n, tm, hs, (f11, f12, f21, f22, g1, g2), c, ell, om2_num, m_r, V0, A, tm1, hs_beta,
-     k_sv, nk_sv, lam2, p_V, p_T, p_cav) = cyl._step_constants(float(h))
+     k_sv, _, lam2, p_V, p_T, p_cav) = cyl._step_constants(float(h))
     params = np.empty(CYL_N_PARAMS)
     params[CP_H] = h_
     params[CP_N] = float(n)
@@ -162,7 +161,6 @@ def pack_cylinder(cyl: HydraulicCylinder, h: float) -> tuple[np.ndarray, np.ndar
     params[CP_TM1] = tm1
     params[CP_HS_BETA] = hs_beta
     params[CP_K_SV] = k_sv
-    params[CP_NK_SV] = nk_sv
     params[CP_LAM2] = lam2
     params[CP_P_V] = p_V
     params[CP_P_T] = p_T
@@ -184,6 +182,21 @@ def unpack_cylinder(cyl: HydraulicCylinder, state: np.ndarray) -> None:
     """
     cyl._s = [float(v) for v in state[:CYL_N_STATE]]
     cyl._pending = None
+
+
+@numba.njit(cache=True)
+def _valve_flow_and_slope(x_v, p_v, k_sv, lam2, p_V, p_T):
+    """``(q_v, dq_v/dp_v)``: the valve flow and its pressure slope, as ``HydraulicCylinder.prepare``
+    inlines them and ``_valve_flow_and_slopes`` computes them (same operations, same bits)."""
+    if x_v >= 0.0:
+        d = p_V - p_v
+        sd = d * d + lam2
+        rs = math.sqrt(math.sqrt(sd))
+        return k_sv * x_v * (d / rs), -k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+    d = p_v - p_T
+    sd = d * d + lam2
+    rs = math.sqrt(math.sqrt(sd))
+    return k_sv * x_v * (d / rs), k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
 
 
 @numba.njit(cache=True)
@@ -213,19 +226,7 @@ def _cylinder_cavitating(params, state, qd):
     u = state[CS_U]
     for _ in range(n):
         x_v, dx_v = f11 * x_v + f12 * dx_v + g1 * u, f21 * x_v + f22 * dx_v + g2 * u
-        # _valve_flow_and_slopes(x_v, p_v)[:2] with _root and _root_slope
-        if x_v >= 0.0:
-            d = p_V - p_v
-            r = d / math.sqrt(math.sqrt(d * d + lam2))
-            s = d * d + lam2
-            q_v = k_sv * x_v * r
-            dq_dp = -k_sv * x_v * ((0.5 * d * d + lam2) / (s * math.sqrt(math.sqrt(s))))
-        else:
-            d = p_v - p_T
-            r = d / math.sqrt(math.sqrt(d * d + lam2))
-            s = d * d + lam2
-            q_v = k_sv * x_v * r
-            dq_dp = k_sv * x_v * ((0.5 * d * d + lam2) / (s * math.sqrt(math.sqrt(s))))
+        q_v, dq_dp = _valve_flow_and_slope(x_v, p_v, k_sv, lam2, p_V, p_T)  # _valve_flow_and_slopes[:2]
         gam = c / (1.0 - c * dq_dp)
         pv_star = p_v + gam * q_v
         q_c = (q_c + ell * (pv_star - p_cav)) / (1.0 + ell * gam)
@@ -264,7 +265,6 @@ def cylinder_prepare(params, state, q, qd):
     tm1 = params[CP_TM1]
     hs_beta = params[CP_HS_BETA]
     k_sv = params[CP_K_SV]
-    nk_sv = params[CP_NK_SV]
     lam2 = params[CP_LAM2]
     p_V = params[CP_P_V]
     p_T = params[CP_P_T]
@@ -278,27 +278,10 @@ def cylinder_prepare(params, state, q, qd):
     om2 = om2_num / (m_r * (V0 + A * (0.0 if 0.0 > q else q)))
     th = tm + tm1 * om2 / (1.0 + om2)
     th1 = 1.0 - th
-    sqrt = math.sqrt
     if n == 1:
-        if x_v >= 0.0:
-            d = p_V - p_v
-            q_n = k_sv * x_v * (d / sqrt(sqrt(d * d + lam2)))
-        else:
-            d = p_v - p_T
-            q_n = k_sv * x_v * (d / sqrt(sqrt(d * d + lam2)))
+        q_n = _valve_flow_and_slope(x_v, p_v, k_sv, lam2, p_V, p_T)[0]
         x_v, dx_v = f11 * x_v + f12 * dx_v + g1 * u, f21 * x_v + f22 * dx_v + g2 * u
-        if x_v >= 0.0:
-            d = p_V - p_v
-            sd = d * d + lam2
-            rs = sqrt(sqrt(sd))
-            q_v = k_sv * x_v * (d / rs)
-            dq_dp = nk_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
-        else:
-            d = p_v - p_T
-            sd = d * d + lam2
-            rs = sqrt(sqrt(sd))
-            q_v = k_sv * x_v * (d / rs)
-            dq_dp = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+        q_v, dq_dp = _valve_flow_and_slope(x_v, p_v, k_sv, lam2, p_V, p_T)
         ha = hs_beta / (V0 + A * (q if q > 0.0 else 0.0))
         w = c / (1.0 - c * th * dq_dp)
         gam = th * w
@@ -334,31 +317,9 @@ def cylinder_prepare(params, state, q, qd):
     s_sum = 0.0
     x = q
     for _ in range(n):
-        if x_v >= 0.0:
-            d = p_V - p_v
-            sd = d * d + lam2
-            rs = sqrt(sqrt(sd))
-            q_n = k_sv * x_v * (d / rs)
-            dq_n = nk_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
-        else:
-            d = p_v - p_T
-            sd = d * d + lam2
-            rs = sqrt(sqrt(sd))
-            q_n = k_sv * x_v * (d / rs)
-            dq_n = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+        q_n, dq_n = _valve_flow_and_slope(x_v, p_v, k_sv, lam2, p_V, p_T)
         x_v, dx_v = f11 * x_v + f12 * dx_v + g1 * u, f21 * x_v + f22 * dx_v + g2 * u
-        if x_v >= 0.0:
-            d = p_V - p_v
-            sd = d * d + lam2
-            rs = sqrt(sqrt(sd))
-            q_v = k_sv * x_v * (d / rs)
-            dq_dp = nk_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
-        else:
-            d = p_v - p_T
-            sd = d * d + lam2
-            rs = sqrt(sqrt(sd))
-            q_v = k_sv * x_v * (d / rs)
-            dq_dp = k_sv * x_v * ((0.5 * d * d + lam2) / (sd * rs))
+        q_v, dq_dp = _valve_flow_and_slope(x_v, p_v, k_sv, lam2, p_V, p_T)
         ha = hs_beta / (V0 + A * (x if x > 0.0 else 0.0))
         w = c / (1.0 - c * th * dq_dp)
         gam = th * w
