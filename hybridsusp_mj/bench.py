@@ -71,17 +71,16 @@ def bare_step_us(n_steps: int = 20_000) -> float:
         return _best(loop, 3) / n_steps * 1e6
 
 
-def run_cost(configuration: str, actuator_mode: str, duration: float, repeats: int = 2,
-             backend: str = "auto") -> dict:
-    """Cost per physics step (us) and real-time factor of a full run on ``backend``, and the
-    backend that ran it. The compiled kernels are loaded (or compiled) before the clock starts."""
+def run_cost(configuration: str, actuator_mode: str, duration: float, repeats: int = 2) -> dict:
+    """Cost per physics step (us) and real-time factor of a full run, and what of it ran in
+    Python. The compiled kernels are loaded (or compiled) before the clock starts."""
     scenario = Scenario(configuration=configuration, actuator_mode=actuator_mode, road="iso:C:20:duration=100")
-    warm = scenario.make_simulator(backend=backend)
+    warm = scenario.make_simulator()
     warm.run(0.01)
-    used = "python" if isinstance(warm.compiled_plan(), str) else "compiled"
+    used = "compiled" if not warm.python_parts() else "python: " + ", ".join(warm.python_parts())
 
     def once():
-        sim = scenario.make_simulator(backend=backend)
+        sim = scenario.make_simulator()
         t0 = time.perf_counter()
         sim.run(duration)
         return time.perf_counter() - t0, sim.step_count
@@ -276,7 +275,7 @@ def soak(hours: float) -> dict:
                 non_finite += sum(int(np.count_nonzero(~np.isfinite(z[k]))) for k in z.files)
     return {"hours": hours, "wall_s": wall, "rtf": duration / wall, "rows": sink.rows,
             "warnings": int(sum(w.number for w in sim.data.warning)), "non_finite_samples": non_finite,
-            "peak_traced_MiB": peak / 2**20, "backend": "python" if isinstance(sim.compiled_plan(), str) else "compiled"}
+            "peak_traced_MiB": peak / 2**20, "backend": "compiled" if not sim.python_parts() else "python: " + ", ".join(sim.python_parts())}
 
 
 def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = True) -> dict:
@@ -290,12 +289,9 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
         for mode in ("hydraulic", "servo"):
             if mode == "servo" and configuration not in ("slow_active", "hybrid"):
                 continue
-            for backend in ("python", "auto"):
-                r = run_cost(configuration, mode, duration, repeats=1 if quick else 3, backend=backend)
-                r["ratio_to_bare"] = r["step_us"] / bare
-                key = f"{configuration}/{mode}/{r['backend']}"
-                if key not in runs:
-                    runs[key] = r
+            r = run_cost(configuration, mode, duration, repeats=1 if quick else 3)
+            r["ratio_to_bare"] = r["step_us"] / bare
+            runs[f"{configuration}/{mode}"] = r
     result["runs"] = runs
     hyd = hydraulic_element_us(10_000 if quick else 50_000)
     result["hydraulic_element_us"] = hyd

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybridsusp_mj.compiled.program import suspension_program
 from hybridsusp_mj.actuator_control import ActuatorControlParams, ActuatorPositionController
 from hybridsusp_mj.control import Commands, Controller, Measurements, RigDescription, load_controller
 from hybridsusp_mj.damper import ContinuouslyVariableDamper, DamperMapParams, ParametricDamperMap
@@ -226,8 +227,14 @@ class Suspension:
             active_force_limit=self.settings.active_force_limit,
         )
 
+    def compiled_program(self, sim):
+        """The run loop's compiled program of this suspension on ``sim``, or one line saying why
+        it has none (:func:`hybridsusp_mj.compiled.program.suspension_program`)."""
+        return suspension_program(self, sim)
+
     def attach(self, sim) -> None:
-        """Set the actuator lock for this configuration on the simulator's model and data."""
+        """Set the actuator lock for this configuration on the simulator's model and data
+        (the simulator calls this when it is built with the suspension)."""
         lock = sim.model.equality("actuator_lock").id
         sim.data.eq_active[lock] = 0 if self.cylinder is not None else 1
         self._sim = sim

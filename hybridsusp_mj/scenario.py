@@ -124,8 +124,8 @@ class Scenario:
     def make_rig(self) -> Rig:
         return build_rig(RigParams().with_overrides(**self.rig), xml=scene_path(self.scene))
 
-    def make_simulator(self, backend: str = "auto") -> Simulator:
-        """The scenario's simulator; ``backend`` as :data:`hybridsusp_mj.simulator.BACKENDS`."""
+    def make_simulator(self) -> Simulator:
+        """The scenario's simulator."""
         rig = self.make_rig()
         settings = SuspensionSettings(
             configuration=self.configuration or scene_configuration(rig),
@@ -141,17 +141,7 @@ class Scenario:
             controller_params=self.controller_params,
             control_period=self.control_period,
         )
-        sim = Simulator(
-            rig,
-            road=FadeIn(self.make_road(), ROAD_FADE_IN),
-            elements=suspension.elements,
-            controller=suspension,
-            control_period=self.control_period,
-            signal_sources=[suspension.signals],
-            backend=backend,
-        )
-        suspension.attach(sim)
-        return sim
+        return Simulator(rig, road=FadeIn(self.make_road(), ROAD_FADE_IN), suspension=suspension)
 
     def run_duration(self) -> float:
         return self.duration if self.duration is not None else float(self.make_road().duration)

@@ -1,28 +1,37 @@
-"""The simulator: owns MjModel/MjData, prescribes the road ram, injects Python force elements,
-runs a controller at its control period, records named signals, and stops on divergence.
+"""The simulator: owns MjModel/MjData, prescribes the road ram, steps the rig with its
+suspension and force elements, records named signals, and stops on divergence.
 
-One physics step (no global ``mjcb_*`` callbacks, so simulators are independent)::
+One physics step, in one loop (:func:`hybridsusp_mj.compiled.loop.advance`, a numba kernel that
+calls MuJoCo's C ``mj_step1``/``mj_step2`` on this simulator's own model and data; no global
+``mjcb_*`` callbacks, so simulators are independent)::
 
     mj_step1                     positions, velocities, passive forces, pos/vel sensors at t
-    controller (every n steps)   reads measurements at t, sets element inputs
-    elements.prepare             force and implicit damping -> actuator ctrl / biasprm[2]
+    control tick (every n steps) the suspension measures, controls, commands its actuators
+    elements prepare             force and implicit damping -> actuator ctrl / biasprm[2]
     mj_step2                     actuation, constraints, implicitfast integration to t + h
-    elements.commit              internal states advanced with the new joint state
+    elements commit              internal states advanced with the new joint state
     ram qpos/qvel <- road(t + h) the prescribed ram, also where mj_step2 moved it
+
+A :class:`~hybridsusp_mj.configurations.Suspension` hands the loop its compiled program
+(measurement, estimator, built-in controller, damper and cylinder kernels). What is written in
+Python - a controller plug-in, a ``control_tick`` callable, extra force elements, signal
+sources, the energy ledger, a suspension without a compiled program (the eq. 14 servo mode) -
+runs at its stage of the same step: the kernel hands it to Python and resumes.
 
 The element's damping enters through its MuJoCo actuator's affine bias (``biasprm[2] = -D``),
 which ``implicitfast`` differentiates and integrates implicitly in the same ``mj_step2`` that
-computes the force, so a stiff Python force stays stable at the default step.
+computes the force, so a stiff force stays stable at the default step.
 
 Robustness:
 
-* Divergence: at every control tick the state is checked (NaN/Inf in ``qpos/qvel/qacc`` or in an
-  element's state, loop-closure violation, kinetic energy of the rig beyond
-  :data:`KINETIC_ENERGY_LIMIT`). :class:`SimulationDiverged` names the time, the element and the
-  values, and carries the partial :class:`Recording` (also kept as ``Simulator.last_recording``).
+* Divergence: every control period the state is checked (MuJoCo's instability warnings, NaN/Inf
+  in ``qpos/qvel/qacc`` or in an element's state, loop-closure violation, kinetic energy of the
+  rig beyond :data:`KINETIC_ENERGY_LIMIT`). :class:`SimulationDiverged` names the time, the
+  element and the values, and carries the partial :class:`Recording` (also kept as
+  ``Simulator.last_recording``).
 * Checkpoints: :meth:`Simulator.get_checkpoint` / :meth:`Simulator.set_checkpoint` save and
   restore MuJoCo's full physics state, the model/data fields the simulator mutates, the elements'
-  and the controller's states; a resumed run repeats the uninterrupted one bit for bit.
+  and the suspension's states; a resumed run repeats the uninterrupted one bit for bit.
 * Energy ledger (``record_energy=True`` or :meth:`Simulator.start_energy_ledger`, off by default):
   the work of every force accumulated exactly per physics step; :meth:`Simulator.energy_balance`.
 * Streaming: ``Simulator.run(duration, sink=NpyChunkSink(folder))`` writes the recorded signals
@@ -41,6 +50,8 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
+from hybridsusp_mj.compiled import loop
+from hybridsusp_mj.compiled.mujoco_c import step_functions
 from hybridsusp_mj.energy import EnergyAccounting, EnergyLedger
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.rig import GRAVITY, Rig
@@ -54,7 +65,6 @@ __all__ = [
     "RecordingSink",
     "NpyChunkSink",
     "ELEMENT_ACTUATORS",
-    "BACKENDS",
     "EnergyLedger",
 ]
 
@@ -74,24 +84,13 @@ CHECKPOINT_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 history, plugin and plastic state) plus the solver warm start (without it a resumed run differs
 at the 1e-12 level), ctrl, eq_active and the applied forces."""
 
-BACKENDS = ("auto", "compiled", "python")
-"""How :meth:`Simulator.run` steps: ``"compiled"`` (:mod:`hybridsusp_mj.compiled`: one numba
-kernel, bit-identical to the Python backend, for a Suspension's supported configurations; an
-error where unsupported), ``"python"`` (the readable reference loop), ``"auto"`` (compiled
-where supported, else Python)."""
-
 ROAD_CHUNK = 1024
-"""Physics steps of road input sampled at once with the vectorised :class:`Road` methods."""
+"""Physics steps of road input sampled at once."""
 
-
-_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-
-_INSTABILITY_WARNINGS = tuple(int(w) for w in (
+INSTABILITY_WARNINGS = tuple(int(w) for w in (
     mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL))
-
-
-_W0, _W1, _W2, _W3 = _INSTABILITY_WARNINGS
+"""MuJoCo warnings that mean the state blew up (MuJoCo then resets the data)."""
 
 
 class RoadInput(Protocol):
@@ -100,8 +99,6 @@ class RoadInput(Protocol):
     def displacement(self, t: float) -> float: ...
 
     def velocity(self, t: float) -> float: ...
-
-
 @dataclass
 class Recording:
     """Signals recorded at every control tick: ``signals[name]`` is a float array over ``time``."""
@@ -184,22 +181,27 @@ class NpyChunkSink:
 
 
 class Simulator(EnergyAccounting):
-    """Steps one rig with its force elements, road and controller."""
+    """Steps one rig with its suspension, force elements and road.
+
+    ``suspension``: an object with ``elements`` (its force elements), ``attach(sim)``,
+    ``signals()`` (its recorded signals), ``compiled_program(sim)`` (its kernel inputs, or a
+    line saying why it has none) and, called at each control tick where it has no compiled
+    program, ``__call__(t, sim)``. ``elements``, ``control_tick(t, sim)`` and
+    ``signal_sources`` add Python parts to any simulator.
+    """
 
     def __init__(
         self,
         rig: Rig,
         road: RoadInput | None = None,
+        suspension: Any = None,
+        *,
         elements: Sequence[JointForceElement] = (),
-        controller: Callable[[float, "Simulator"], None] | None = None,
-        control_period: float = 0.001,
+        control_tick: Callable[[float, "Simulator"], None] | None = None,
+        control_period: float | None = None,
         signal_sources: Sequence[Callable[[], dict[str, float]]] = (),
         record_energy: bool = False,
-        backend: str = "auto",
     ) -> None:
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-        self.backend = backend
         self.rig = rig
         # Own copy: the simulator edits actuator bias and lock data in its model each step.
         self.model = copy.deepcopy(rig.model)
@@ -207,12 +209,18 @@ class Simulator(EnergyAccounting):
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("static").id)
         self.road = road if road is not None else ZeroRoad()
-        self.elements = list(elements)
-        self.controller = controller
-        self.signal_sources = list(signal_sources)
+        self.suspension = suspension
+        self.elements = list(suspension.elements if suspension is not None else ()) + list(elements)
+        self.control_tick = control_tick
+        self.signal_sources = ([suspension.signals] if suspension is not None else []) + list(signal_sources)
+        if control_period is None:
+            control_period = getattr(suspension, "control_period", 0.001)
+        elif suspension is not None and getattr(suspension, "control_period", control_period) != control_period:
+            raise ValueError(f"control period {control_period} s differs from the suspension's "
+                             f"{suspension.control_period} s")
         h = self.model.opt.timestep
         ratio = control_period / h
-        if control_period <= 0 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        if not (control_period > 0 and abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)):
             raise ValueError(
                 f"control period {control_period} s must be a positive whole multiple of the "
                 f"physics step {h} s"
@@ -240,7 +248,7 @@ class Simulator(EnergyAccounting):
                 # The damper model replaces the MJCF's passive linear strut damping.
                 m.dof_damping[joint.dofadr[0]] = 0.0
             if element.joint == "actuator":
-                self.data.ctrl[actuator] = 0.0
+                d.ctrl[actuator] = 0.0
         self._element_actuators = [slot[3] for slot in self._element_slots]
         self._lock = int(m.equality("actuator_lock").id)
         self.step_count = 0
@@ -251,22 +259,20 @@ class Simulator(EnergyAccounting):
         self._adr = tuple(a[n] + k for n, k in (
             ("body_acc", 2), ("wheel_acc", 2), ("wheel_rel_pos", 2), ("actuator_pos", 0),
             ("strut_length", 0), ("strut_vel", 0), ("tire_force", 0)))
-        # Cached views on the MuJoCo arrays used each step (the arrays never move).
-        self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
-        self._ctrl, self._sensordata = d.ctrl, d.sensordata
-        self._biasprm = m.actuator_biasprm
-        self._energy = d.energy  # (the efc_* arrays are views sized at each access: not cached)
-        self._warning_number = d.warning.number  # live view on d.warning[i].number
-        self._road_vectorised = isinstance(self.road, Road)
         self._road_buf: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._road_cache: tuple | None = None
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
         self._energy_setup()
         self._warnings0 = self._instability_warnings()
+        self._loop_state = np.zeros(loop.T_SIZE)
+        """The loop's tick state (:data:`hybridsusp_mj.compiled.loop.T_SIZE` slots); the engine
+        owns the ram velocity, MuJoCo's time and the lock's violation, the suspension the rest."""
+        self._engine_config = self._engine_kernel_config()
         self._prescribe_ram()
-        mujoco.mj_forward(m, self.data)
+        mujoco.mj_forward(m, d)
+        self._loop_state[loop.T_LOCK_VIOLATION] = self._lock_violation_now()
         self.energy_ledger: EnergyLedger | None = None
-        self._stepper: Callable[[], None] | None = None
+        if suspension is not None:
+            suspension.attach(self)
         if record_energy:
             self.start_energy_ledger()
 
@@ -279,44 +285,36 @@ class Simulator(EnergyAccounting):
     def timestep(self) -> float:
         return float(self.model.opt.timestep)
 
+    @property
+    def _ram_v(self) -> float:
+        """The prescribed ram velocity (m/s) now."""
+        return float(self._loop_state[loop.T_RAM_V])
+
     def sensor(self, name: str) -> np.ndarray:
         """Current value of a named MJCF sensor."""
         s = self._sensor[name]
         return self.data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
 
-    def sensor_measurements(self) -> dict[str, float]:
-        """The rig's sensors in SI units (accelerations without gravity), without the signal
-        sources (what a controller reads)."""
-        s = self._sensordata
-        i0, i1, i2, i3, i4, i5, i6 = self._adr
-        return {
-            "body_acc": s.item(i0) - GRAVITY,
-            "wheel_acc": s.item(i1) - GRAVITY,
-            "wheel_travel": s.item(i2) - self.rig.design_wheel_height,
-            "actuator_pos": s.item(i3),
-            "strut_length": s.item(i4),
-            "strut_vel": s.item(i5),
-            "tire_force": s.item(i6),
-            "road": self._qpos.item(self._ram_qpos),
-        }
-
     def sensor_values(self) -> tuple[float, float, float, float, float, float, float, float]:
-        """:meth:`sensor_measurements` as a tuple in its key order (``body_acc, wheel_acc,
-        wheel_travel, actuator_pos, strut_length, strut_vel, tire_force, road``), without the dict."""
-        s = self._sensordata
+        """What the rig measures now, in SI units (accelerations without gravity), in the order
+        of :data:`~hybridsusp_mj.compiled.loop.SENSOR_SIGNALS`."""
+        s = self.data.sensordata
         i0, i1, i2, i3, i4, i5, i6 = self._adr
         return (s.item(i0) - GRAVITY, s.item(i1) - GRAVITY, s.item(i2) - self.rig.design_wheel_height,
-                s.item(i3), s.item(i4), s.item(i5), s.item(i6), self._qpos.item(self._ram_qpos))
+                s.item(i3), s.item(i4), s.item(i5), s.item(i6), self.data.qpos.item(self._ram_qpos))
+
+    def sensor_measurements(self) -> dict[str, float]:
+        """:meth:`sensor_values` by name, without the signal sources (what a controller reads)."""
+        return dict(zip(loop.SENSOR_SIGNALS, self.sensor_values()))
 
     def measurements(self) -> dict[str, float]:
-        """What the real rig measures, in SI units (accelerations without gravity), plus the
-        signals of the signal sources."""
+        """What the real rig measures plus the signals of the signal sources: one recorded row."""
         out = self.sensor_measurements()
         for source in self.signal_sources:
             out.update(source())
         return out
 
-    # -- stepping ----------------------------------------------------------------------------
+    # -- the road ----------------------------------------------------------------------------
     def _road_chunk(self, start: tuple[int, float] | None = None) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """Road displacement and velocity for :data:`ROAD_CHUNK` steps from ``start`` = (step
         count, time), by default now, at the times MuJoCo will reach (``time += h`` in double
@@ -327,48 +325,325 @@ class Simulator(EnergyAccounting):
         for i in range(ROAD_CHUNK):
             times[i] = t
             t += h
-        z = np.asarray(self.road.displacement(times), dtype=float)
-        v = np.asarray(self.road.velocity(times), dtype=float)
+        road = self.road
+        if isinstance(road, Road):
+            z = np.asarray(road.displacement(times), dtype=float)
+            v = np.asarray(road.velocity(times), dtype=float)
+        else:  # a scalar RoadInput
+            z = np.array([road.displacement(x) for x in times.tolist()], dtype=float)
+            v = np.array([road.velocity(x) for x in times.tolist()], dtype=float)
         self._road_buf = (n, times, z, v)
         return self._road_buf
 
-    def _road_lists(self, buf: tuple[int, np.ndarray, np.ndarray, np.ndarray]) -> tuple:
-        """``buf``'s times, displacements and velocities as lists of floats (cheaper to index
-        than the arrays, same values), kept until the buffer changes."""
-        lists = self._road_cache
-        if lists is None or lists[0] is not buf:
-            lists = self._road_cache = (buf, buf[1].tolist(), buf[2].tolist(), buf[3].tolist())
-        return lists
+    def _road_window(self, n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """The road buffer covering the ram after step ``n`` (a new one when it ends)."""
+        buf = self._road_buf
+        if buf is None or not 0 <= n + 1 - buf[0] < buf[1].size:
+            buf = self._road_chunk((n + 1, float(self._loop_state[loop.T_TIME]) + self._h))
+        return buf
 
     def _prescribe_ram(self) -> None:
-        t = float(self.data.time)
-        if self._road_vectorised:
-            buf = self._road_buf
-            if buf is None:
-                lists = self._road_lists(self._road_chunk())
-                k = 0
-            else:
-                lists = self._road_lists(buf)
-                k = self.step_count - buf[0]
-                if not (0 <= k < ROAD_CHUNK and lists[1][k] == t):
-                    lists = self._road_lists(self._road_chunk())
-                    k = 0
-            z, v = lists[2][k], lists[3][k]
-        else:
-            z, v = self.road.displacement(t), self.road.velocity(t)
-        self._qpos[self._ram_qpos] = z
-        self._qvel[self._ram_dof] = v
-        self._ram_v = float(v)
+        """The ram on the road now (at construction)."""
+        _, _, z, v = self._road_chunk()
+        self.data.qpos[self._ram_qpos] = z[0]
+        self.data.qvel[self._ram_dof] = v[0]
+        self._loop_state[loop.T_RAM_V] = v[0]
 
+    # -- the kernel's view of the engine -------------------------------------------------------
+    def _engine_kernel_config(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The engine's slots of the loop's integer and float configuration, the loop-closure
+        connects (equality id, site 1, site 2) and the instability-warning baselines."""
+        m = self.model
+        connects, lock_qadr = [], -1
+        for i in range(m.neq):
+            kind = m.eq_type[i]
+            if kind == mujoco.mjtEq.mjEQ_CONNECT and m.eq_objtype[i] == mujoco.mjtObj.mjOBJ_SITE:
+                connects.append((i, m.eq_obj1id[i], m.eq_obj2id[i]))
+            elif i == self._lock and kind == mujoco.mjtEq.mjEQ_JOINT and m.eq_obj2id[i] < 0:
+                lock_qadr = int(m.jnt_qposadr[m.eq_obj1id[i]])
+            else:
+                raise ValueError(f"equality {m.equality(i).name!r}: the rig's loop closures are site "
+                                 f"connects and the one-joint actuator lock")
+        icfg = np.zeros(loop.I_SIZE, dtype=np.int64)
+        step1, step2 = step_functions()
+        icfg[[loop.I_STEP1, loop.I_STEP2, loop.I_MODEL, loop.I_DATA]] = step1, step2, m._address, self.data._address
+        icfg[loop.I_EVERY] = self.control_every
+        icfg[loop.I_RAM_Q], icfg[loop.I_RAM_V] = self._ram_qpos, self._ram_dof
+        s = self._sensor_adr
+        for slot, (name, k) in zip(
+            range(loop.I_S_BODY_ACC, loop.I_S_WHEEL_VEL + 1),
+            (("body_acc", 2), ("wheel_acc", 2), ("wheel_rel_pos", 2), ("actuator_pos", 0), ("strut_length", 0),
+             ("strut_vel", 0), ("tire_force", 0), ("body_vel", 2), ("wheel_vel", 2)),
+        ):
+            icfg[slot] = s[name] + k
+        icfg[loop.I_LOCK], icfg[loop.I_LOCK_QADR] = self._lock, max(lock_qadr, 0)
+        fcfg = np.zeros(loop.F_SIZE)
+        fcfg[loop.F_H], fcfg[loop.F_GRAVITY], fcfg[loop.F_DESIGN_WHEEL] = self._h, GRAVITY, self.rig.design_wheel_height
+        fcfg[loop.F_RAM_MASS], fcfg[loop.F_KINETIC_LIMIT] = self._ram_mass, KINETIC_ENERGY_LIMIT
+        fcfg[loop.F_EQUALITY_LIMIT] = EQUALITY_VIOLATION_LIMIT
+        fcfg[loop.F_LOCK_QPOS0] = m.qpos0[lock_qadr] if lock_qadr >= 0 else 0.0
+        warnings0 = np.array(list(zip(INSTABILITY_WARNINGS, self._warnings0)), dtype=np.int32)
+        return icfg, fcfg, np.array(connects, dtype=np.int64).reshape(-1, 3), warnings0
+
+    def _lock_violation_now(self) -> float:
+        """The actuator lock's ``efc_pos`` of the last ``mj_step1``/``mj_forward``."""
+        d = self.data
+        rows = (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id[: d.nefc] == self._lock)
+        return float(d.efc_pos[: d.nefc][rows][0]) if rows.any() else 0.0
+
+    def _plan(self):
+        """This run's kernel inputs: (icfg, fcfg, suspension program or None)."""
+        icfg, fcfg = (a.copy() for a in self._engine_config[:2])
+        program = None
+        sus = self.suspension
+        if sus is not None:
+            program = sus.compiled_program(self)
+            if isinstance(program, str):
+                program = None
+        icfg[loop.I_SUSPENSION] = program is not None
+        if program is not None:
+            program.fill(icfg, fcfg)
+        own = set(map(id, program.elements)) if program is not None else set()
+        python_elements = [slot for slot in self._element_slots if id(slot[0]) not in own]
+        extra_sources = self.signal_sources[1:] if program is not None else self.signal_sources
+        icfg[loop.I_PY_TICK] = program is None and (sus is not None or self.control_tick is not None)
+        icfg[loop.I_PY_STEP] = bool(python_elements) or self.energy_ledger is not None
+        icfg[loop.I_PY_ROW] = bool(python_elements) or bool(extra_sources)
+        return icfg, fcfg, program, python_elements, extra_sources
+
+    def python_parts(self) -> list[str]:
+        """What of this simulator runs in Python at its stage of the step (empty: all compiled)."""
+        icfg, _, program, python_elements, extra_sources = self._plan()
+        parts = []
+        if self.suspension is not None and program is None:
+            parts.append(f"the suspension ({self.suspension.compiled_program(self)})")
+        if program is not None and program.python_controller is not None:
+            parts.append(f"the controller {type(self.suspension.controller).__name__}")
+        if self.control_tick is not None:
+            parts.append("the control tick")
+        parts += [f"the force element {type(e).__name__}" for e, *_ in python_elements]
+        if self.energy_ledger is not None:
+            parts.append("the energy ledger")
+        if extra_sources and self.energy_ledger is None or len(extra_sources) > 1:
+            parts.append("signal sources")
+        return parts
+
+    # -- stepping ----------------------------------------------------------------------------
     def step(self) -> None:
-        """Advance one physics step."""
-        stepper = self._stepper
-        if stepper is None:
-            stepper = self._stepper = self._make_stepper()
-        stepper()
+        """Advance one physics step (one step of the loop :meth:`run` runs)."""
+        self._run(1, record=False, sink=None, resume_row=False)
+
+    def run(self, duration: float, record: bool = True, sink: RecordingSink | None = None) -> Recording:
+        """Simulate ``duration`` seconds; returns the signals sampled at each control period.
+
+        With ``sink`` the rows go to ``sink.write`` in chunks (``sink.chunk_rows``, default
+        10000) and the returned Recording is empty. On divergence the
+        :class:`SimulationDiverged` carries the rows recorded so far (``exc.recording``; with a
+        sink they are flushed first), also kept as :attr:`last_recording`.
+        """
+        if not (math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
+        return self._run(int(round(duration / self._h)), record, sink, resume_row=True)
+
+    def _run(self, n_steps: int, record: bool, sink: RecordingSink | None, resume_row: bool) -> Recording:
+        icfg, fcfg, program, python_elements, extra_sources = self._plan()
+        every = self.control_every
+        n_ticks = -(-n_steps // every)
+        if sink is not None:
+            record = True
+            n_buf = max(1, min(n_ticks, int(getattr(sink, "chunk_rows", 10_000))))
+        else:
+            n_buf = n_ticks if record else 0
+        kernel_names = loop.SENSOR_SIGNALS + (program.signals if program is not None else ())
+        extra_names: tuple[str, ...] = ()
+        if record and icfg[loop.I_PY_ROW]:
+            row = {}
+            for source in extra_sources:
+                row.update(source())
+            extra_names = tuple(k for k in row if k not in kernel_names)
+        names = kernel_names + extra_names
+        times = np.empty(n_buf)
+        rows = np.full((len(names), n_buf), np.nan)
+        icfg[loop.I_RECORD] = int(record)
+        tick = self._loop_state
+        tick[loop.T_TIME] = float(self.data.time)
+        if program is not None:
+            program.load(tick)
+        progress = np.zeros(loop.P_SIZE, dtype=np.int64)
+        progress[loop.P_STEP] = progress[loop.P_RUN_START] = start = self.step_count
+        y = np.zeros(loop.Y_SIZE)
+        commands = np.zeros(loop.C_SIZE)
+        info = np.zeros(loop.INFO_SIZE)
+        d, m = self.data, self.model
+        _, _, connects, warnings0 = self._engine_config
+        views = (icfg, fcfg, tick, progress, y, commands, info,
+                 d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata, m.actuator_biasprm, d.energy,
+                 d.warning.number, warnings0, d.site_xpos, connects, d.eq_active, m.eq_data)
+        arrays = program.arrays if program is not None else loop.NO_SUSPENSION
+        noise_index = program.noise_index if program is not None else loop.NO_NOISE_INDEX
+        column = {name: j for j, name in enumerate(names)}
+
+        def columns(count: int) -> dict[str, np.ndarray]:
+            return {name: rows[j, :count].copy() for j, name in enumerate(names)}
+
+        def flush() -> None:
+            sink.write(times[: progress[loop.P_ROW]].copy(), columns(progress[loop.P_ROW]))
+            progress[loop.P_ROW] = 0
+
+        flushed_ahead = False  # the buffer went to the sink before its next row was checked
+
+        def partial() -> Recording:
+            if sink is not None:
+                if not (flushed_ahead and progress[loop.P_ROW] == 0):
+                    flush()
+                return Recording(time=times[:0], signals=columns(0))
+            count = int(progress[loop.P_ROW])
+            return Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
+
+        end = start + n_steps
+        step_start: tuple[float, np.ndarray, np.ndarray] | None = None
+        try:
+            pending = self._pending_row
+            if n_steps > 0 and resume_row:
+                self._pending_row = None
+            if resume_row and pending is not None and pending[0] == start and n_steps > 0:
+                # a resumed run: its first row (and health check) come from the checkpoint
+                progress[loop.P_SKIP_FIRST] = 1
+                if record:
+                    times[0] = pending[1]
+                    for j, name in enumerate(names):
+                        rows[j, 0] = pending[2].get(name, np.nan)
+                    progress[loop.P_ROW] = 1
+            while progress[loop.P_STEP] < end:
+                n = int(progress[loop.P_STEP])
+                road = self._road_window(n)
+                steps = min(end - n, road[0] + road[1].size - 1 - n)
+                if record:
+                    first_row = start + -(-(n - start) // every) * every
+                    if progress[loop.P_ROW] == n_buf and first_row < n + steps:
+                        flush()  # (only with a sink: without, n_buf holds every row of the run)
+                        flushed_ahead = True
+                    free = n_buf - int(progress[loop.P_ROW])
+                    steps = min(steps, first_row + free * every - n)
+                first_tick = -(-n // every) * every
+                noise = (program.draw_noise(max(0, -(-(n + steps - first_tick) // every)))
+                         if program is not None else loop.NO_NOISE)
+                progress[loop.P_NOISE] = 0
+                left = steps
+                try:
+                    while True:
+                        status = loop.advance(left, *views, *road, noise, noise_index, times, rows, *arrays)
+                        left -= int(progress[loop.P_DONE])
+                        self.step_count = int(progress[loop.P_STEP])
+                        progress[loop.P_DONE] = 0
+                        if status == loop.DONE:
+                            break
+                        if program is not None:
+                            program.store(tick)
+                        if status == loop.NEED_COMMANDS:
+                            program.python_controller(float(tick[loop.T_TIME]), y, commands)
+                        elif status == loop.NEED_TICK:
+                            (self.suspension if program is None and self.suspension is not None
+                             else self.control_tick)(d.time, self)
+                        elif status == loop.NEED_FORCES:
+                            step_start = self._python_forces(python_elements)
+                        elif status == loop.NEED_COMMIT:
+                            self._python_commits(python_elements, step_start)
+                            if left == 0:
+                                break
+                        elif status == loop.NEED_ROW:
+                            self._python_row(python_elements, record, extra_sources, rows, column,
+                                             len(kernel_names), progress)
+                        else:
+                            self._raise(status, info, program, python_elements)
+                finally:  # also when Python code raised: the objects stay consistent
+                    self.step_count = int(progress[loop.P_STEP])
+                    if program is not None:
+                        program.store(tick)
+                if progress[loop.P_ROW] > 0:
+                    flushed_ahead = False
+            if record and n_steps > 0:
+                self._check_after_run(python_elements)
+        except SimulationDiverged as exc:
+            exc.recording = partial()
+            self.last_recording = exc.recording
+            if sink is not None:
+                sink.close()
+            raise
+        if sink is not None:
+            flush()
+            sink.close()
+            result = Recording(time=times[:0], signals=columns(0))
+        elif record:
+            count = int(progress[loop.P_ROW])
+            result = Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
+        else:
+            return Recording(time=times[:0], signals={})
+        self.last_recording = result
+        return result
+
+    def _python_forces(self, slots) -> tuple[float, np.ndarray, np.ndarray]:
+        """The Python elements' forces for this step (``NEED_FORCES``); returns the step's start
+        (time, qpos, qvel) for their commits and the energy ledger."""
+        d = self.data
+        t = float(d.time)
+        qpos, qvel = d.qpos, d.qvel
+        bias = self.model.actuator_biasprm
+        for element, qadr, dadr, act in slots:
+            force = element.prepare(t, self._h, qpos.item(qadr), qvel.item(dadr))
+            f, damping = force.force, force.damping
+            if not (math.isfinite(f) and math.isfinite(damping)):
+                self._bad_force(element, t, f, damping, qadr, dadr)
+            d.ctrl[act] = f
+            bias[act, 2] = -damping
+        return t, (qpos.copy() if self.energy_ledger is not None else qpos), (
+            qvel.copy() if self.energy_ledger is not None else qvel)
+
+    def _python_commits(self, slots, step_start) -> None:
+        """The Python elements' commits and the energy ledger's step (``NEED_COMMIT``)."""
+        t, q0, v0 = step_start
+        qpos, qvel = self.data.qpos, self.data.qvel
+        for element, qadr, dadr, _ in slots:
+            element.commit(t, self._h, qpos.item(qadr), qvel.item(dadr))
+        if self.energy_ledger is not None:
+            self._ledger_step(self.energy_ledger, q0, v0)
+
+    def _python_row(self, slots, record, sources, rows, column, first, progress) -> None:
+        """A control period's Python part (``NEED_ROW``): the Python elements' states checked,
+        the signal sources' values into the row the kernel began."""
+        for element, *_ in slots:
+            if not math.isfinite(sum(element.get_state())):
+                self.check_health()
+        if not record:
+            return
+        row = int(progress[loop.P_ROW])
+        values: dict[str, float] = {}
+        for source in sources:
+            values.update(source())
+        for key, value in values.items():
+            j = column.get(key)
+            if j is None:
+                raise ValueError(f"signal source key {key!r} appeared during the run; a source's "
+                                 f"keys must be the same at every row")
+            if j >= first:
+                rows[j, row] = value
+        progress[loop.P_ROW] = row + 1
+
+    def _check_after_run(self, slots) -> None:
+        """The last state of a run, checked as every control period's."""
+        icfg, fcfg, tick = self._engine_config[0], self._engine_config[1], self._loop_state
+        ok = loop.closure_violation(self.data.site_xpos, self._engine_config[2], self.data.eq_active,
+                                    self._lock, tick[loop.T_LOCK_VIOLATION]) <= EQUALITY_VIOLATION_LIMIT
+        finite = math.isfinite(sum(self.data.qpos.tolist()) + sum(self.data.qvel.tolist())
+                                + sum(self.data.qacc.tolist()))
+        finite = finite and all(math.isfinite(sum(e.get_state())) for e in self.elements)
+        if not (ok and finite and self._instability_warnings() == self._warnings0
+                and self.kinetic_energy() <= KINETIC_ENERGY_LIMIT):
+            self.check_health()
+            raise SimulationDiverged(f"t={self.time:.4f} s: state not finite", time=self.time, element="state")
 
     def _bad_force(self, element, t: float, f: float, damping: float, qadr: int, dadr: int) -> None:
-        qpos, qvel = self._qpos, self._qvel
+        qpos, qvel = self.data.qpos, self.data.qvel
         name = f"{type(element).__name__} on joint {element.joint!r}"
         raise SimulationDiverged(
             f"t={t:.4f} s: {name} returned force {f} N, damping {damping} N s/m "
@@ -376,106 +651,24 @@ class Simulator(EnergyAccounting):
             time=float(t), element=name, values={"force": f, "damping": damping},
         )
 
-    def _make_stepper(self) -> Callable[[], None]:
-        """The physics step as a closure over everything it looks up (built once, on the first
-        :meth:`step`, when the elements and controller are in place)."""
-        m, d = self.model, self.data
-        h = self._h
-        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        controller = self.controller
-        every = self.control_every
-        qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
-        bias = self._biasprm
-        ncol = bias.shape[1]
-        flat = bias.reshape(-1)  # a view: MuJoCo's arrays are contiguous
-        isfinite = math.isfinite
-        slots = [(e.prepare, e.commit, qadr, dadr, act, act * ncol + 2, e)
-                 for e, qadr, dadr, act in self._element_slots]
-        prepares = [(p, qadr, dadr, act, b, e) for p, _, qadr, dadr, act, b, e in slots]
-        commits = [(c, qadr, dadr) for _, c, qadr, dadr, _, _, _ in slots]
-        qi, vi = qpos.item, qvel.item
-        vectorised_road = self._road_vectorised
-        prescribe_ram = self._prescribe_ram
-        ram_q, ram_v = self._ram_qpos, self._ram_dof
-        road_chunk, road_lists = self._road_chunk, self._road_lists
-        chunk = ROAD_CHUNK
-        ledger_step = self._ledger_step
+    def _raise(self, status: int, info: np.ndarray, program, python_elements) -> None:
+        """The error of a kernel status, on the synchronised state."""
+        if status == loop.UNHEALTHY:
+            self.check_health()
+            raise SimulationDiverged(
+                f"t={self.time:.4f} s: state not finite (sum of qpos/qvel/qacc)", time=self.time, element="state")
+        if status == loop.BAD_FORCE:
+            element, qadr, dadr, _ = self._element_slots[int(info[0])]
+            self._bad_force(element, float(self._loop_state[loop.T_TIME]), float(info[1]), float(info[2]),
+                            qadr, dadr)
+        if program is not None:
+            program.raise_error(status, info)
+        raise RuntimeError(f"run loop: status {status} (road entry {int(info[0])})")
 
-        def step() -> None:
-            step1(m, d)
-            n = self.step_count
-            if controller is not None and n % every == 0:
-                controller(d.time, self)
-            t = d.time
-            for prepare, qadr, dadr, act, b, element in prepares:
-                force = prepare(t, h, qi(qadr), vi(dadr))
-                f, damping = force.force, force.damping
-                if not (isfinite(f) and isfinite(damping)):
-                    self._bad_force(element, t, f, damping, qadr, dadr)
-                ctrl[act] = f
-                flat[b] = -damping
-            ledger = self.energy_ledger
-            if ledger is not None:
-                q0, v0 = qpos.copy(), qvel.copy()
-            step2(m, d)
-            for commit, qadr, dadr in commits:
-                commit(t, h, qi(qadr), vi(dadr))
-            n += 1
-            self.step_count = n
-            # mj_step2 also integrated the ram under the tire force; put it back on the road so
-            # the state (and what is measured and checkpointed) at t + h has the prescribed ram.
-            if not vectorised_road:
-                prescribe_ram()
-                if ledger is not None:
-                    ledger_step(ledger, q0, v0)
-                return
-            # _prescribe_ram, inlined for the chunked road
-            t = d.time
-            buf = self._road_buf
-            if buf is None:
-                lists = road_lists(road_chunk())
-                k = 0
-            else:
-                lists = road_lists(buf)
-                k = n - buf[0]
-                if not (0 <= k < chunk and lists[1][k] == t):
-                    lists = road_lists(road_chunk())
-                    k = 0
-            v = lists[3][k]
-            qpos[ram_q] = lists[2][k]
-            qvel[ram_v] = v
-            self._ram_v = v
-            if ledger is not None:
-                ledger_step(ledger, q0, v0)
-
-        return step
-
-    def _fast_health(self) -> bool:
-        """Cheap test of the whole state; :meth:`check_health` finds and names the culprit.
-
-        Run at every control tick, on plain floats (a few small numpy reductions cost more than
-        the whole test): the MuJoCo instability warnings unchanged, ``qpos + qvel + qacc`` and
-        every element's state finite (a sum is not finite when a term is not), no loop-closure
-        violation beyond :data:`EQUALITY_VIOLATION_LIMIT`, kinetic energy within
-        :data:`KINETIC_ENERGY_LIMIT`."""
-        w = self._warning_number
-        if (w.item(_W0), w.item(_W1), w.item(_W2), w.item(_W3)) != self._warnings0:
-            return False
-        if not math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist()) + sum(self._qacc.tolist())):
-            return False
-        for element in self.elements:
-            if not math.isfinite(sum(element.get_state())):
-                return False
-        d = self.data
-        ne = d.ne
-        if ne and max(map(abs, d.efc_pos[:ne].tolist())) > EQUALITY_VIOLATION_LIMIT:
-            return False
-        v = self._ram_v
-        return self._energy.item(1) - 0.5 * self._ram_mass * v * v <= KINETIC_ENERGY_LIMIT
-
+    # -- health ------------------------------------------------------------------------------
     def _instability_warnings(self) -> tuple[int, ...]:
-        w = self._warning_number
-        return tuple(int(w[i]) for i in _INSTABILITY_WARNINGS)
+        w = self.data.warning.number
+        return tuple(int(w[i]) for i in INSTABILITY_WARNINGS)
 
     def kinetic_energy(self) -> float:
         """Kinetic energy (J) of the rig without the prescribed ram, from MuJoCo's last
@@ -484,13 +677,19 @@ class Simulator(EnergyAccounting):
         v = self._ram_v
         return float(self.data.energy[1]) - 0.5 * self._ram_mass * v * v
 
+    def equality_violation(self) -> float:
+        """Largest loop-closure position error (m) of the active equalities at the last
+        ``mj_step1`` (the formula every control period's check uses)."""
+        return float(loop.closure_violation(self.data.site_xpos, self._engine_config[2], self.data.eq_active,
+                                            self._lock, self._loop_state[loop.T_LOCK_VIOLATION]))
+
     def check_health(self) -> None:
         """Raise :class:`SimulationDiverged` if the state is not finite or a loop opens."""
         d = self.data
         t = float(d.time)
         counts = self._instability_warnings()
         if counts != self._warnings0:
-            new = [i for i, a, b in zip(_INSTABILITY_WARNINGS, counts, self._warnings0) if a != b]
+            new = [i for i, a, b in zip(INSTABILITY_WARNINGS, counts, self._warnings0) if a != b]
             names = [mujoco.mjtWarning(i).name for i in new]
             where = ", ".join(f"{n} ({self._warning_subject(i)})" for n, i in zip(names, new))
             t = self.step_count * self._h  # MuJoCo's reset set data.time back to 0
@@ -540,13 +739,6 @@ class Simulator(EnergyAccounting):
                 time=t, element=joint, values={"kinetic_energy": kin, "qvel": d.qvel.copy()},
             )
 
-    def equality_violation(self) -> float:
-        """Largest loop-closure position error (m) of the equality constraints now."""
-        d = self.data
-        rows = d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-        pos = d.efc_pos[: d.nefc][rows]
-        return float(np.max(np.abs(pos))) if pos.size else 0.0
-
     def _warning_subject(self, warning: int) -> str:
         """What an instability warning's ``lastinfo`` points at: a joint (qpos, qvel, qacc
         index) or an actuator (ctrl index)."""
@@ -574,9 +766,9 @@ class Simulator(EnergyAccounting):
         physics = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, d, physics, spec)
         self.check_health()
-        controller = None
-        if self.controller is not None and hasattr(self.controller, "get_state"):
-            controller = copy.deepcopy(self.controller.get_state())
+        suspension = None
+        if self.suspension is not None:
+            suspension = copy.deepcopy(self.suspension.get_state())
         return {
             "step_count": self.step_count,
             "physics": physics,
@@ -588,10 +780,10 @@ class Simulator(EnergyAccounting):
             "biasprm": m.actuator_biasprm[self._element_actuators, 2].copy(),
             "eq_data": m.eq_data[self._lock].copy(),
             "elements": [tuple(e.get_state()) for e in self.elements],
-            "controller": controller,
+            "suspension": suspension,
             "road_buf": copy.deepcopy(self._road_buf),
-            "ram_v": self._ram_v,
-            "row": (float(d.time), self._row()),
+            "loop_state": self._loop_state.copy(),
+            "row": (float(d.time), self.measurements()),
             "ledger": self.energy_ledger.copy() if self.energy_ledger is not None else None,
         }
 
@@ -614,126 +806,15 @@ class Simulator(EnergyAccounting):
             raise ValueError("checkpoint has a different number of force elements")
         for element, state in zip(self.elements, checkpoint["elements"]):
             element.set_state(state)
-        if checkpoint["controller"] is not None:
-            if not hasattr(self.controller, "set_state"):
-                raise ValueError("checkpoint has a controller state but this controller cannot take it")
-            self.controller.set_state(copy.deepcopy(checkpoint["controller"]))
+        if (checkpoint["suspension"] is None) != (self.suspension is None):
+            raise ValueError("checkpoint is from a simulator with a different suspension")
+        if self.suspension is not None:
+            self.suspension.set_state(copy.deepcopy(checkpoint["suspension"]))
         self.step_count = int(checkpoint["step_count"])
         self._road_buf = copy.deepcopy(checkpoint["road_buf"])
-        self._ram_v = float(checkpoint["ram_v"])
+        self._loop_state[:] = checkpoint["loop_state"]
         if checkpoint.get("ledger") is not None:
             self.energy_ledger = checkpoint["ledger"].copy()
         t, row = checkpoint["row"]
         self._pending_row = (self.step_count, t, dict(row))
-
-    # -- running -----------------------------------------------------------------------------
-    def compiled_plan(self):
-        """The compiled backend's plan for this simulator (:class:`hybridsusp_mj.compiled.backend.
-        CompiledRun`), or a line saying why :meth:`run` takes the Python loop."""
-        if self.backend == "python":
-            return "backend 'python' chosen"
-        from hybridsusp_mj.compiled.backend import plan
-
-        return plan(self)
-
-    def _row(self) -> dict[str, float]:
-        return self.measurements()
-
-    def run(self, duration: float, record: bool = True, sink: RecordingSink | None = None) -> Recording:
-        """Simulate ``duration`` seconds; returns the signals sampled at each control tick.
-
-        With ``sink`` the rows go to ``sink.write`` in chunks (``sink.chunk_rows``, default
-        10000) and the returned Recording is empty. On divergence the
-        :class:`SimulationDiverged` carries the rows recorded so far (``exc.recording``; with a
-        sink they are flushed first), also kept as :attr:`last_recording`.
-        """
-        if not (math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
-        compiled = self.compiled_plan()
-        if not isinstance(compiled, str):
-            return compiled.run(duration, record, sink)
-        if self.backend == "compiled":
-            raise ValueError(f"backend 'compiled' cannot run this simulator: {compiled}")
-        n_steps = int(round(duration / self.timestep))
-        n_ticks = -(-n_steps // self.control_every)
-        if sink is not None:
-            record = True
-            n_buf = max(1, min(n_ticks, int(getattr(sink, "chunk_rows", 10_000))))
-        else:
-            n_buf = n_ticks
-        times = np.empty(n_buf if record else 0)
-        columns: dict[str, np.ndarray] = {}
-        tick = 0
-        every = self.control_every
-        fast_health = self._fast_health
-        step = self.step
-        row_of = self._row
-        # The columns in the key order of the last row: a row with the same keys in the same
-        # order (every row, in practice) is written by position.
-        row_keys: tuple[str, ...] = ()
-        row_columns: list[np.ndarray] = []
-
-        def flush() -> None:
-            nonlocal tick
-            sink.write(times[:tick].copy(), {k: v[:tick].copy() for k, v in columns.items()})
-            tick = 0
-
-        def partial() -> Recording:
-            if sink is not None:
-                flush()
-                return Recording(time=times[:0], signals={k: v[:0] for k, v in columns.items()})
-            return Recording(time=times[:tick], signals={k: v[:tick] for k, v in columns.items()})
-
-        try:
-            for i in range(n_steps):
-                if i % every == 0:
-                    pending = self._pending_row
-                    resumed = pending is not None and pending[0] == self.step_count
-                    self._pending_row = None
-                    if not resumed and not fast_health():
-                        self.check_health()
-                        raise SimulationDiverged(
-                            f"t={self.time:.4f} s: state not finite (sum of qpos/qvel/qacc)",
-                            time=self.time, element="state",
-                        )
-                    if record:
-                        if sink is not None and tick == n_buf:
-                            flush()
-                        if resumed:
-                            t, row = pending[1], pending[2]
-                        else:
-                            t, row = float(self.data.time), row_of()
-                        times[tick] = t
-                        keys = tuple(row)
-                        if keys == row_keys:
-                            for column, value in zip(row_columns, row.values()):
-                                column[tick] = value
-                        else:
-                            for key, value in row.items():
-                                column = columns.get(key)
-                                if column is None:
-                                    column = columns[key] = np.full(n_buf, np.nan)
-                                column[tick] = value
-                            row_keys = keys
-                            row_columns = [columns[key] for key in keys]
-                        tick += 1
-                step()
-            if not fast_health():
-                self.check_health()
-                raise SimulationDiverged(f"t={self.time:.4f} s: state not finite", time=self.time, element="state")
-        except SimulationDiverged as exc:
-            exc.recording = partial()
-            self.last_recording = exc.recording
-            if sink is not None:
-                sink.close()
-            raise
-        if sink is not None:
-            flush()
-            sink.close()
-            result = Recording(time=times[:0], signals={k: v[:0] for k, v in columns.items()})
-        else:
-            result = Recording(time=times[:tick] if record else times[:0], signals=columns if record else {})
-        self.last_recording = result
-        return result
-
 

@@ -78,7 +78,7 @@ def matrix():
 @pytest.mark.parametrize("configuration,road", matrix())
 def test_configuration_runs_road_cleanly(configuration, road):
     result, sim = cached_run(configuration, road)
-    assert sim.controller.settings.configuration == configuration, "scene declares its configuration"
+    assert sim.suspension.settings.configuration == configuration, "scene declares its configuration"
     assert result.recording.time[-1] == pytest.approx(DURATION, abs=2e-3)
     assert result.metrics, "no metrics"
     bad = {k: v for k, v in result.metrics.items() if not math.isfinite(v)}
@@ -131,7 +131,7 @@ def test_damper_stays_passive(configuration):
     rec = result.recording
     v = rec["strut_vel"]
     i_c, i_r = rec["damper_current_c"], rec["damper_current_r"]
-    f_static = sim.controller.damper.map.force(v, i_c, i_r)
+    f_static = sim.suspension.damper.map.force(v, i_c, i_r)
     tol = 1e-9
     assert np.min(f_static * v) >= -tol
     # The semi-active controller really switched the currents (else the check is trivial).
@@ -196,8 +196,8 @@ def test_active_force_limit_saturates():
 
     scenario = Scenario(scene="fully_active", road="zero", duration=0.3)
     sim = scenario.make_simulator()
-    sim.controller.controller = Greedy()
-    sim.controller.controller.reset(sim.controller.description)
+    sim.suspension.controller = Greedy()
+    sim.suspension.controller.reset(sim.suspension.description)
     rec = sim.run(0.3)
     limit = SuspensionSettings().active_force_limit
     force = rec["active_force"]
@@ -227,7 +227,7 @@ def test_active_skyhook_damps_the_body_and_groundhook_the_wheel():
 # -- servo actuator mode ------------------------------------------------------------------------
 def test_servo_mode_follows_filtered_reference():
     result, sim = cached_run("hybrid", "bump", actuator_mode="servo")
-    assert sim.controller.servo is not None and sim.controller.cylinder is None
+    assert sim.suspension.servo is not None and sim.suspension.cylinder is None
     rec = result.recording
     assert "valve_voltage" not in rec.signals
     assert "servo_force" in rec.signals

@@ -39,9 +39,7 @@ def make(configuration="passive", road="iso:C:20", **settings):
     scenario = Scenario(scene=configuration, road=road, duration=DURATION)
     rig = scenario.make_rig()
     suspension = Suspension(rig, SuspensionSettings(configuration=configuration, **settings))
-    sim = Simulator(rig, road=FadeIn(scenario.make_road(), ROAD_FADE_IN), elements=suspension.elements,
-                    controller=suspension, control_period=0.001, signal_sources=[suspension.signals])
-    suspension.attach(sim)
+    sim = Simulator(rig, road=FadeIn(scenario.make_road(), ROAD_FADE_IN), suspension=suspension)
     rows = []
     measure = suspension._measure
 
@@ -115,7 +113,7 @@ def test_checkpoint_resume_with_noise_and_kalman_is_bit_identical():
     b = fresh.run(0.3)
     for key in a.signals:
         assert np.array_equal(a[key], b[key], equal_nan=True), key
-    assert fresh.controller.get_state()["noise_rng"] == suspension.get_state()["noise_rng"]
+    assert fresh.suspension.get_state()["noise_rng"] == suspension.get_state()["noise_rng"]
 
 
 @pytest.mark.parametrize(

@@ -31,12 +31,9 @@ def test_progress_reporting_leaves_the_trajectory_unchanged():
     assert fractions[-1] == 1.0 and fractions == sorted(fractions)
 
 
-@pytest.mark.parametrize("backend", ["python", "compiled"])
-def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch, backend):
+def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch):
     """A state that turns NaN mid-run stops it; the folder stays NAME.partial with the signals
-    recorded so far and the reason, and the error names the folder (on either backend)."""
-    import functools
-
+    recorded so far and the reason, and the error names the folder."""
     import numpy as np
 
     from hybridsusp_mj.roads import FadeIn
@@ -48,7 +45,6 @@ def test_a_diverging_run_leaves_a_marked_partial_folder(tmp_path, monkeypatch, b
         return np.where(np.asarray(t) >= 0.6, np.nan, original(self, t))
 
     monkeypatch.setattr(FadeIn, "_displacement", road_breaks_at_0_6_s)
-    monkeypatch.setattr(Scenario, "make_simulator", functools.partialmethod(Scenario.make_simulator, backend=backend))
     scenario = Scenario(scene="passive", road="iso:C:20", duration=1.0)
     with pytest.raises(SimulationDiverged, match="partial results in") as info:
         run_scenario(scenario, out_root=tmp_path / "out", progress=lambda f: None)

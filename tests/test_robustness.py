@@ -35,7 +35,7 @@ def test_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(mode):
     fresh.set_checkpoint(checkpoint)
     b = fresh.run(1.0)
     _assert_same(a, b)
-    assert fresh.controller.controller.safety == sim.controller.controller.safety
+    assert fresh.suspension.controller.safety == sim.suspension.controller.safety
     # Splitting a run changes nothing either.
     whole = scenario.make_simulator().run(2.0)
     for key in a.signals:

@@ -1,17 +1,19 @@
-"""The compiled run loop: :meth:`Simulator.run` with a :class:`Suspension` as one numba kernel.
+"""The run loop of every :class:`~hybridsusp_mj.simulator.Simulator`: one numba kernel.
 
-:func:`advance` repeats, operation for operation, what the Python backend does each physics
-step (see :mod:`hybridsusp_mj.simulator`)::
+:func:`advance` is the physics step, the only one (``Simulator.step`` is one step of it)::
 
     every control period from the run's start: health check, record a row
     mj_step1
     at a control tick (step count a multiple of it): measure, control, apply the commands
     elements prepare -> actuator ctrl / biasprm, mj_step2, elements commit, ram <- road
 
-It returns to Python when the window it was given is done, when a Python controller has to be
-called (:data:`NEED_COMMANDS`, then it resumes where it stopped), or when something is wrong
-(a status code and, in ``info``, what :mod:`hybridsusp_mj.compiled.backend` needs to raise the
-Python backend's own error).
+The Suspension's measurement, estimator, built-in controller and elements run inside the kernel
+(``icfg[I_SUSPENSION]``). What is written in Python is handed to Python at its stage: a Python
+controller's commands (:data:`NEED_COMMANDS`), a Python control tick (:data:`NEED_TICK`),
+Python force elements and the energy ledger (:data:`NEED_FORCES`, :data:`NEED_COMMIT`), rows of
+Python signal sources (:data:`NEED_ROW`); the next call resumes where the kernel stopped. It
+also returns when the window it was given is done, or when something is wrong (a status code
+and, in ``info``, what the simulator needs to raise its error).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 from hybridsusp_mj.compiled.control import (
     KALMAN_BODY_VEL,
@@ -50,6 +53,17 @@ BAD_FORCE = 3
 BAD_COMMAND = 4
 BAD_VOLTAGE = 5
 ROAD_MISMATCH = 6
+NEED_TICK = 7  # a Python control tick (``Simulator(control_tick=...)``)
+NEED_FORCES = 8  # Python force elements prepare (and the energy ledger's step start)
+NEED_COMMIT = 9  # Python force elements commit (and the energy ledger's step)
+NEED_ROW = 10  # a control period's row and element checks in Python
+
+# -- where a step stopped (``progress[P_PHASE]``) -----------------------------------------------
+PH_START = 0
+PH_COMMANDS = 1  # mj_step1 done, measured: waiting for a Python controller's commands
+PH_ROW_DONE = 2  # health checked and row recorded: mj_step1 next
+PH_TICK_DONE = 3  # the control tick done: the elements prepare next
+PH_FORCES_DONE = 4  # every element prepared: mj_step2 next
 
 # -- integer configuration (``icfg``) ----------------------------------------------------------
 I_STEP1, I_STEP2, I_MODEL, I_DATA = 0, 1, 2, 3
@@ -65,7 +79,9 @@ I_S_BODY_VEL, I_S_WHEEL_VEL = 22, 23
 I_STRUT_V, I_ACT_Q, I_ACT_V = 24, 25, 26
 I_DAMPER_ACT, I_CYLINDER_ACT, I_ACTIVE_ACT = 27, 28, 29
 I_LOCK, I_LOCK_QADR = 30, 31
-I_SIZE = 32
+I_SUSPENSION = 32  # 1: the Suspension's measurement, control and elements run in the kernel
+I_PY_TICK, I_PY_STEP, I_PY_ROW = 33, 34, 35  # 1: that stage is handed to Python (``NEED_*``)
+I_SIZE = 36
 
 # -- float configuration (``fcfg``) ------------------------------------------------------------
 F_H, F_GRAVITY, F_DESIGN_WHEEL = 0, 1, 2
@@ -88,7 +104,7 @@ T_SIZE = 8
 P_STEP = 0  # the simulator's step count
 P_ROW = 1  # rows written into ``rows``
 P_NOISE = 2  # noise rows used
-P_PHASE = 3  # 1: waiting for a Python controller's commands (mj_step1 done, measured)
+P_PHASE = 3  # where the current step stopped: PH_*
 P_SKIP_FIRST = 4  # 1: the first tick's health check and row were done in Python (a resumed run)
 P_DONE = 5  # physics steps done in this call
 P_RUN_START = 6  # step count at the start of the run: rows are taken every control period from it
@@ -99,9 +115,14 @@ Y_SIZE = 10
 C_REF_SET, C_REF, C_FORCE_SET, C_FORCE, C_CURRENTS_SET, C_I_C, C_I_R, C_ACTIVE_SET, C_ACTIVE = range(9)
 C_SIZE = 9
 
-N_SENSOR_SIGNALS = 8
-N_SUSPENSION_SIGNALS = 7
-N_CYLINDER_SIGNALS = 4
+SENSOR_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "actuator_pos", "strut_length", "strut_vel",
+                  "tire_force", "road")
+"""What the rig measures (SI units, accelerations without gravity), the first columns of every row."""
+SUSPENSION_SIGNALS = ("damper_force", "damper_current_c", "damper_current_r", "damper_power",
+                      "actuator_reference", "active_force", "active_power")
+"""The Suspension's inputs and powers, the next columns."""
+CYLINDER_SIGNALS = ("cylinder_pressure", "valve_voltage", "hydraulic_power", "valve_flow")
+"""The hydraulic cylinder's signals, last, where the suspension has one."""
 
 INFO_SIZE = 4
 
@@ -109,9 +130,28 @@ INFO_SIZE = 4
 
 
 @numba.njit(cache=True)
+def closure_violation(site_xpos, connects, eq_active, lock, lock_violation):
+    """Largest loop-closure error (m) of the active equalities at the last ``mj_step1``: each
+    site connect's offset per axis, and the actuator lock's ``efc_pos`` (``lock_violation``)."""
+    worst = 0.0
+    for k in range(connects.shape[0]):
+        if eq_active[connects[k, 0]]:
+            a, b = connects[k, 1], connects[k, 2]
+            for j in range(3):
+                worst = max(worst, abs(site_xpos[a, j] - site_xpos[b, j]))
+    if eq_active[lock]:
+        worst = max(worst, abs(lock_violation))
+    return worst
+
+
+@numba.njit(cache=True)
 def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
              connects, eq_active, ds, cs):
-    """:meth:`Simulator._fast_health` on the kernel's data."""
+    """The state check of every control period: MuJoCo's instability warnings unchanged,
+    ``qpos``, ``qvel``, ``qacc`` and the kernel elements' states finite (a sum is not finite
+    when a term is not), no loop-closure violation beyond the limit, the rig's kinetic energy
+    (without the prescribed ram) within the limit. :meth:`Simulator.check_health` names the
+    culprit when this fails."""
     for k in range(warnings0.shape[0]):
         if warnings[warnings0[k, 0]] != warnings0[k, 1]:
             return False
@@ -122,23 +162,16 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
         total += qvel[k]
     for k in range(qacc.size):
         total += qacc[k]
-    for k in range(6):
-        total += ds[k]
-    if icfg[I_HAS_CYLINDER]:
-        for k in range(8):
-            total += cs[k]
+    if icfg[I_SUSPENSION]:
+        for k in range(6):
+            total += ds[k]
+        if icfg[I_HAS_CYLINDER]:
+            for k in range(8):
+                total += cs[k]
     if not math.isfinite(total):
         return False
-    limit = fcfg[F_EQUALITY_LIMIT]
-    # Loop-closure violation of the active equalities at the last mj_step1 (MuJoCo's efc_pos):
-    # the site connects' offset per axis and the actuator lock (kept by advance).
-    for k in range(connects.shape[0]):
-        if eq_active[connects[k, 0]]:
-            a, b = connects[k, 1], connects[k, 2]
-            for j in range(3):
-                if abs(site_xpos[a, j] - site_xpos[b, j]) > limit:
-                    return False
-    if eq_active[icfg[I_LOCK]] and abs(tick[T_LOCK_VIOLATION]) > limit:
+    violation = closure_violation(site_xpos, connects, eq_active, icfg[I_LOCK], tick[T_LOCK_VIOLATION])
+    if not violation <= fcfg[F_EQUALITY_LIMIT]:
         return False
     v = tick[T_RAM_V]
     return energy[1] - 0.5 * fcfg[F_RAM_MASS] * v * v <= fcfg[F_KINETIC_LIMIT]
@@ -242,18 +275,23 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
 
 
 @numba.njit(cache=True)
-def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
-    """One row: ``Simulator.sensor_measurements()`` then ``Suspension.signals()``."""
+def _record_sensors(icfg, fcfg, sensordata, qpos, rows, row):
+    """The engine's part of a row: ``Simulator.sensor_measurements()`` (:data:`SENSOR_SIGNALS`)."""
     g = fcfg[F_GRAVITY]
     rows[0, row] = sensordata[icfg[I_S_BODY_ACC]] - g
     rows[1, row] = sensordata[icfg[I_S_WHEEL_ACC]] - g
     rows[2, row] = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
     rows[3, row] = sensordata[icfg[I_S_ACT_POS]]
     rows[4, row] = sensordata[icfg[I_S_STRUT_LEN]]
-    strut_vel = sensordata[icfg[I_S_STRUT_VEL]]
-    rows[5, row] = strut_vel
+    rows[5, row] = sensordata[icfg[I_S_STRUT_VEL]]
     rows[6, row] = sensordata[icfg[I_S_TIRE]]
     rows[7, row] = qpos[icfg[I_RAM_Q]]
+
+
+@numba.njit(cache=True)
+def _record_suspension(icfg, fcfg, tick, sensordata, rows, row, dp, ds, cp, cs):
+    """The Suspension's part of a row (:data:`SUSPENSION_SIGNALS`, then
+    :data:`CYLINDER_SIGNALS` with a cylinder), after the sensors."""
     f_d, v = ds[2], ds[3]
     rows[8, row] = f_d
     rows[9, row] = ds[0]
@@ -262,7 +300,7 @@ def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
     rows[12, row] = tick[T_X_REF]
     active = tick[T_ACTIVE]
     rows[13, row] = active
-    rows[14, row] = active * strut_vel
+    rows[14, row] = active * sensordata[icfg[I_S_STRUT_VEL]]
     if icfg[I_HAS_CYLINDER]:
         q_v = cylinder_valve_flow(cp, cs)
         rows[15, row] = cs[0]
@@ -283,11 +321,16 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
     ``road_start + k``; the caller gives no more steps than it covers. ``times`` and the
     columns ``rows[signal, row]`` receive the recorded rows from ``progress[P_ROW]`` on;
     ``noise`` holds the pre-drawn sensor noise, one row per control tick from
-    ``progress[P_NOISE]`` on.
+    ``progress[P_NOISE]`` on. A status ``NEED_*`` hands one stage of the step to Python
+    (``progress[P_PHASE]`` says where to resume); the next call carries on from there.
     """
     step1, step2 = icfg[I_STEP1], icfg[I_STEP2]
     m, d = icfg[I_MODEL], icfg[I_DATA]
     every = icfg[I_EVERY]
+    suspension = icfg[I_SUSPENSION] != 0
+    python_tick = icfg[I_PY_TICK] != 0
+    python_step = icfg[I_PY_STEP] != 0
+    python_row = icfg[I_PY_ROW] != 0
     controller_kind = icfg[I_CONTROLLER]
     has_cylinder = icfg[I_HAS_CYLINDER]
     h = fcfg[F_H]
@@ -299,13 +342,8 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
     done = 0
     while done < n_steps:
         n = progress[P_STEP]
-        if progress[P_PHASE] == 1:
-            # resumed: the Python controller's commands are in ``commands``
-            progress[P_PHASE] = 0
-            status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
-            if status != DONE:
-                return status
-        else:
+        phase = progress[P_PHASE]
+        if phase == PH_START:
             if (n - progress[P_RUN_START]) % every == 0:
                 if progress[P_SKIP_FIRST] == 1:
                     progress[P_SKIP_FIRST] = 0
@@ -316,47 +354,74 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                     if icfg[I_RECORD]:
                         row = progress[P_ROW]
                         times[row] = tick[T_TIME]
-                        _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs)
-                        progress[P_ROW] = row + 1
+                        _record_sensors(icfg, fcfg, sensordata, qpos, rows, row)
+                        if suspension:
+                            _record_suspension(icfg, fcfg, tick, sensordata, rows, row, dp, ds, cp, cs)
+                        if not python_row:
+                            progress[P_ROW] = row + 1
+                    if python_row:  # Python fills the rest of the row (and counts it)
+                        progress[P_PHASE] = PH_ROW_DONE
+                        return NEED_ROW
+            phase = PH_ROW_DONE
+        if phase == PH_ROW_DONE:
             call_model_data(step1, m, d)
             # the lock's efc_pos of this mj_step1 (a joint equality on one joint)
             tick[T_LOCK_VIOLATION] = qpos[lock_q] - lock_q0 - eq_data[lock, 0]
             if n % every == 0:
-                _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, progress[P_NOISE], y,
-                         ds, cs, kp, ks)
-                progress[P_NOISE] += 1
-                if controller_kind < 0:
-                    progress[P_PHASE] = 1
-                    return NEED_COMMANDS
-                code = controller_update(controller_kind, ctp, cts, tick[T_TIME], y, commands)
-                if code != 0:
-                    info[0] = code - 1  # the first non-finite command, in Commands' order
-                    if code > 0:
-                        info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
-                    return BAD_COMMAND
-                status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
-                if status != DONE:
-                    return status
-        # elements, in the simulator's order: the damper on the strut, the cylinder
-        f, damping = damper_prepare(dp, ds, h, qvel[strut_v])
-        if not (math.isfinite(f) and math.isfinite(damping)):
-            info[0], info[1], info[2] = 0, f, damping
-            return BAD_FORCE
-        ctrl[damper_act] = f
-        biasprm[damper_act, 2] = -damping
-        if has_cylinder:
-            f, damping = cylinder_prepare(cp, cs, qpos[act_q], qvel[act_v])
-            if not (math.isfinite(f) and math.isfinite(damping)):
-                info[0], info[1], info[2] = 1, f, damping
-                return BAD_FORCE
-            ctrl[cylinder_act] = f
-            biasprm[cylinder_act, 2] = -damping
+                if suspension:
+                    _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, progress[P_NOISE], y,
+                             ds, cs, kp, ks)
+                    progress[P_NOISE] += 1
+                    if controller_kind < 0:
+                        progress[P_PHASE] = PH_COMMANDS
+                        return NEED_COMMANDS
+                    code = controller_update(controller_kind, ctp, cts, tick[T_TIME], y, commands)
+                    if code != 0:
+                        info[0] = code - 1  # the first non-finite command, in Commands' order
+                        if code > 0:
+                            info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
+                        return BAD_COMMAND
+                    status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+                    if status != DONE:
+                        return status
+                elif python_tick:
+                    progress[P_PHASE] = PH_TICK_DONE
+                    return NEED_TICK
+            phase = PH_TICK_DONE
+        elif phase == PH_COMMANDS:
+            # resumed: the Python controller's commands are in ``commands``
+            status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+            if status != DONE:
+                progress[P_PHASE] = PH_TICK_DONE
+                return status
+            phase = PH_TICK_DONE
+        if phase == PH_TICK_DONE:
+            if suspension:
+                # the Suspension's elements, in its order: the damper on the strut, the cylinder
+                f, damping = damper_prepare(dp, ds, h, qvel[strut_v])
+                if not (math.isfinite(f) and math.isfinite(damping)):
+                    info[0], info[1], info[2] = 0, f, damping
+                    return BAD_FORCE
+                ctrl[damper_act] = f
+                biasprm[damper_act, 2] = -damping
+                if has_cylinder:
+                    f, damping = cylinder_prepare(cp, cs, qpos[act_q], qvel[act_v])
+                    if not (math.isfinite(f) and math.isfinite(damping)):
+                        info[0], info[1], info[2] = 1, f, damping
+                        return BAD_FORCE
+                    ctrl[cylinder_act] = f
+                    biasprm[cylinder_act, 2] = -damping
+            if python_step:
+                progress[P_PHASE] = PH_FORCES_DONE
+                return NEED_FORCES
         call_model_data(step2, m, d)
-        damper_commit(dp, ds, h, qvel[strut_v])
-        if has_cylinder:
-            cylinder_commit(cp, cs, qpos[act_q], qvel[act_v])
+        if suspension:
+            damper_commit(dp, ds, h, qvel[strut_v])
+            if has_cylinder:
+                cylinder_commit(cp, cs, qpos[act_q], qvel[act_v])
         n += 1
         progress[P_STEP] = n
+        progress[P_PHASE] = PH_START
         tick[T_TIME] = tick[T_TIME] + h
         # the ram back on the road at t + h (mj_step2 integrated it under the tire force)
         k = n - road_start
@@ -369,4 +434,12 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
         tick[T_RAM_V] = v
         done += 1
         progress[P_DONE] = done
+        if python_step:
+            return NEED_COMMIT
     return DONE
+
+
+NO_SUSPENSION = tuple(np.zeros(64) for _ in range(10))
+"""The kernel arrays of a simulator without a compiled suspension program (never read)."""
+NO_NOISE_INDEX = np.zeros(0, dtype=np.int64)
+NO_NOISE = np.zeros((1, 0))

@@ -1,0 +1,192 @@
+"""A :class:`~hybridsusp_mj.configurations.Suspension` as the run loop's compiled program.
+
+:func:`suspension_program` gives the loop what it runs of the suspension inside the kernel
+(measurement, sensor noise, estimator, built-in controller, damper inverse, position
+controller, damper and cylinder), or one line saying why the suspension has no compiled program
+(then the simulator runs it in Python at its stage of the same step). A controller that is not
+built in is called from Python at each control tick (:meth:`SuspensionProgram.python_controller`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybridsusp_mj.compiled import loop
+from hybridsusp_mj.compiled.control import (
+    pack_controller,
+    pack_kalman,
+    unpack_controller,
+    unpack_kalman,
+)
+from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
+from hybridsusp_mj.compiled.hydraulics import (
+    pack_cylinder,
+    pack_position_controller,
+    unpack_cylinder,
+    unpack_position_controller,
+)
+from hybridsusp_mj.control import Commands, Measurements
+
+__all__ = ["SuspensionProgram", "suspension_program"]
+
+_COMMAND_NAMES = ("actuator_reference", "damper_force", "active_force")
+_EMPTY = np.zeros(0)
+
+
+@dataclass
+class SuspensionProgram:
+    """The suspension's kernel inputs for one run (built by :func:`suspension_program`)."""
+
+    suspension: object
+    icfg: dict[int, int]
+    fcfg: dict[int, float]
+    damper: tuple[np.ndarray, np.ndarray]
+    cylinder: tuple[np.ndarray, np.ndarray]
+    position_controller: tuple[np.ndarray, np.ndarray]
+    kalman: tuple[np.ndarray, np.ndarray]
+    controller_kind: int
+    controller: tuple[np.ndarray, np.ndarray]
+    noise_index: np.ndarray
+    noise_sigma: np.ndarray
+
+    @property
+    def elements(self) -> list:
+        """The force elements the kernel runs."""
+        return self.suspension.elements
+
+    @property
+    def signals(self) -> tuple[str, ...]:
+        """The recorded signals after the sensors."""
+        return loop.SUSPENSION_SIGNALS + (loop.CYLINDER_SIGNALS if self.suspension.cylinder is not None else ())
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return (*self.damper, *self.cylinder, *self.position_controller, *self.kalman, *self.controller)
+
+    @property
+    def python_controller(self):
+        """The controller called from Python at each tick (``NEED_COMMANDS``), or None."""
+        return self._call_controller if self.controller_kind < 0 else None
+
+    def fill(self, icfg: np.ndarray, fcfg: np.ndarray) -> None:
+        """The suspension's slots of the loop's configuration."""
+        for slot, value in self.icfg.items():
+            icfg[slot] = value
+        for slot, value in self.fcfg.items():
+            fcfg[slot] = value
+
+    def load(self, tick: np.ndarray) -> None:
+        """The suspension's own tick states into the loop's tick state."""
+        sus = self.suspension
+        tick[loop.T_EST_BODY], tick[loop.T_EST_WHEEL] = sus._est
+        tick[loop.T_ACTIVE], tick[loop.T_X_REF], tick[loop.T_U] = sus._active, sus._x_ref, sus._u
+
+    def store(self, tick: np.ndarray) -> None:
+        """The kernel's states back into the suspension's objects."""
+        sus = self.suspension
+        unpack_damper(sus.damper, self.damper[1])
+        if sus.cylinder is not None:
+            unpack_cylinder(sus.cylinder, self.cylinder[1])
+            unpack_position_controller(sus.position_controller, self.position_controller[1])
+        if sus.estimator is not None:
+            unpack_kalman(sus.estimator, self.kalman[1])
+        if self.controller_kind >= 0:
+            unpack_controller(sus.controller, self.controller[1])
+        sus._est = [float(tick[loop.T_EST_BODY]), float(tick[loop.T_EST_WHEEL])]
+        sus._active, sus._x_ref, sus._u = float(tick[loop.T_ACTIVE]), float(tick[loop.T_X_REF]), float(tick[loop.T_U])
+
+    def draw_noise(self, ticks: int) -> np.ndarray:
+        """The sensor noise of the next ``ticks`` control ticks (one ``standard_normal(k)`` per
+        tick from the suspension's generator)."""
+        k = self.noise_sigma.size
+        if k == 0 or ticks == 0:
+            return loop.NO_NOISE
+        return self.suspension._rng.standard_normal((ticks, k)) * self.noise_sigma
+
+    def _call_controller(self, t: float, y: np.ndarray, commands: np.ndarray) -> None:
+        b = y.tolist()
+        measured = Measurements(b[0], b[1], b[2], b[3], b[4], b[5], (b[6], b[7]), b[8], b[9])
+        cmd: Commands = self.suspension.controller.update(t, measured)
+        commands[:] = 0.0
+        for flag, slot, value in ((loop.C_REF_SET, loop.C_REF, cmd.actuator_reference),
+                                  (loop.C_FORCE_SET, loop.C_FORCE, cmd.damper_force),
+                                  (loop.C_ACTIVE_SET, loop.C_ACTIVE, cmd.active_force)):
+            if value is not None:
+                commands[flag], commands[slot] = 1.0, value
+        if cmd.damper_currents is not None and self.suspension.settings.damper_controlled:
+            commands[loop.C_CURRENTS_SET] = 1.0
+            commands[loop.C_I_C], commands[loop.C_I_R] = cmd.damper_currents
+
+    def raise_error(self, status: int, info: np.ndarray) -> None:
+        """The error of a suspension status of the kernel."""
+        if status == loop.BAD_COMMAND:
+            k = int(info[0])
+            if 0 <= k < len(_COMMAND_NAMES):
+                raise ValueError(f"controller command {_COMMAND_NAMES[k]} is {float(info[1])}")
+            if k == 3:
+                raise ValueError(f"valve current commands must be finite, got {[float(info[1]), float(info[2])]}")
+            raise RuntimeError(f"run loop: unknown controller kind {self.controller_kind}")
+        if status == loop.BAD_VOLTAGE:
+            raise ValueError("u must not be NaN")
+
+
+def suspension_program(sus, sim) -> SuspensionProgram | str:
+    """The suspension's kernel inputs on ``sim``, or why it has none (one line)."""
+    if sus.servo is not None:
+        return "the eq. 14 servo actuator mode has no kernel"
+    if sus.damper.joint != "strut" or (sus.cylinder is not None and sus.cylinder.joint != "actuator"):
+        return "force elements on other joints than the strut and the series actuator"
+    h = sim.timestep
+    damper = pack_damper(sus.damper, h)
+    if damper is None:
+        return f"the damper map ({type(sus.damper.map).__name__}) has no kernel"
+    settings = sus.settings
+    pc = sus.position_controller
+    estimator = sus.estimator
+    kalman = pack_kalman(estimator) if estimator is not None else (_EMPTY, _EMPTY)
+    if kalman is None:
+        return "the Kalman kernel does not reproduce this machine's BLAS matrix product"
+    kind_params = pack_controller(sus.controller)
+    kind = kind_params[0] if kind_params is not None else -1
+    m = sim.model
+    strut, actuator = m.joint("strut"), m.joint("actuator")
+    icfg = {
+        loop.I_HAS_CYLINDER: sus.cylinder is not None,
+        loop.I_DAMPER_CONTROLLED: settings.damper_controlled,
+        loop.I_ACTUATOR_CONTROLLED: settings.actuator_controlled,
+        loop.I_FULLY_ACTIVE: settings.configuration == "fully_active",
+        loop.I_ESTIMATOR: 0 if estimator is not None else 1,
+        loop.I_TRUE_STATES: settings.true_states,
+        loop.I_CONTROLLER: kind,
+        loop.I_STRUT_V: strut.dofadr[0],
+        loop.I_ACT_Q: actuator.qposadr[0],
+        loop.I_ACT_V: actuator.dofadr[0],
+        loop.I_DAMPER_ACT: m.actuator("damper").id,
+        loop.I_CYLINDER_ACT: m.actuator("cylinder").id,
+        loop.I_ACTIVE_ACT: m.actuator("active_force").id,
+    }
+    fcfg = {
+        loop.F_X0: sus._x0, loop.F_STROKE: sus._stroke, loop.F_P_STATIC: sus._p_static,
+        loop.F_A_EST: sus._a_est, loop.F_DT: sus.control_period,
+        loop.F_A_ACTIVE: sus._a_active, loop.F_ACTIVE_LIMIT: settings.active_force_limit,
+        loop.F_P_SUPPLY: sus.cylinder.params.p_V if sus.cylinder is not None else math.nan,
+    }
+    cylinder = pack_cylinder(sus.cylinder, h) if sus.cylinder is not None else (_EMPTY, np.zeros(8))
+    if cylinder is None:
+        return f"a cylinder with {sus.cylinder.substeps} substeps has no kernel"
+    return SuspensionProgram(
+        suspension=sus,
+        icfg=icfg,
+        fcfg=fcfg,
+        damper=damper,
+        cylinder=cylinder,
+        position_controller=pack_position_controller(pc) if pc is not None else (_EMPTY, _EMPTY),
+        kalman=kalman,
+        controller_kind=kind,
+        controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),
+        noise_index=np.array(sus._noise_index, dtype=np.int64),
+        noise_sigma=np.array(sus._noise_sigma, dtype=float),
+    )
