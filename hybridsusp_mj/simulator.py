@@ -263,13 +263,13 @@ class Simulator(EnergyAccounting):
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
         self._energy_setup()
         self._warnings0 = self._instability_warnings()
-        self._loop_state = np.zeros(loop.T_SIZE)
-        """The loop's tick state (:data:`hybridsusp_mj.compiled.loop.T_SIZE` slots); the engine
+        self._loop_state = loop.new_record(loop.STATE)
+        """The loop's state between runs (:data:`hybridsusp_mj.compiled.loop.STATE`): the engine
         owns the ram velocity, MuJoCo's time and the lock's violation, the suspension the rest."""
         self._engine_config = self._engine_kernel_config()
         self._prescribe_ram()
         mujoco.mj_forward(m, d)
-        self._loop_state[loop.T_LOCK_VIOLATION] = self._lock_violation_now()
+        self._loop_state[0].lock_violation = self._lock_violation_now()
         self.energy_ledger: EnergyLedger | None = None
         if suspension is not None:
             suspension.attach(self)
@@ -288,7 +288,7 @@ class Simulator(EnergyAccounting):
     @property
     def _ram_v(self) -> float:
         """The prescribed ram velocity (m/s) now."""
-        return float(self._loop_state[loop.T_RAM_V])
+        return float(self._loop_state[0].ram_vel)
 
     def sensor(self, name: str) -> np.ndarray:
         """Current value of a named MJCF sensor."""
@@ -339,7 +339,7 @@ class Simulator(EnergyAccounting):
         """The road buffer covering the ram after step ``n`` (a new one when it ends)."""
         buf = self._road_buf
         if buf is None or not 0 <= n + 1 - buf[0] < buf[1].size:
-            buf = self._road_chunk((n + 1, float(self._loop_state[loop.T_TIME]) + self._h))
+            buf = self._road_chunk((n + 1, float(self._loop_state[0].time) + self._h))
         return buf
 
     def _prescribe_ram(self) -> None:
@@ -347,12 +347,12 @@ class Simulator(EnergyAccounting):
         _, _, z, v = self._road_chunk()
         self.data.qpos[self._ram_qpos] = z[0]
         self.data.qvel[self._ram_dof] = v[0]
-        self._loop_state[loop.T_RAM_V] = v[0]
+        self._loop_state[0].ram_vel = v[0]
 
     # -- the kernel's view of the engine -------------------------------------------------------
-    def _engine_kernel_config(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The engine's slots of the loop's integer and float configuration, the loop-closure
-        connects (equality id, site 1, site 2) and the instability-warning baselines."""
+    def _engine_kernel_config(self) -> tuple[np.recarray, np.ndarray, np.ndarray]:
+        """The engine's fields of the loop's configuration, the loop-closure connects (equality
+        id, site 1, site 2) and the instability-warning baselines (warning, count)."""
         m = self.model
         connects, lock_qadr = [], -1
         for i in range(m.neq):
@@ -364,26 +364,27 @@ class Simulator(EnergyAccounting):
             else:
                 raise ValueError(f"equality {m.equality(i).name!r}: the rig's loop closures are site "
                                  f"connects and the one-joint actuator lock")
-        icfg = np.zeros(loop.I_SIZE, dtype=np.int64)
-        step1, step2 = step_functions()
-        icfg[[loop.I_STEP1, loop.I_STEP2, loop.I_MODEL, loop.I_DATA]] = step1, step2, m._address, self.data._address
-        icfg[loop.I_EVERY] = self.control_every
-        icfg[loop.I_RAM_Q], icfg[loop.I_RAM_V] = self._ram_qpos, self._ram_dof
+        config = loop.new_record(loop.CONFIG)
+        c = config[0]
+        c.step1, c.step2 = step_functions()
+        c.model, c.data = m._address, self.data._address
+        c.control_every = self.control_every
+        c.ram_qpos, c.ram_dof = self._ram_qpos, self._ram_dof
         s = self._sensor_adr
-        for slot, (name, k) in zip(
-            range(loop.I_S_BODY_ACC, loop.I_S_WHEEL_VEL + 1),
-            (("body_acc", 2), ("wheel_acc", 2), ("wheel_rel_pos", 2), ("actuator_pos", 0), ("strut_length", 0),
-             ("strut_vel", 0), ("tire_force", 0), ("body_vel", 2), ("wheel_vel", 2)),
+        for field, sensor, k in (
+            ("body_acc", "body_acc", 2), ("wheel_acc", "wheel_acc", 2), ("wheel_travel", "wheel_rel_pos", 2),
+            ("actuator_pos", "actuator_pos", 0), ("strut_length", "strut_length", 0),
+            ("strut_vel", "strut_vel", 0), ("tire_force", "tire_force", 0), ("body_vel", "body_vel", 2),
+            ("wheel_vel", "wheel_vel", 2),
         ):
-            icfg[slot] = s[name] + k
-        icfg[loop.I_LOCK], icfg[loop.I_LOCK_QADR] = self._lock, max(lock_qadr, 0)
-        fcfg = np.zeros(loop.F_SIZE)
-        fcfg[loop.F_H], fcfg[loop.F_GRAVITY], fcfg[loop.F_DESIGN_WHEEL] = self._h, GRAVITY, self.rig.design_wheel_height
-        fcfg[loop.F_RAM_MASS], fcfg[loop.F_KINETIC_LIMIT] = self._ram_mass, KINETIC_ENERGY_LIMIT
-        fcfg[loop.F_EQUALITY_LIMIT] = EQUALITY_VIOLATION_LIMIT
-        fcfg[loop.F_LOCK_QPOS0] = m.qpos0[lock_qadr] if lock_qadr >= 0 else 0.0
+            setattr(c, f"adr_{field}", s[sensor] + k)
+        c.lock, c.lock_qpos = self._lock, max(lock_qadr, 0)
+        c.h, c.gravity, c.design_wheel_height = self._h, GRAVITY, self.rig.design_wheel_height
+        c.ram_mass, c.kinetic_energy_limit = self._ram_mass, KINETIC_ENERGY_LIMIT
+        c.equality_violation_limit = EQUALITY_VIOLATION_LIMIT
+        c.lock_qpos0 = m.qpos0[lock_qadr] if lock_qadr >= 0 else 0.0
         warnings0 = np.array(list(zip(INSTABILITY_WARNINGS, self._warnings0)), dtype=np.int32)
-        return icfg, fcfg, np.array(connects, dtype=np.int64).reshape(-1, 3), warnings0
+        return config, np.array(connects, dtype=np.int64).reshape(-1, 3), warnings0
 
     def _lock_violation_now(self) -> float:
         """The actuator lock's ``efc_pos`` of the last ``mj_step1``/``mj_forward``."""
@@ -392,28 +393,30 @@ class Simulator(EnergyAccounting):
         return float(d.efc_pos[: d.nefc][rows][0]) if rows.any() else 0.0
 
     def _plan(self):
-        """This run's kernel inputs: (icfg, fcfg, suspension program or None)."""
-        icfg, fcfg = (a.copy() for a in self._engine_config[:2])
+        """This run's loop configuration, the suspension's compiled program (or None), the Python
+        force elements' slots and the signal sources recorded in Python."""
+        config = self._engine_config[0].copy()
+        c = config[0]
         program = None
         sus = self.suspension
         if sus is not None:
             program = sus.compiled_program(self)
             if isinstance(program, str):
                 program = None
-        icfg[loop.I_SUSPENSION] = program is not None
+        c.suspension = program is not None
         if program is not None:
-            program.fill(icfg, fcfg)
+            program.fill(c)
         own = set(map(id, program.elements)) if program is not None else set()
         python_elements = [slot for slot in self._element_slots if id(slot[0]) not in own]
         extra_sources = self.signal_sources[1:] if program is not None else self.signal_sources
-        icfg[loop.I_PY_TICK] = program is None and (sus is not None or self.control_tick is not None)
-        icfg[loop.I_PY_STEP] = bool(python_elements) or self.energy_ledger is not None
-        icfg[loop.I_PY_ROW] = bool(python_elements) or bool(extra_sources)
-        return icfg, fcfg, program, python_elements, extra_sources
+        c.python_tick = program is None and (sus is not None or self.control_tick is not None)
+        c.python_step = bool(python_elements) or self.energy_ledger is not None
+        c.python_row = bool(python_elements) or bool(extra_sources)
+        return config, program, python_elements, extra_sources
 
     def python_parts(self) -> list[str]:
         """What of this simulator runs in Python at its stage of the step (empty: all compiled)."""
-        icfg, _, program, python_elements, extra_sources = self._plan()
+        _, program, python_elements, extra_sources = self._plan()
         parts = []
         if self.suspension is not None and program is None:
             parts.append(f"the suspension ({self.suspension.compiled_program(self)})")
@@ -446,7 +449,8 @@ class Simulator(EnergyAccounting):
         return self._run(int(round(duration / self._h)), record, sink, resume_row=True)
 
     def _run(self, n_steps: int, record: bool, sink: RecordingSink | None, resume_row: bool) -> Recording:
-        icfg, fcfg, program, python_elements, extra_sources = self._plan()
+        config, program, python_elements, extra_sources = self._plan()
+        c = config[0]
         every = self.control_every
         n_ticks = -(-n_steps // every)
         if sink is not None:
@@ -456,7 +460,7 @@ class Simulator(EnergyAccounting):
             n_buf = n_ticks if record else 0
         kernel_names = loop.SENSOR_SIGNALS + (program.signals if program is not None else ())
         extra_names: tuple[str, ...] = ()
-        if record and icfg[loop.I_PY_ROW]:
+        if record and c.python_row:
             row = {}
             for source in extra_sources:
                 row.update(source())
@@ -464,19 +468,21 @@ class Simulator(EnergyAccounting):
         names = kernel_names + extra_names
         times = np.empty(n_buf)
         rows = np.full((len(names), n_buf), np.nan)
-        icfg[loop.I_RECORD] = int(record)
-        tick = self._loop_state
-        tick[loop.T_TIME] = float(self.data.time)
+        c.record = int(record)
+        state = self._loop_state
+        st = state[0]
+        st.time = float(self.data.time)
         if program is not None:
-            program.load(tick)
-        progress = np.zeros(loop.P_SIZE, dtype=np.int64)
-        progress[loop.P_STEP] = progress[loop.P_RUN_START] = start = self.step_count
+            program.load(st)
+        progress = loop.new_record(loop.PROGRESS)
+        pr = progress[0]
+        pr.step = pr.run_start = start = self.step_count
         y = np.zeros(loop.Y_SIZE)
         commands = np.zeros(loop.C_SIZE)
         info = np.zeros(loop.INFO_SIZE)
         d, m = self.data, self.model
-        _, _, connects, warnings0 = self._engine_config
-        views = (icfg, fcfg, tick, progress, y, commands, info,
+        _, connects, warnings0 = self._engine_config
+        views = (config, state, progress, y, commands, info,
                  d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata, m.actuator_biasprm, d.energy,
                  d.warning.number, warnings0, d.site_xpos, connects, d.eq_active, m.eq_data)
         arrays = program.arrays if program is not None else loop.NO_SUSPENSION
@@ -487,17 +493,17 @@ class Simulator(EnergyAccounting):
             return {name: rows[j, :count].copy() for j, name in enumerate(names)}
 
         def flush() -> None:
-            sink.write(times[: progress[loop.P_ROW]].copy(), columns(progress[loop.P_ROW]))
-            progress[loop.P_ROW] = 0
+            sink.write(times[: pr.row].copy(), columns(pr.row))
+            pr.row = 0
 
         flushed_ahead = False  # the buffer went to the sink before its next row was checked
 
         def partial() -> Recording:
             if sink is not None:
-                if not (flushed_ahead and progress[loop.P_ROW] == 0):
+                if not (flushed_ahead and pr.row == 0):
                     flush()
                 return Recording(time=times[:0], signals=columns(0))
-            count = int(progress[loop.P_ROW])
+            count = int(pr.row)
             return Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
 
         end = start + n_steps
@@ -508,40 +514,40 @@ class Simulator(EnergyAccounting):
                 self._pending_row = None
             if resume_row and pending is not None and pending[0] == start and n_steps > 0:
                 # a resumed run: its first row (and health check) come from the checkpoint
-                progress[loop.P_SKIP_FIRST] = 1
+                pr.skip_first = 1
                 if record:
                     times[0] = pending[1]
                     for j, name in enumerate(names):
                         rows[j, 0] = pending[2].get(name, np.nan)
-                    progress[loop.P_ROW] = 1
-            while progress[loop.P_STEP] < end:
-                n = int(progress[loop.P_STEP])
+                    pr.row = 1
+            while pr.step < end:
+                n = int(pr.step)
                 road = self._road_window(n)
                 steps = min(end - n, road[0] + road[1].size - 1 - n)
                 if record:
                     first_row = start + -(-(n - start) // every) * every
-                    if progress[loop.P_ROW] == n_buf and first_row < n + steps:
+                    if pr.row == n_buf and first_row < n + steps:
                         flush()  # (only with a sink: without, n_buf holds every row of the run)
                         flushed_ahead = True
-                    free = n_buf - int(progress[loop.P_ROW])
+                    free = n_buf - int(pr.row)
                     steps = min(steps, first_row + free * every - n)
                 first_tick = -(-n // every) * every
                 noise = (program.draw_noise(max(0, -(-(n + steps - first_tick) // every)))
                          if program is not None else loop.NO_NOISE)
-                progress[loop.P_NOISE] = 0
+                pr.noise_row = 0
                 left = steps
                 try:
                     while True:
                         status = loop.advance(left, *views, *road, noise, noise_index, times, rows, *arrays)
-                        left -= int(progress[loop.P_DONE])
-                        self.step_count = int(progress[loop.P_STEP])
-                        progress[loop.P_DONE] = 0
+                        left -= int(pr.done)
+                        self.step_count = int(pr.step)
+                        pr.done = 0
                         if status == loop.DONE:
                             break
                         if program is not None:
-                            program.store(tick)
+                            program.store(st)
                         if status == loop.NEED_COMMANDS:
-                            program.python_controller(float(tick[loop.T_TIME]), y, commands)
+                            program.python_controller(float(st.time), y, commands)
                         elif status == loop.NEED_TICK:
                             (self.suspension if program is None and self.suspension is not None
                              else self.control_tick)(d.time, self)
@@ -553,14 +559,14 @@ class Simulator(EnergyAccounting):
                                 break
                         elif status == loop.NEED_ROW:
                             self._python_row(python_elements, record, extra_sources, rows, column,
-                                             len(kernel_names), progress)
+                                             len(kernel_names), pr)
                         else:
                             self._raise(status, info, program, python_elements)
                 finally:  # also when Python code raised: the objects stay consistent
-                    self.step_count = int(progress[loop.P_STEP])
+                    self.step_count = int(pr.step)
                     if program is not None:
-                        program.store(tick)
-                if progress[loop.P_ROW] > 0:
+                        program.store(st)
+                if pr.row > 0:
                     flushed_ahead = False
             if record and n_steps > 0:
                 self._check_after_run(python_elements)
@@ -575,7 +581,7 @@ class Simulator(EnergyAccounting):
             sink.close()
             result = Recording(time=times[:0], signals=columns(0))
         elif record:
-            count = int(progress[loop.P_ROW])
+            count = int(pr.row)
             result = Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
         else:
             return Recording(time=times[:0], signals={})
@@ -608,7 +614,7 @@ class Simulator(EnergyAccounting):
         if self.energy_ledger is not None:
             self._ledger_step(self.energy_ledger, q0, v0)
 
-    def _python_row(self, slots, record, sources, rows, column, first, progress) -> None:
+    def _python_row(self, slots, record, sources, rows, column, first, pr) -> None:
         """A control period's Python part (``NEED_ROW``): the Python elements' states checked,
         the signal sources' values into the row the kernel began."""
         for element, *_ in slots:
@@ -616,7 +622,7 @@ class Simulator(EnergyAccounting):
                 self.check_health()
         if not record:
             return
-        row = int(progress[loop.P_ROW])
+        row = int(pr.row)
         values: dict[str, float] = {}
         for source in sources:
             values.update(source())
@@ -627,13 +633,11 @@ class Simulator(EnergyAccounting):
                                  f"keys must be the same at every row")
             if j >= first:
                 rows[j, row] = value
-        progress[loop.P_ROW] = row + 1
+        pr.row = row + 1
 
     def _check_after_run(self, slots) -> None:
         """The last state of a run, checked as every control period's."""
-        icfg, fcfg, tick = self._engine_config[0], self._engine_config[1], self._loop_state
-        ok = loop.closure_violation(self.data.site_xpos, self._engine_config[2], self.data.eq_active,
-                                    self._lock, tick[loop.T_LOCK_VIOLATION]) <= EQUALITY_VIOLATION_LIMIT
+        ok = self.equality_violation() <= EQUALITY_VIOLATION_LIMIT
         finite = math.isfinite(sum(self.data.qpos.tolist()) + sum(self.data.qvel.tolist())
                                 + sum(self.data.qacc.tolist()))
         finite = finite and all(math.isfinite(sum(e.get_state())) for e in self.elements)
@@ -659,7 +663,7 @@ class Simulator(EnergyAccounting):
                 f"t={self.time:.4f} s: state not finite (sum of qpos/qvel/qacc)", time=self.time, element="state")
         if status == loop.BAD_FORCE:
             element, qadr, dadr, _ = self._element_slots[int(info[0])]
-            self._bad_force(element, float(self._loop_state[loop.T_TIME]), float(info[1]), float(info[2]),
+            self._bad_force(element, float(self._loop_state[0].time), float(info[1]), float(info[2]),
                             qadr, dadr)
         if program is not None:
             program.raise_error(status, info)
@@ -680,8 +684,8 @@ class Simulator(EnergyAccounting):
     def equality_violation(self) -> float:
         """Largest loop-closure position error (m) of the active equalities at the last
         ``mj_step1`` (the formula every control period's check uses)."""
-        return float(loop.closure_violation(self.data.site_xpos, self._engine_config[2], self.data.eq_active,
-                                            self._lock, self._loop_state[loop.T_LOCK_VIOLATION]))
+        return float(loop.closure_violation(self.data.site_xpos, self._engine_config[1], self.data.eq_active,
+                                            self._lock, self._loop_state[0].lock_violation))
 
     def check_health(self) -> None:
         """Raise :class:`SimulationDiverged` if the state is not finite or a loop opens."""

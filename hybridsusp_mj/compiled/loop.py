@@ -8,7 +8,7 @@
     elements prepare -> actuator ctrl / biasprm, mj_step2, elements commit, ram <- road
 
 The Suspension's measurement, estimator, built-in controller and elements run inside the kernel
-(``icfg[I_SUSPENSION]``). What is written in Python is handed to Python at its stage: a Python
+(``c.suspension``). What is written in Python is handed to Python at its stage: a Python
 controller's commands (:data:`NEED_COMMANDS`), a Python control tick (:data:`NEED_TICK`),
 Python force elements and the energy ledger (:data:`NEED_FORCES`, :data:`NEED_COMMIT`), rows of
 Python signal sources (:data:`NEED_ROW`); the next call resumes where the kernel stopped. It
@@ -58,57 +58,72 @@ NEED_FORCES = 8  # Python force elements prepare (and the energy ledger's step s
 NEED_COMMIT = 9  # Python force elements commit (and the energy ledger's step)
 NEED_ROW = 10  # a control period's row and element checks in Python
 
-# -- where a step stopped (``progress[P_PHASE]``) -----------------------------------------------
+# -- where a step stopped (``p.phase``) -----------------------------------------------
 PH_START = 0
 PH_COMMANDS = 1  # mj_step1 done, measured: waiting for a Python controller's commands
 PH_ROW_DONE = 2  # health checked and row recorded: mj_step1 next
 PH_TICK_DONE = 3  # the control tick done: the elements prepare next
 PH_FORCES_DONE = 4  # every element prepared: mj_step2 next
 
-# -- integer configuration (``icfg``) ----------------------------------------------------------
-I_STEP1, I_STEP2, I_MODEL, I_DATA = 0, 1, 2, 3
-I_EVERY = 4
-I_HAS_CYLINDER, I_DAMPER_CONTROLLED, I_ACTUATOR_CONTROLLED, I_FULLY_ACTIVE = 5, 6, 7, 8
-I_ESTIMATOR = 9  # 0 Kalman, 1 leaky integrator
-I_TRUE_STATES = 10
-I_CONTROLLER = 11  # built-in controller kind, or -1: a Python controller
-I_RECORD = 12
-I_RAM_Q, I_RAM_V = 13, 14
-I_S_BODY_ACC, I_S_WHEEL_ACC, I_S_WHEEL_POS, I_S_ACT_POS, I_S_STRUT_LEN, I_S_STRUT_VEL, I_S_TIRE = range(15, 22)
-I_S_BODY_VEL, I_S_WHEEL_VEL = 22, 23
-I_STRUT_V, I_ACT_Q, I_ACT_V = 24, 25, 26
-I_DAMPER_ACT, I_CYLINDER_ACT, I_ACTIVE_ACT = 27, 28, 29
-I_LOCK, I_LOCK_QADR = 30, 31
-I_SUSPENSION = 32  # 1: the Suspension's measurement, control and elements run in the kernel
-I_PY_TICK, I_PY_STEP, I_PY_ROW = 33, 34, 35  # 1: that stage is handed to Python (``NEED_*``)
-I_SIZE = 36
+ESTIMATOR_KALMAN, ESTIMATOR_INTEGRATOR = 0, 1
 
-# -- float configuration (``fcfg``) ------------------------------------------------------------
-F_H, F_GRAVITY, F_DESIGN_WHEEL = 0, 1, 2
-F_X0, F_STROKE, F_P_STATIC = 3, 4, 5
-F_A_EST, F_DT = 6, 7
-F_A_ACTIVE, F_ACTIVE_LIMIT = 8, 9
-F_RAM_MASS, F_KINETIC_LIMIT, F_EQUALITY_LIMIT = 10, 11, 12
-F_P_SUPPLY = 13
-F_LOCK_QPOS0 = 14
-F_SIZE = 15
+CONFIG = np.dtype([
+    # MuJoCo's C step functions and this simulator's mjModel / mjData (addresses)
+    ("step1", "i8"), ("step2", "i8"), ("model", "i8"), ("data", "i8"),
+    ("control_every", "i8"),  # physics steps per control period
+    ("record", "i8"),  # 1: rows are recorded
+    ("suspension", "i8"),  # 1: the Suspension's measurement, control and elements run here
+    ("python_tick", "i8"), ("python_step", "i8"), ("python_row", "i8"),  # 1: that stage is Python's
+    # the suspension's hardware and choices
+    ("has_cylinder", "i8"), ("damper_controlled", "i8"), ("actuator_controlled", "i8"),
+    ("fully_active", "i8"), ("estimator", "i8"), ("true_states", "i8"),
+    ("controller_kind", "i8"),  # built-in controller kind, or -1: a Python controller
+    # model addresses: sensordata, qpos, dof, actuator and equality indices
+    ("adr_body_acc", "i8"), ("adr_wheel_acc", "i8"), ("adr_wheel_travel", "i8"), ("adr_actuator_pos", "i8"),
+    ("adr_strut_length", "i8"), ("adr_strut_vel", "i8"), ("adr_tire_force", "i8"),
+    ("adr_body_vel", "i8"), ("adr_wheel_vel", "i8"),
+    ("ram_qpos", "i8"), ("ram_dof", "i8"), ("strut_dof", "i8"), ("actuator_qpos", "i8"), ("actuator_dof", "i8"),
+    ("damper_actuator", "i8"), ("cylinder_actuator", "i8"), ("active_actuator", "i8"),
+    ("lock", "i8"), ("lock_qpos", "i8"),
+    # constants (SI units)
+    ("h", "f8"), ("gravity", "f8"), ("design_wheel_height", "f8"), ("ram_mass", "f8"),
+    ("kinetic_energy_limit", "f8"), ("equality_violation_limit", "f8"), ("lock_qpos0", "f8"),
+    ("actuator_operating_point", "f8"), ("actuator_stroke", "f8"), ("static_pressure", "f8"),
+    ("integrator_decay", "f8"),  # per control period, of the leaky-integrator velocity estimator
+    ("control_period", "f8"),
+    ("active_lag_decay", "f8"),  # per control period, of the fully active force's first-order lag
+    ("active_force_limit", "f8"), ("supply_pressure", "f8"),
+])
+"""The loop's configuration for one run: the engine's part (set by the simulator) and the
+suspension's (set by its program)."""
 
-# -- tick state (``tick``): the Suspension's own states and the kernel's place ------------------
-T_EST_BODY, T_EST_WHEEL, T_ACTIVE, T_X_REF, T_U = 0, 1, 2, 3, 4
-T_RAM_V = 5
-T_TIME = 6  # MuJoCo's time, accumulated as mj_step does (time += h)
-T_LOCK_VIOLATION = 7  # the actuator lock's efc_pos at the last mj_step1
-T_SIZE = 8
+STATE = np.dtype([
+    ("integrated_body_vel", "f8"), ("integrated_wheel_vel", "f8"),  # leaky-integrator estimates
+    ("active_force", "f8"),  # the fully active force after its lag (N)
+    ("actuator_reference", "f8"),  # the series actuator's position reference (m)
+    ("valve_voltage", "f8"),  # the position controller's last output (V)
+    ("ram_vel", "f8"),  # the prescribed ram velocity (m/s)
+    ("time", "f8"),  # MuJoCo's time, accumulated as mj_step does (time += h)
+    ("lock_violation", "f8"),  # the actuator lock's efc_pos at the last mj_step1 (m)
+])
+"""The loop's state that lives between runs (the engine's and the suspension's tick states)."""
 
-# -- progress (``progress``, int64) -----------------------------------------------------------
-P_STEP = 0  # the simulator's step count
-P_ROW = 1  # rows written into ``rows``
-P_NOISE = 2  # noise rows used
-P_PHASE = 3  # where the current step stopped: PH_*
-P_SKIP_FIRST = 4  # 1: the first tick's health check and row were done in Python (a resumed run)
-P_DONE = 5  # physics steps done in this call
-P_RUN_START = 6  # step count at the start of the run: rows are taken every control period from it
-P_SIZE = 7
+PROGRESS = np.dtype([
+    ("step", "i8"),  # the simulator's step count
+    ("row", "i8"),  # rows written into ``rows``
+    ("noise_row", "i8"),  # noise rows used
+    ("phase", "i8"),  # where the current step stopped: PH_*
+    ("skip_first", "i8"),  # 1: the first period's check and row came from a checkpoint
+    ("done", "i8"),  # physics steps done in this call
+    ("run_start", "i8"),  # step count at the run's start: rows every control period from it
+])
+"""Where a run is (one per run)."""
+
+
+def new_record(dtype: np.dtype) -> np.recarray:
+    """A zeroed one-element record array of ``dtype``; kernels take ``array[0]``'s fields."""
+    return np.zeros(1, dtype).view(np.recarray)
+
 
 # measurements (``y``, Measurements field order) and commands (``commands``)
 Y_SIZE = 10
@@ -145,7 +160,7 @@ def closure_violation(site_xpos, connects, eq_active, lock, lock_violation):
 
 
 @numba.njit(cache=True)
-def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
+def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
              connects, eq_active, ds, cs):
     """The state check of every control period: MuJoCo's instability warnings unchanged,
     ``qpos``, ``qvel``, ``qacc`` and the kernel elements' states finite (a sum is not finite
@@ -162,31 +177,31 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
         total += qvel[k]
     for k in range(qacc.size):
         total += qacc[k]
-    if icfg[I_SUSPENSION]:
+    if c.suspension:
         for k in range(6):
             total += ds[k]
-        if icfg[I_HAS_CYLINDER]:
+        if c.has_cylinder:
             for k in range(8):
                 total += cs[k]
     if not math.isfinite(total):
         return False
-    violation = closure_violation(site_xpos, connects, eq_active, icfg[I_LOCK], tick[T_LOCK_VIOLATION])
-    if not violation <= fcfg[F_EQUALITY_LIMIT]:
+    violation = closure_violation(site_xpos, connects, eq_active, c.lock, s.lock_violation)
+    if not violation <= c.equality_violation_limit:
         return False
-    v = tick[T_RAM_V]
-    return energy[1] - 0.5 * fcfg[F_RAM_MASS] * v * v <= fcfg[F_KINETIC_LIMIT]
+    v = s.ram_vel
+    return energy[1] - 0.5 * c.ram_mass * v * v <= c.kinetic_energy_limit
 
 
 @numba.njit(cache=True)
-def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, kp, ks):
+def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, kp, ks):
     """``Suspension._measure``: the noisy measurements, the estimators advanced, into ``y``."""
-    g = fcfg[F_GRAVITY]
-    body_acc = sensordata[icfg[I_S_BODY_ACC]] - g
-    wheel_acc = sensordata[icfg[I_S_WHEEL_ACC]] - g
-    wheel_travel = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
-    actuator_pos = sensordata[icfg[I_S_ACT_POS]]
-    strut_vel = sensordata[icfg[I_S_STRUT_VEL]]
-    cylinder_pressure = cs[0] if icfg[I_HAS_CYLINDER] else fcfg[F_P_STATIC]
+    g = c.gravity
+    body_acc = sensordata[c.adr_body_acc] - g
+    wheel_acc = sensordata[c.adr_wheel_acc] - g
+    wheel_travel = sensordata[c.adr_wheel_travel] - c.design_wheel_height
+    actuator_pos = sensordata[c.adr_actuator_pos]
+    strut_vel = sensordata[c.adr_strut_vel]
+    cylinder_pressure = cs[0] if c.has_cylinder else c.static_pressure
     # noise in NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos,
     # cylinder_pressure
     for j in range(noise_index.size):
@@ -204,23 +219,23 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
             actuator_pos = actuator_pos + e
         else:
             cylinder_pressure = cylinder_pressure + e
-    a = fcfg[F_A_EST]
-    dt = fcfg[F_DT]
-    tick[T_EST_BODY] = a * tick[T_EST_BODY] + dt * body_acc
-    tick[T_EST_WHEEL] = a * tick[T_EST_WHEEL] + dt * wheel_acc
-    kalman = icfg[I_ESTIMATOR] == 0
+    a = c.integrator_decay
+    dt = c.control_period
+    s.integrated_body_vel = a * s.integrated_body_vel + dt * body_acc
+    s.integrated_wheel_vel = a * s.integrated_wheel_vel + dt * wheel_acc
+    kalman = c.estimator == ESTIMATOR_KALMAN
     if kalman:
-        u1 = actuator_pos - fcfg[F_X0] if icfg[I_ACTUATOR_CONTROLLED] else 0.0
-        kalman_update(kp, ks, body_acc, wheel_acc, wheel_travel, tick[T_ACTIVE], u1)
-    if icfg[I_TRUE_STATES]:
-        body_vel = sensordata[icfg[I_S_BODY_VEL]]
-        wheel_vel = sensordata[icfg[I_S_WHEEL_VEL]]
+        u1 = actuator_pos - c.actuator_operating_point if c.actuator_controlled else 0.0
+        kalman_update(kp, ks, body_acc, wheel_acc, wheel_travel, s.active_force, u1)
+    if c.true_states:
+        body_vel = sensordata[c.adr_body_vel]
+        wheel_vel = sensordata[c.adr_wheel_vel]
     elif kalman:
         body_vel = ks[KALMAN_BODY_VEL]
         wheel_vel = ks[KALMAN_WHEEL_VEL]
     else:
-        body_vel = tick[T_EST_BODY]
-        wheel_vel = tick[T_EST_WHEEL]
+        body_vel = s.integrated_body_vel
+        wheel_vel = s.integrated_wheel_vel
     y[0] = body_acc
     y[1] = wheel_acc
     y[2] = wheel_travel
@@ -234,7 +249,7 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
 
 
 @numba.njit(cache=True)
-def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
+def _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
     # Commands' own checks, in its order
@@ -243,7 +258,7 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
             info[0] = k
             info[1] = commands[slot]
             return BAD_COMMAND
-    if icfg[I_DAMPER_CONTROLLED]:
+    if c.damper_controlled:
         if commands[C_CURRENTS_SET] != 0.0:
             i_c, i_r = commands[C_I_C], commands[C_I_R]
             if not (math.isfinite(i_c) and math.isfinite(i_r)):
@@ -255,41 +270,41 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
         elif commands[C_FORCE_SET] != 0.0:
             i_c, i_r = damper_inverse_currents(dp, commands[C_FORCE], y[3])
             damper_set_command(dp, ds, i_c, i_r)
-    if icfg[I_ACTUATOR_CONTROLLED]:
-        ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else fcfg[F_X0]
-        x_ref = py_min(py_max(ref, 0.0), fcfg[F_STROKE])
-        tick[T_X_REF] = x_ref
+    if c.actuator_controlled:
+        ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else c.actuator_operating_point
+        x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
+        s.actuator_reference = x_ref
         u = position_controller_update(pcp, pcs, x_ref, y[4], y[5])
-        tick[T_U] = u
+        s.valve_voltage = u
         if math.isnan(u):
             return BAD_VOLTAGE
         cylinder_set_u(cp, cs, u)
-    if icfg[I_FULLY_ACTIVE]:
-        limit = fcfg[F_ACTIVE_LIMIT]
+    if c.fully_active:
+        limit = c.active_force_limit
         force = commands[C_ACTIVE] if commands[C_ACTIVE_SET] != 0.0 and commands[C_ACTIVE] != 0.0 else 0.0
         demand = py_min(py_max(force, -limit), limit)
-        a = fcfg[F_A_ACTIVE]
-        tick[T_ACTIVE] = a * tick[T_ACTIVE] + (1 - a) * demand
-        ctrl[icfg[I_ACTIVE_ACT]] = tick[T_ACTIVE]
+        a = c.active_lag_decay
+        s.active_force = a * s.active_force + (1 - a) * demand
+        ctrl[c.active_actuator] = s.active_force
     return DONE
 
 
 @numba.njit(cache=True)
-def _record_sensors(icfg, fcfg, sensordata, qpos, rows, row):
+def _record_sensors(c, sensordata, qpos, rows, row):
     """The engine's part of a row: ``Simulator.sensor_measurements()`` (:data:`SENSOR_SIGNALS`)."""
-    g = fcfg[F_GRAVITY]
-    rows[0, row] = sensordata[icfg[I_S_BODY_ACC]] - g
-    rows[1, row] = sensordata[icfg[I_S_WHEEL_ACC]] - g
-    rows[2, row] = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
-    rows[3, row] = sensordata[icfg[I_S_ACT_POS]]
-    rows[4, row] = sensordata[icfg[I_S_STRUT_LEN]]
-    rows[5, row] = sensordata[icfg[I_S_STRUT_VEL]]
-    rows[6, row] = sensordata[icfg[I_S_TIRE]]
-    rows[7, row] = qpos[icfg[I_RAM_Q]]
+    g = c.gravity
+    rows[0, row] = sensordata[c.adr_body_acc] - g
+    rows[1, row] = sensordata[c.adr_wheel_acc] - g
+    rows[2, row] = sensordata[c.adr_wheel_travel] - c.design_wheel_height
+    rows[3, row] = sensordata[c.adr_actuator_pos]
+    rows[4, row] = sensordata[c.adr_strut_length]
+    rows[5, row] = sensordata[c.adr_strut_vel]
+    rows[6, row] = sensordata[c.adr_tire_force]
+    rows[7, row] = qpos[c.ram_qpos]
 
 
 @numba.njit(cache=True)
-def _record_suspension(icfg, fcfg, tick, sensordata, rows, row, dp, ds, cp, cs):
+def _record_suspension(c, s, sensordata, rows, row, dp, ds, cp, cs):
     """The Suspension's part of a row (:data:`SUSPENSION_SIGNALS`, then
     :data:`CYLINDER_SIGNALS` with a cylinder), after the sensors."""
     f_d, v = ds[2], ds[3]
@@ -297,20 +312,20 @@ def _record_suspension(icfg, fcfg, tick, sensordata, rows, row, dp, ds, cp, cs):
     rows[9, row] = ds[0]
     rows[10, row] = ds[1]
     rows[11, row] = f_d * v
-    rows[12, row] = tick[T_X_REF]
-    active = tick[T_ACTIVE]
+    rows[12, row] = s.actuator_reference
+    active = s.active_force
     rows[13, row] = active
-    rows[14, row] = active * sensordata[icfg[I_S_STRUT_VEL]]
-    if icfg[I_HAS_CYLINDER]:
+    rows[14, row] = active * sensordata[c.adr_strut_vel]
+    if c.has_cylinder:
         q_v = cylinder_valve_flow(cp, cs)
         rows[15, row] = cs[0]
         rows[16, row] = cs[5]
-        rows[17, row] = fcfg[F_P_SUPPLY] * py_max(q_v, 0.0)
+        rows[17, row] = c.supply_pressure * py_max(q_v, 0.0)
         rows[18, row] = q_v
 
 
 @numba.njit(cache=True)
-def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
+def advance(n_steps, config, state, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
@@ -319,80 +334,81 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
     ``road_start + k``; the caller gives no more steps than it covers. ``times`` and the
-    columns ``rows[signal, row]`` receive the recorded rows from ``progress[P_ROW]`` on;
+    columns ``rows[signal, row]`` receive the recorded rows from ``progress.row`` on;
     ``noise`` holds the pre-drawn sensor noise, one row per control tick from
-    ``progress[P_NOISE]`` on. A status ``NEED_*`` hands one stage of the step to Python
-    (``progress[P_PHASE]`` says where to resume); the next call carries on from there.
+    ``progress.noise_row`` on. A status ``NEED_*`` hands one stage of the step to Python
+    (``progress.phase`` says where to resume); the next call carries on from there.
     """
-    step1, step2 = icfg[I_STEP1], icfg[I_STEP2]
-    m, d = icfg[I_MODEL], icfg[I_DATA]
-    every = icfg[I_EVERY]
-    suspension = icfg[I_SUSPENSION] != 0
-    python_tick = icfg[I_PY_TICK] != 0
-    python_step = icfg[I_PY_STEP] != 0
-    python_row = icfg[I_PY_ROW] != 0
-    controller_kind = icfg[I_CONTROLLER]
-    has_cylinder = icfg[I_HAS_CYLINDER]
-    h = fcfg[F_H]
-    strut_v = icfg[I_STRUT_V]
-    act_q, act_v = icfg[I_ACT_Q], icfg[I_ACT_V]
-    damper_act, cylinder_act = icfg[I_DAMPER_ACT], icfg[I_CYLINDER_ACT]
-    ram_q, ram_v = icfg[I_RAM_Q], icfg[I_RAM_V]
-    lock, lock_q, lock_q0 = icfg[I_LOCK], icfg[I_LOCK_QADR], fcfg[F_LOCK_QPOS0]
+    c, s, p = config[0], state[0], progress[0]
+    step1, step2 = c.step1, c.step2
+    m, d = c.model, c.data
+    every = c.control_every
+    suspension = c.suspension != 0
+    python_tick = c.python_tick != 0
+    python_step = c.python_step != 0
+    python_row = c.python_row != 0
+    controller_kind = c.controller_kind
+    has_cylinder = c.has_cylinder
+    h = c.h
+    strut_v = c.strut_dof
+    act_q, act_v = c.actuator_qpos, c.actuator_dof
+    damper_act, cylinder_act = c.damper_actuator, c.cylinder_actuator
+    ram_q, ram_v = c.ram_qpos, c.ram_dof
+    lock, lock_q, lock_q0 = c.lock, c.lock_qpos, c.lock_qpos0
     done = 0
     while done < n_steps:
-        n = progress[P_STEP]
-        phase = progress[P_PHASE]
+        n = p.step
+        phase = p.phase
         if phase == PH_START:
-            if (n - progress[P_RUN_START]) % every == 0:
-                if progress[P_SKIP_FIRST] == 1:
-                    progress[P_SKIP_FIRST] = 0
+            if (n - p.run_start) % every == 0:
+                if p.skip_first == 1:
+                    p.skip_first = 0
                 else:
-                    if not _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy,
+                    if not _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy,
                                     site_xpos, connects, eq_active, ds, cs):
                         return UNHEALTHY
-                    if icfg[I_RECORD]:
-                        row = progress[P_ROW]
-                        times[row] = tick[T_TIME]
-                        _record_sensors(icfg, fcfg, sensordata, qpos, rows, row)
+                    if c.record:
+                        row = p.row
+                        times[row] = s.time
+                        _record_sensors(c, sensordata, qpos, rows, row)
                         if suspension:
-                            _record_suspension(icfg, fcfg, tick, sensordata, rows, row, dp, ds, cp, cs)
+                            _record_suspension(c, s, sensordata, rows, row, dp, ds, cp, cs)
                         if not python_row:
-                            progress[P_ROW] = row + 1
+                            p.row = row + 1
                     if python_row:  # Python fills the rest of the row (and counts it)
-                        progress[P_PHASE] = PH_ROW_DONE
+                        p.phase = PH_ROW_DONE
                         return NEED_ROW
             phase = PH_ROW_DONE
         if phase == PH_ROW_DONE:
             call_model_data(step1, m, d)
             # the lock's efc_pos of this mj_step1 (a joint equality on one joint)
-            tick[T_LOCK_VIOLATION] = qpos[lock_q] - lock_q0 - eq_data[lock, 0]
+            s.lock_violation = qpos[lock_q] - lock_q0 - eq_data[lock, 0]
             if n % every == 0:
                 if suspension:
-                    _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, progress[P_NOISE], y,
+                    _measure(c, s, sensordata, qpos, noise, noise_index, p.noise_row, y,
                              ds, cs, kp, ks)
-                    progress[P_NOISE] += 1
+                    p.noise_row += 1
                     if controller_kind < 0:
-                        progress[P_PHASE] = PH_COMMANDS
+                        p.phase = PH_COMMANDS
                         return NEED_COMMANDS
-                    code = controller_update(controller_kind, ctp, cts, tick[T_TIME], y, commands)
+                    code = controller_update(controller_kind, ctp, cts, s.time, y, commands)
                     if code != 0:
                         info[0] = code - 1  # the first non-finite command, in Commands' order
                         if code > 0:
                             info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
                         return BAD_COMMAND
-                    status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+                    status = _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
                     if status != DONE:
                         return status
                 elif python_tick:
-                    progress[P_PHASE] = PH_TICK_DONE
+                    p.phase = PH_TICK_DONE
                     return NEED_TICK
             phase = PH_TICK_DONE
         elif phase == PH_COMMANDS:
             # resumed: the Python controller's commands are in ``commands``
-            status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+            status = _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
             if status != DONE:
-                progress[P_PHASE] = PH_TICK_DONE
+                p.phase = PH_TICK_DONE
                 return status
             phase = PH_TICK_DONE
         if phase == PH_TICK_DONE:
@@ -412,7 +428,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                     ctrl[cylinder_act] = f
                     biasprm[cylinder_act, 2] = -damping
             if python_step:
-                progress[P_PHASE] = PH_FORCES_DONE
+                p.phase = PH_FORCES_DONE
                 return NEED_FORCES
         call_model_data(step2, m, d)
         if suspension:
@@ -420,20 +436,20 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             if has_cylinder:
                 cylinder_commit(cp, cs, qpos[act_q], qvel[act_v])
         n += 1
-        progress[P_STEP] = n
-        progress[P_PHASE] = PH_START
-        tick[T_TIME] = tick[T_TIME] + h
+        p.step = n
+        p.phase = PH_START
+        s.time = s.time + h
         # the ram back on the road at t + h (mj_step2 integrated it under the tire force)
         k = n - road_start
-        if road_time[k] != tick[T_TIME]:
+        if road_time[k] != s.time:
             info[0] = k
             return ROAD_MISMATCH
         v = road_v[k]
         qpos[ram_q] = road_z[k]
         qvel[ram_v] = v
-        tick[T_RAM_V] = v
+        s.ram_vel = v
         done += 1
-        progress[P_DONE] = done
+        p.done = done
         if python_step:
             return NEED_COMMIT
     return DONE

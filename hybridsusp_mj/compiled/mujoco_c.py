@@ -3,7 +3,8 @@
 The kernels receive the functions' addresses and the ``mjModel*`` / ``mjData*`` pointers as
 plain integers (``MjModel._address``), which keeps them cacheable (no process-specific constant
 is compiled in) and cheap to call from Python. The library is the one the ``mujoco`` bindings
-loaded, so the kernels step the very ``MjModel``/``MjData`` the Python objects wrap.
+loaded, so the kernels step the very ``MjModel``/``MjData`` the Python objects wrap. With
+``NUMBA_DISABLE_JIT=1`` the same call goes through ``ctypes``, so the kernels run as plain Python.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import mujoco
 from llvmlite import ir
-from numba import types
+from numba import config, types
 from numba.extending import intrinsic
 
 __all__ = ["call_model_data", "step_functions"]
@@ -53,3 +54,11 @@ def call_model_data(typingctx, function, model, data):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+if config.DISABLE_JIT:
+    _STEP = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+
+    def call_model_data(function, model, data):  # noqa: F811 - the intrinsic, as plain Python
+        """``((void (*)(const mjModel*, mjData*)) function)(model, data)`` through ctypes."""
+        _STEP(int(function))(int(model), int(data))

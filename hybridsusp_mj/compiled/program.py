@@ -41,8 +41,8 @@ class SuspensionProgram:
     """The suspension's kernel inputs for one run (built by :func:`suspension_program`)."""
 
     suspension: object
-    icfg: dict[int, int]
-    fcfg: dict[int, float]
+    config: dict[str, float]
+    """The suspension's fields of the loop's configuration (:data:`loop.CONFIG`)."""
     damper: tuple[np.ndarray, np.ndarray]
     cylinder: tuple[np.ndarray, np.ndarray]
     position_controller: tuple[np.ndarray, np.ndarray]
@@ -71,20 +71,18 @@ class SuspensionProgram:
         """The controller called from Python at each tick (``NEED_COMMANDS``), or None."""
         return self._call_controller if self.controller_kind < 0 else None
 
-    def fill(self, icfg: np.ndarray, fcfg: np.ndarray) -> None:
-        """The suspension's slots of the loop's configuration."""
-        for slot, value in self.icfg.items():
-            icfg[slot] = value
-        for slot, value in self.fcfg.items():
-            fcfg[slot] = value
+    def fill(self, config: np.record) -> None:
+        """The suspension's fields of the loop's configuration."""
+        for name, value in self.config.items():
+            setattr(config, name, value)
 
-    def load(self, tick: np.ndarray) -> None:
+    def load(self, st: np.record) -> None:
         """The suspension's own tick states into the loop's tick state."""
         sus = self.suspension
-        tick[loop.T_EST_BODY], tick[loop.T_EST_WHEEL] = sus._est
-        tick[loop.T_ACTIVE], tick[loop.T_X_REF], tick[loop.T_U] = sus._active, sus._x_ref, sus._u
+        st.integrated_body_vel, st.integrated_wheel_vel = sus._est
+        st.active_force, st.actuator_reference, st.valve_voltage = sus._active, sus._x_ref, sus._u
 
-    def store(self, tick: np.ndarray) -> None:
+    def store(self, st: np.record) -> None:
         """The kernel's states back into the suspension's objects."""
         sus = self.suspension
         unpack_damper(sus.damper, self.damper[1])
@@ -95,8 +93,8 @@ class SuspensionProgram:
             unpack_kalman(sus.estimator, self.kalman[1])
         if self.controller_kind >= 0:
             unpack_controller(sus.controller, self.controller[1])
-        sus._est = [float(tick[loop.T_EST_BODY]), float(tick[loop.T_EST_WHEEL])]
-        sus._active, sus._x_ref, sus._u = float(tick[loop.T_ACTIVE]), float(tick[loop.T_X_REF]), float(tick[loop.T_U])
+        sus._est = [float(st.integrated_body_vel), float(st.integrated_wheel_vel)]
+        sus._active, sus._x_ref, sus._u = float(st.active_force), float(st.actuator_reference), float(st.valve_voltage)
 
     def draw_noise(self, ticks: int) -> np.ndarray:
         """The sensor noise of the next ``ticks`` control ticks (one ``standard_normal(k)`` per
@@ -153,34 +151,35 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
     kind = kind_params[0] if kind_params is not None else -1
     m = sim.model
     strut, actuator = m.joint("strut"), m.joint("actuator")
-    icfg = {
-        loop.I_HAS_CYLINDER: sus.cylinder is not None,
-        loop.I_DAMPER_CONTROLLED: settings.damper_controlled,
-        loop.I_ACTUATOR_CONTROLLED: settings.actuator_controlled,
-        loop.I_FULLY_ACTIVE: settings.configuration == "fully_active",
-        loop.I_ESTIMATOR: 0 if estimator is not None else 1,
-        loop.I_TRUE_STATES: settings.true_states,
-        loop.I_CONTROLLER: kind,
-        loop.I_STRUT_V: strut.dofadr[0],
-        loop.I_ACT_Q: actuator.qposadr[0],
-        loop.I_ACT_V: actuator.dofadr[0],
-        loop.I_DAMPER_ACT: m.actuator("damper").id,
-        loop.I_CYLINDER_ACT: m.actuator("cylinder").id,
-        loop.I_ACTIVE_ACT: m.actuator("active_force").id,
-    }
-    fcfg = {
-        loop.F_X0: sus._x0, loop.F_STROKE: sus._stroke, loop.F_P_STATIC: sus._p_static,
-        loop.F_A_EST: sus._a_est, loop.F_DT: sus.control_period,
-        loop.F_A_ACTIVE: sus._a_active, loop.F_ACTIVE_LIMIT: settings.active_force_limit,
-        loop.F_P_SUPPLY: sus.cylinder.params.p_V if sus.cylinder is not None else math.nan,
+    config = {
+        "has_cylinder": sus.cylinder is not None,
+        "damper_controlled": settings.damper_controlled,
+        "actuator_controlled": settings.actuator_controlled,
+        "fully_active": settings.configuration == "fully_active",
+        "estimator": loop.ESTIMATOR_KALMAN if estimator is not None else loop.ESTIMATOR_INTEGRATOR,
+        "true_states": settings.true_states,
+        "controller_kind": kind,
+        "strut_dof": strut.dofadr[0],
+        "actuator_qpos": actuator.qposadr[0],
+        "actuator_dof": actuator.dofadr[0],
+        "damper_actuator": m.actuator("damper").id,
+        "cylinder_actuator": m.actuator("cylinder").id,
+        "active_actuator": m.actuator("active_force").id,
+        "actuator_operating_point": sus._x0,
+        "actuator_stroke": sus._stroke,
+        "static_pressure": sus._p_static,
+        "integrator_decay": sus._a_est,
+        "control_period": sus.control_period,
+        "active_lag_decay": sus._a_active,
+        "active_force_limit": settings.active_force_limit,
+        "supply_pressure": sus.cylinder.params.p_V if sus.cylinder is not None else math.nan,
     }
     cylinder = pack_cylinder(sus.cylinder, h) if sus.cylinder is not None else (_EMPTY, np.zeros(8))
     if cylinder is None:
         return f"a cylinder with {sus.cylinder.substeps} substeps has no kernel"
     return SuspensionProgram(
         suspension=sus,
-        icfg=icfg,
-        fcfg=fcfg,
+        config=config,
         damper=damper,
         cylinder=cylinder,
         position_controller=pack_position_controller(pc) if pc is not None else (_EMPTY, _EMPTY),
