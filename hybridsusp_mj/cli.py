@@ -373,6 +373,10 @@ def _retry_with_osmesa(argv: list[str]) -> int:
     return subprocess.call([sys.executable, "-m", "hybridsusp_mj.cli", *argv], env=env)
 
 
+SIMULATING = ("run", "demo", "render", "validate", "compare", "tune")
+"""Commands that step the simulator (and so compile the run loop on first use)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hybridsusp`` console script."""
     chosen = "MUJOCO_GL" in os.environ
@@ -398,6 +402,11 @@ def main(argv: list[str] | None = None) -> int:
         return bench_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
+        if args.command in SIMULATING and not args.quiet:
+            from hybridsusp_mj.compiled import kernels_cached
+
+            if not kernels_cached():
+                print("hybridsusp: compiling kernels, first run only (about a minute)", file=sys.stderr)
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
         print("hybridsusp: interrupted", file=sys.stderr)

@@ -255,10 +255,6 @@ class Simulator(EnergyAccounting):
         self.last_recording: Recording | None = None
         self._sensor = {m.sensor(i).name: m.sensor(i) for i in range(m.nsensor)}
         self._sensor_adr = {m.sensor(i).name: int(m.sensor_adr[i]) for i in range(m.nsensor)}
-        a = self._sensor_adr
-        self._adr = tuple(a[n] + k for n, k in (
-            ("body_acc", 2), ("wheel_acc", 2), ("wheel_rel_pos", 2), ("actuator_pos", 0),
-            ("strut_length", 0), ("strut_vel", 0), ("tire_force", 0)))
         self._road_buf: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
         self._energy_setup()
@@ -267,6 +263,8 @@ class Simulator(EnergyAccounting):
         """The loop's state between runs (:data:`hybridsusp_mj.compiled.loop.STATE`): the engine
         owns the ram velocity, MuJoCo's time and the lock's violation, the suspension the rest."""
         self._engine_config = self._engine_kernel_config()
+        c = self._engine_config[0][0]
+        self._sensor_addresses = tuple(int(getattr(c, f"adr_{name}")) for name in loop.SENSOR_SIGNALS[:-1])
         self._prescribe_ram()
         mujoco.mj_forward(m, d)
         self._loop_state[0].lock_violation = self._lock_violation_now()
@@ -299,7 +297,7 @@ class Simulator(EnergyAccounting):
         """What the rig measures now, in SI units (accelerations without gravity), in the order
         of :data:`~hybridsusp_mj.compiled.loop.SENSOR_SIGNALS`."""
         s = self.data.sensordata
-        i0, i1, i2, i3, i4, i5, i6 = self._adr
+        i0, i1, i2, i3, i4, i5, i6 = self._sensor_addresses
         return (s.item(i0) - GRAVITY, s.item(i1) - GRAVITY, s.item(i2) - self.rig.design_wheel_height,
                 s.item(i3), s.item(i4), s.item(i5), s.item(i6), self.data.qpos.item(self._ram_qpos))
 

@@ -1,51 +1,58 @@
-"""The compiled backend: the same physics step as :class:`~hybridsusp_mj.simulator.Simulator`
-with a :class:`~hybridsusp_mj.configurations.Suspension`, run by one numba kernel that calls
-MuJoCo's C library directly, so that no Python runs between physics steps.
+"""The compiled run loop (:mod:`hybridsusp_mj.compiled.loop`) and what it needs: MuJoCo's C step
+by address (:mod:`~hybridsusp_mj.compiled.mujoco_c`), the suspension as the loop's program
+(:mod:`~hybridsusp_mj.compiled.program`), float helpers with CPython's semantics
+(:mod:`~hybridsusp_mj.compiled.pyfloat`).
 
-The Python classes (elements, position controller, estimators, built-in controllers) stay the
-reference implementation and the public interface. Each has a kernel here that repeats its
-arithmetic operation for operation, so the two backends give bit-identical trajectories
-(``tests/test_compiled.py`` checks every kernel against its class, and whole runs against the
-Python backend). A change to a class's arithmetic must be made in its kernel too; those tests
-fail until it is.
-
-Conventions shared by the kernel modules:
-
-* ``pack_<thing>(obj, ...) -> (params, state)``: two contiguous ``float64`` arrays built from the
-  Python object (``params`` constant for a run, ``state`` what the kernel advances), or ``None``
-  where the object is not supported (the run then stays on the Python backend);
-  ``unpack_<thing>(obj, state)`` writes the state back, so that the object's ``get_state()``,
-  ``signals()`` and checkpoints are exactly those of the Python backend.
-* ``<thing>_<method>(params, state, ...)``: ``@numba.njit(cache=True)`` kernels, scalars in and
-  out, no allocation, no fastmath (IEEE arithmetic in Python's order).
+Kernels are ``@numba.njit(cache=True)``: scalars and named records in and out, no allocation,
+no fastmath. They compile on first use and are cached on disk by numba; with
+``NUMBA_DISABLE_JIT=1`` the same source runs as plain Python.
 """
 
-import hashlib as _hashlib
-from pathlib import Path as _Path
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable
+from pathlib import Path
+
+import numba
+
+__all__ = ["drop_stale_kernel_cache", "kernels_cached"]
 
 
-def _drop_stale_kernel_cache() -> None:
-    """Delete numba's on-disk cache of these kernels when any module of this package changed.
+def drop_stale_kernel_cache(sources: Iterable[str | Path]) -> None:
+    """Delete numba's on-disk cache beside ``sources`` when any of them changed.
 
-    numba keys a cached function on its own file only, but :func:`loop.advance` inlines the
-    kernels of the sibling modules: after an edit of ``damper.py`` it would load machine code
-    with the old damper in it. A digest of all the package's sources, kept beside the cache,
-    invalidates the whole cache together. (Only the in-tree cache; a read-only install caches
-    elsewhere and its sources do not change.)
+    numba keys a cached function on its own file only, but the run loop inlines the kernels of
+    the modules it imports: after an edit of the damper law it would load machine code with the
+    old damper in it. A digest of all the sources, kept beside the loop's cache, invalidates the
+    caches together. Only in-tree caches (a read-only install caches elsewhere and its sources
+    do not change; with ``NUMBA_CACHE_DIR`` the user keeps the cache).
     """
-    folder = _Path(__file__).parent
-    cache = folder / "__pycache__"
-    digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sorted(folder.glob("*.py")))).hexdigest()
-    stamp = cache / "kernels.sha256"
+    if numba.config.CACHE_DIR:
+        return
+    files = sorted({Path(s).resolve() for s in sources})
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in files)).hexdigest()
+    stamp = files[0].parent / "__pycache__" / "kernels.sha256"
     try:
         if stamp.exists() and stamp.read_text() == digest:
             return
-        for path in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            path.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
+        for folder in {p.parent / "__pycache__" for p in files}:
+            for path in list(folder.glob("*.nbi")) + list(folder.glob("*.nbc")):
+                path.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(digest)
     except OSError:  # a read-only tree: nothing cached here to go stale
         pass
 
 
-_drop_stale_kernel_cache()
+def kernels_cached() -> bool:
+    """Whether the run loop is compiled in this process or cached on disk (else its first call
+    compiles it: tens of seconds)."""
+    from hybridsusp_mj.compiled.loop import advance
+
+    if advance.signatures:
+        return True
+    try:
+        return Path(advance._cache._cache_file._index_path).exists()
+    except AttributeError:  # another numba's internals: assume cached rather than say wrongly
+        return True

@@ -19,6 +19,7 @@ and, in ``info``, what the simulator needs to raise its error).
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
 import numpy as np
@@ -42,6 +43,7 @@ from hybridsusp_mj.compiled.hydraulics import (
     cylinder_valve_flow,
     position_controller_update,
 )
+from hybridsusp_mj.compiled import drop_stale_kernel_cache
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 
@@ -325,6 +327,19 @@ def _record_suspension(c, s, sensordata, rows, row, dp, ds, cp, cs):
 
 
 @numba.njit(cache=True)
+def _actuate(ctrl, biasprm, actuator, force, damping, info, element):
+    """An element's step force into its MuJoCo actuator: ``ctrl = force``, ``biasprm[2] =
+    -damping`` (integrated implicitly by ``mj_step2``); False (and ``info`` = element, force,
+    damping) where either is not finite."""
+    if not (math.isfinite(force) and math.isfinite(damping)):
+        info[0], info[1], info[2] = element, force, damping
+        return False
+    ctrl[actuator] = force
+    biasprm[actuator, 2] = -damping
+    return True
+
+
+@numba.njit(cache=True)
 def advance(n_steps, config, state, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
@@ -415,18 +430,12 @@ def advance(n_steps, config, state, progress, y, commands, info,
             if suspension:
                 # the Suspension's elements, in its order: the damper on the strut, the cylinder
                 f, damping = damper_prepare(dp, ds, h, qvel[strut_v])
-                if not (math.isfinite(f) and math.isfinite(damping)):
-                    info[0], info[1], info[2] = 0, f, damping
+                if not _actuate(ctrl, biasprm, damper_act, f, damping, info, 0):
                     return BAD_FORCE
-                ctrl[damper_act] = f
-                biasprm[damper_act, 2] = -damping
                 if has_cylinder:
                     f, damping = cylinder_prepare(cp, cs, qpos[act_q], qvel[act_v])
-                    if not (math.isfinite(f) and math.isfinite(damping)):
-                        info[0], info[1], info[2] = 1, f, damping
+                    if not _actuate(ctrl, biasprm, cylinder_act, f, damping, info, 1):
                         return BAD_FORCE
-                    ctrl[cylinder_act] = f
-                    biasprm[cylinder_act, 2] = -damping
             if python_step:
                 p.phase = PH_FORCES_DONE
                 return NEED_FORCES
@@ -459,3 +468,9 @@ NO_SUSPENSION = tuple(np.zeros(64) for _ in range(10))
 """The kernel arrays of a simulator without a compiled suspension program (never read)."""
 NO_NOISE_INDEX = np.zeros(0, dtype=np.int64)
 NO_NOISE = np.zeros((1, 0))
+
+
+drop_stale_kernel_cache(
+    sys.modules[f.__module__].__file__
+    for f in (advance, controller_update, kalman_update, damper_prepare, cylinder_prepare, call_model_data, py_max)
+)
