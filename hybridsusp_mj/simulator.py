@@ -43,8 +43,6 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import mujoco
@@ -54,6 +52,14 @@ from hybridsusp_mj.compiled import loop
 from hybridsusp_mj.compiled.mujoco_c import step_functions
 from hybridsusp_mj.energy import EnergyAccounting, EnergyLedger
 from hybridsusp_mj.forces import JointForceElement
+from hybridsusp_mj.health import (
+    EQUALITY_VIOLATION_LIMIT,
+    INSTABILITY_WARNINGS,
+    KINETIC_ENERGY_LIMIT,
+    HealthChecks,
+    SimulationDiverged,
+)
+from hybridsusp_mj.recording import NpyChunkSink, Recording, RecordingSink, RowBuffer
 from hybridsusp_mj.rig import GRAVITY, Rig
 from hybridsusp_mj.roads import Road, ZeroRoad
 
@@ -71,14 +77,6 @@ __all__ = [
 ELEMENT_ACTUATORS = {"actuator": "cylinder", "strut": "damper"}
 """MuJoCo force actuator that carries the force of an element on each joint."""
 
-EQUALITY_VIOLATION_LIMIT = 1e-3
-"""Loop-closure violation (m) beyond which a run is stopped as diverged."""
-
-KINETIC_ENERGY_LIMIT = 5e4
-"""Kinetic energy (J) of the rig without the prescribed ram beyond which a run is stopped as
-diverged: the 500 kg body at 14 m/s, about ten times what the roughest road and the hardest
-drop put in (a few kJ); a numerically exploding state passes it within a few steps."""
-
 CHECKPOINT_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 """What a checkpoint takes with ``mj_getState``: ``mjSTATE_FULLPHYSICS`` (time, qpos, qvel, act,
 history, plugin and plastic state) plus the solver warm start (without it a resumed run differs
@@ -87,100 +85,13 @@ at the 1e-12 level), ctrl, eq_active and the applied forces."""
 ROAD_CHUNK = 1024
 """Physics steps of road input sampled at once."""
 
-INSTABILITY_WARNINGS = tuple(int(w) for w in (
-    mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL))
-"""MuJoCo warnings that mean the state blew up (MuJoCo then resets the data)."""
-
-
 class RoadInput(Protocol):
     """Vertical ram plate displacement (m) and velocity (m/s) as functions of time."""
 
     def displacement(self, t: float) -> float: ...
 
     def velocity(self, t: float) -> float: ...
-@dataclass
-class Recording:
-    """Signals recorded at every control tick: ``signals[name]`` is a float array over ``time``."""
-
-    time: np.ndarray
-    signals: dict[str, np.ndarray]
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        if name == "time":
-            return self.time
-        try:
-            return self.signals[name]
-        except KeyError:
-            raise KeyError(f"no signal {name!r}; recorded: {', '.join(sorted(self.signals))}") from None
-
-
-class SimulationDiverged(RuntimeError):
-    """Raised when the state stops being finite or physical; the message says when and where.
-
-    ``time`` (s), ``element`` (joint, element or quantity) and ``values`` say what failed;
-    ``recording`` holds the signals recorded up to the failure (set by :meth:`Simulator.run`).
-    """
-
-    def __init__(self, message: str, *, time: float = math.nan, element: str = "",
-                 values: Any = None, recording: Recording | None = None) -> None:
-        super().__init__(message)
-        self.time = time
-        self.element = element
-        self.values = values
-        self.recording = recording
-
-
-class RecordingSink(Protocol):
-    """Receives recorded rows in chunks: ``write(time, signals)`` then ``close()``."""
-
-    def write(self, time: np.ndarray, signals: dict[str, np.ndarray]) -> None: ...
-
-    def close(self) -> None: ...
-
-
-class NpyChunkSink:
-    """Writes each chunk of recorded rows as ``folder/chunk_000000.npz`` (uncompressed numpy, one
-    array per signal plus ``time``); :meth:`load` concatenates them back into a Recording."""
-
-    def __init__(self, folder: Path | str, chunk_rows: int = 10_000) -> None:
-        if not (isinstance(chunk_rows, int) and chunk_rows >= 1):
-            raise ValueError(f"chunk_rows must be an integer >= 1, got {chunk_rows!r}")
-        self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.chunk_rows = chunk_rows
-        self.chunks = 0
-        self.rows = 0
-
-    def write(self, time: np.ndarray, signals: dict[str, np.ndarray]) -> None:
-        if time.size == 0:
-            return
-        np.savez(self.folder / f"chunk_{self.chunks:06d}.npz", time=time, **signals)
-        self.chunks += 1
-        self.rows += time.size
-
-    def close(self) -> None:
-        pass
-
-    def files(self) -> list[Path]:
-        return sorted(self.folder.glob("chunk_*.npz"))
-
-    def load(self) -> Recording:
-        """All chunks written so far as one Recording (for runs that fit in memory)."""
-        times, signals = [], {}
-        for path in self.files():
-            with np.load(path) as z:
-                times.append(z["time"])
-                for key in z.files:
-                    if key != "time":
-                        signals.setdefault(key, []).append(z[key])
-        return Recording(
-            time=np.concatenate(times) if times else np.empty(0),
-            signals={k: np.concatenate(v) for k, v in signals.items()},
-        )
-
-
-class Simulator(EnergyAccounting):
+class Simulator(EnergyAccounting, HealthChecks):
     """Steps one rig with its suspension, force elements and road.
 
     ``suspension``: an object with ``elements`` (its force elements), ``attach(sim)``,
@@ -425,8 +336,9 @@ class Simulator(EnergyAccounting):
         parts += [f"the force element {type(e).__name__}" for e, *_ in python_elements]
         if self.energy_ledger is not None:
             parts.append("the energy ledger")
-        if extra_sources and self.energy_ledger is None or len(extra_sources) > 1:
-            parts.append("signal sources")
+        sources = [s for s in extra_sources if s != self.ledger_signals]
+        if sources:
+            parts.append(f"{len(sources)} signal source(s)")
         return parts
 
     # -- stepping ----------------------------------------------------------------------------
@@ -447,25 +359,23 @@ class Simulator(EnergyAccounting):
         return self._run(int(round(duration / self._h)), record, sink, resume_row=True)
 
     def _run(self, n_steps: int, record: bool, sink: RecordingSink | None, resume_row: bool) -> Recording:
+        """``n_steps`` steps of the loop; ``resume_row``: a run (its first row may come from a
+        checkpoint, its end state is checked), else :meth:`step`."""
         config, program, python_elements, extra_sources = self._plan()
         c = config[0]
         every = self.control_every
         n_ticks = -(-n_steps // every)
         if sink is not None:
             record = True
-            n_buf = max(1, min(n_ticks, int(getattr(sink, "chunk_rows", 10_000))))
-        else:
-            n_buf = n_ticks if record else 0
+        capacity = (max(1, min(n_ticks, int(getattr(sink, "chunk_rows", 10_000)))) if sink is not None
+                    else n_ticks if record else 0)
         kernel_names = loop.SENSOR_SIGNALS + (program.signals if program is not None else ())
-        extra_names: tuple[str, ...] = ()
+        extra: dict[str, float] = {}
         if record and c.python_row:
-            row = {}
             for source in extra_sources:
-                row.update(source())
-            extra_names = tuple(k for k in row if k not in kernel_names)
-        names = kernel_names + extra_names
-        times = np.empty(n_buf)
-        rows = np.full((len(names), n_buf), np.nan)
+                extra.update(source())
+        names = kernel_names + tuple(k for k in extra if k not in kernel_names)
+        buffer = RowBuffer(names if record else (), capacity, sink)
         c.record = int(record)
         state = self._loop_state
         st = state[0]
@@ -475,9 +385,7 @@ class Simulator(EnergyAccounting):
         progress = loop.new_record(loop.PROGRESS)
         pr = progress[0]
         pr.step = pr.run_start = start = self.step_count
-        y = np.zeros(loop.Y_SIZE)
-        commands = np.zeros(loop.C_SIZE)
-        info = np.zeros(loop.INFO_SIZE)
+        y, commands, info = np.zeros(loop.Y_SIZE), np.zeros(loop.C_SIZE), np.zeros(loop.INFO_SIZE)
         d, m = self.data, self.model
         _, connects, warnings0 = self._engine_config
         views = (config, state, progress, y, commands, info,
@@ -485,61 +393,46 @@ class Simulator(EnergyAccounting):
                  d.warning.number, warnings0, d.site_xpos, connects, d.eq_active, m.eq_data)
         arrays = program.arrays if program is not None else loop.NO_SUSPENSION
         noise_index = program.noise_index if program is not None else loop.NO_NOISE_INDEX
-        column = {name: j for j, name in enumerate(names)}
-
-        def columns(count: int) -> dict[str, np.ndarray]:
-            return {name: rows[j, :count].copy() for j, name in enumerate(names)}
-
-        def flush() -> None:
-            sink.write(times[: pr.row].copy(), columns(pr.row))
-            pr.row = 0
-
-        flushed_ahead = False  # the buffer went to the sink before its next row was checked
-
-        def partial() -> Recording:
-            if sink is not None:
-                if not (flushed_ahead and pr.row == 0):
-                    flush()
-                return Recording(time=times[:0], signals=columns(0))
-            count = int(pr.row)
-            return Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
-
         end = start + n_steps
+        advance = None
         step_start: tuple[float, np.ndarray, np.ndarray] | None = None
         try:
             pending = self._pending_row
-            if n_steps > 0 and resume_row:
+            if resume_row and n_steps > 0:
                 self._pending_row = None
-            if resume_row and pending is not None and pending[0] == start and n_steps > 0:
-                # a resumed run: its first row (and health check) come from the checkpoint
-                pr.skip_first = 1
-                if record:
-                    times[0] = pending[1]
-                    for j, name in enumerate(names):
-                        rows[j, 0] = pending[2].get(name, np.nan)
-                    pr.row = 1
+                if pending is not None and pending[0] == start:
+                    # a resumed run: its first row (and health check) come from the checkpoint
+                    pr.skip_first = 1
+                    if record:
+                        buffer.times[0] = pending[1]
+                        for j, name in enumerate(buffer.names):
+                            buffer.rows[j, 0] = pending[2].get(name, np.nan)
+                        pr.row = 1
             while pr.step < end:
                 n = int(pr.step)
                 road = self._road_window(n)
                 steps = min(end - n, road[0] + road[1].size - 1 - n)
                 if record:
                     first_row = start + -(-(n - start) // every) * every
-                    if pr.row == n_buf and first_row < n + steps:
-                        flush()  # (only with a sink: without, n_buf holds every row of the run)
-                        flushed_ahead = True
-                    free = n_buf - int(pr.row)
-                    steps = min(steps, first_row + free * every - n)
+                    if pr.row == capacity and first_row < n + steps:
+                        buffer.flush(pr.row)  # (only with a sink: without, the buffer holds the run)
+                        pr.row = 0
+                        buffer.flushed_ahead = True
+                    steps = min(steps, first_row + (capacity - int(pr.row)) * every - n)
                 first_tick = -(-n // every) * every
                 noise = (program.draw_noise(max(0, -(-(n + steps - first_tick) // every)))
                          if program is not None else loop.NO_NOISE)
                 pr.noise_row = 0
                 left = steps
+                args = (*views, *road, noise, noise_index, buffer.times, buffer.rows, *arrays)
+                if advance is None:
+                    advance = loop.entry_point((left, *args))
                 try:
                     while True:
-                        status = loop.advance(left, *views, *road, noise, noise_index, times, rows, *arrays)
+                        status = advance(left, *args)
                         left -= int(pr.done)
-                        self.step_count = int(pr.step)
                         pr.done = 0
+                        self.step_count = int(pr.step)
                         if status == loop.DONE:
                             break
                         if program is not None:
@@ -547,8 +440,8 @@ class Simulator(EnergyAccounting):
                         if status == loop.NEED_COMMANDS:
                             program.python_controller(float(st.time), y, commands)
                         elif status == loop.NEED_TICK:
-                            (self.suspension if program is None and self.suspension is not None
-                             else self.control_tick)(d.time, self)
+                            (self.control_tick if program is not None or self.suspension is None
+                             else self.suspension)(d.time, self)
                         elif status == loop.NEED_FORCES:
                             step_start = self._python_forces(python_elements)
                         elif status == loop.NEED_COMMIT:
@@ -556,34 +449,24 @@ class Simulator(EnergyAccounting):
                             if left == 0:
                                 break
                         elif status == loop.NEED_ROW:
-                            self._python_row(python_elements, record, extra_sources, rows, column,
-                                             len(kernel_names), pr)
+                            self._python_row(python_elements, record, extra_sources, buffer, len(kernel_names), pr)
                         else:
-                            self._raise(status, info, program, python_elements)
+                            self._raise(status, info, program)
                 finally:  # also when Python code raised: the objects stay consistent
                     self.step_count = int(pr.step)
                     if program is not None:
                         program.store(st)
                 if pr.row > 0:
-                    flushed_ahead = False
-            if record and n_steps > 0:
-                self._check_after_run(python_elements)
+                    buffer.flushed_ahead = False
+            if resume_row and n_steps > 0:
+                self._check_after_run()
         except SimulationDiverged as exc:
-            exc.recording = partial()
+            exc.recording = buffer.close(int(pr.row))
             self.last_recording = exc.recording
-            if sink is not None:
-                sink.close()
             raise
-        if sink is not None:
-            flush()
-            sink.close()
-            result = Recording(time=times[:0], signals=columns(0))
-        elif record:
-            count = int(pr.row)
-            result = Recording(time=times[:count], signals={n: rows[j, :count] for j, n in enumerate(names)})
-        else:
-            return Recording(time=times[:0], signals={})
-        self.last_recording = result
+        result = buffer.close(int(pr.row))
+        if resume_row:
+            self.last_recording = result
         return result
 
     def _python_forces(self, slots) -> tuple[float, np.ndarray, np.ndarray]:
@@ -612,7 +495,7 @@ class Simulator(EnergyAccounting):
         if self.energy_ledger is not None:
             self._ledger_step(self.energy_ledger, q0, v0)
 
-    def _python_row(self, slots, record, sources, rows, column, first, pr) -> None:
+    def _python_row(self, slots, record, sources, buffer: RowBuffer, first: int, pr) -> None:
         """A control period's Python part (``NEED_ROW``): the Python elements' states checked,
         the signal sources' values into the row the kernel began."""
         for element, *_ in slots:
@@ -625,15 +508,15 @@ class Simulator(EnergyAccounting):
         for source in sources:
             values.update(source())
         for key, value in values.items():
-            j = column.get(key)
+            j = buffer.column.get(key)
             if j is None:
                 raise ValueError(f"signal source key {key!r} appeared during the run; a source's "
                                  f"keys must be the same at every row")
             if j >= first:
-                rows[j, row] = value
+                buffer.rows[j, row] = value
         pr.row = row + 1
 
-    def _check_after_run(self, slots) -> None:
+    def _check_after_run(self) -> None:
         """The last state of a run, checked as every control period's."""
         ok = self.equality_violation() <= EQUALITY_VIOLATION_LIMIT
         finite = math.isfinite(sum(self.data.qpos.tolist()) + sum(self.data.qvel.tolist())
@@ -644,16 +527,7 @@ class Simulator(EnergyAccounting):
             self.check_health()
             raise SimulationDiverged(f"t={self.time:.4f} s: state not finite", time=self.time, element="state")
 
-    def _bad_force(self, element, t: float, f: float, damping: float, qadr: int, dadr: int) -> None:
-        qpos, qvel = self.data.qpos, self.data.qvel
-        name = f"{type(element).__name__} on joint {element.joint!r}"
-        raise SimulationDiverged(
-            f"t={t:.4f} s: {name} returned force {f} N, damping {damping} N s/m "
-            f"at q={qpos.item(qadr):.6g}, qd={qvel.item(dadr):.6g}",
-            time=float(t), element=name, values={"force": f, "damping": damping},
-        )
-
-    def _raise(self, status: int, info: np.ndarray, program, python_elements) -> None:
+    def _raise(self, status: int, info: np.ndarray, program) -> None:
         """The error of a kernel status, on the synchronised state."""
         if status == loop.UNHEALTHY:
             self.check_health()
@@ -666,97 +540,6 @@ class Simulator(EnergyAccounting):
         if program is not None:
             program.raise_error(status, info)
         raise RuntimeError(f"run loop: status {status} (road entry {int(info[0])})")
-
-    # -- health ------------------------------------------------------------------------------
-    def _instability_warnings(self) -> tuple[int, ...]:
-        w = self.data.warning.number
-        return tuple(int(w[i]) for i in INSTABILITY_WARNINGS)
-
-    def kinetic_energy(self) -> float:
-        """Kinetic energy (J) of the rig without the prescribed ram, from MuJoCo's last
-        ``mj_energyVel`` (at the start of the last step, with the ram at its prescribed
-        velocity)."""
-        v = self._ram_v
-        return float(self.data.energy[1]) - 0.5 * self._ram_mass * v * v
-
-    def equality_violation(self) -> float:
-        """Largest loop-closure position error (m) of the active equalities at the last
-        ``mj_step1`` (the formula every control period's check uses)."""
-        return float(loop.closure_violation(self.data.site_xpos, self._engine_config[1], self.data.eq_active,
-                                            self._lock, self._loop_state[0].lock_violation))
-
-    def check_health(self) -> None:
-        """Raise :class:`SimulationDiverged` if the state is not finite or a loop opens."""
-        d = self.data
-        t = float(d.time)
-        counts = self._instability_warnings()
-        if counts != self._warnings0:
-            new = [i for i, a, b in zip(INSTABILITY_WARNINGS, counts, self._warnings0) if a != b]
-            names = [mujoco.mjtWarning(i).name for i in new]
-            where = ", ".join(f"{n} ({self._warning_subject(i)})" for n, i in zip(names, new))
-            t = self.step_count * self._h  # MuJoCo's reset set data.time back to 0
-            raise SimulationDiverged(
-                f"t={t:.4f} s: MuJoCo reported {where}: a non-finite or huge value; MuJoCo reset "
-                f"the state",
-                time=t, element="MuJoCo", values=dict(zip(names, counts)),
-            )
-        for name, values in (("qpos", d.qpos), ("qvel", d.qvel), ("qacc", d.qacc)):
-            if not np.all(np.isfinite(values)):
-                bad = int(np.flatnonzero(~np.isfinite(values))[0])
-                joint = self._dof_joint(bad)
-                raise SimulationDiverged(
-                    f"t={t:.4f} s: {name} of joint {joint!r} is {values[bad]} "
-                    f"({name} = {np.array2string(values, precision=4)})",
-                    time=t, element=joint, values={name: values.copy()},
-                )
-        for element, *_ in self._element_slots:
-            name = f"{type(element).__name__} on joint {element.joint!r}"
-            state = element.get_state()
-            if not all(math.isfinite(v) for v in state):
-                raise SimulationDiverged(
-                    f"t={t:.4f} s: {name} state is not finite: {state}",
-                    time=t, element=name, values={"state": state},
-                )
-            for key, value in element.signals().items():
-                if not math.isfinite(value):
-                    raise SimulationDiverged(
-                        f"t={t:.4f} s: {name} signal {key!r} is {value}",
-                        time=t, element=name, values={key: value},
-                    )
-        violation = self.equality_violation()
-        if violation > EQUALITY_VIOLATION_LIMIT:
-            raise SimulationDiverged(
-                f"t={t:.4f} s: loop-closure violation {violation * 1e3:.2f} mm exceeds "
-                f"{EQUALITY_VIOLATION_LIMIT * 1e3:.1f} mm (step too large or forces too stiff)",
-                time=t, element="equality constraints", values={"violation": violation},
-            )
-        kin = self.kinetic_energy()
-        if not kin <= KINETIC_ENERGY_LIMIT:
-            fastest = int(np.argmax(np.abs(np.delete(d.qvel, self._ram_dof))))
-            fastest += fastest >= self._ram_dof
-            joint = self._dof_joint(fastest)
-            raise SimulationDiverged(
-                f"t={t:.4f} s: kinetic energy {kin:.4g} J exceeds {KINETIC_ENERGY_LIMIT:.4g} J "
-                f"(energy growth; fastest joint {joint!r} at {d.qvel[fastest]:.4g})",
-                time=t, element=joint, values={"kinetic_energy": kin, "qvel": d.qvel.copy()},
-            )
-
-    def _warning_subject(self, warning: int) -> str:
-        """What an instability warning's ``lastinfo`` points at: a joint (qpos, qvel, qacc
-        index) or an actuator (ctrl index)."""
-        info = int(self.data.warning[warning].lastinfo)
-        m = self.model
-        if warning == int(mujoco.mjtWarning.mjWARN_BADCTRL):
-            return f"actuator {m.actuator(info).name!r}" if 0 <= info < m.nu else f"ctrl #{info}"
-        if warning == int(mujoco.mjtWarning.mjWARN_BADQPOS):
-            joints = [j for j in range(m.njnt) if m.jnt_qposadr[j] <= info]
-            return f"joint {m.joint(max(joints, key=lambda j: m.jnt_qposadr[j])).name!r}" if joints else f"qpos #{info}"
-        return f"joint {self._dof_joint(info)!r}"
-
-    def _dof_joint(self, index: int) -> str:
-        if index >= self.model.nv:
-            return f"#{index}"
-        return self.model.joint(self.model.dof_jntid[index]).name
 
     # -- checkpoints -------------------------------------------------------------------------
     def get_checkpoint(self) -> dict[str, Any]:

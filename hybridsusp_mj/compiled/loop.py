@@ -24,6 +24,7 @@ import sys
 import numba
 import numpy as np
 
+from hybridsusp_mj.compiled import drop_stale_kernel_cache
 from hybridsusp_mj.compiled.control import (
     KALMAN_BODY_VEL,
     KALMAN_WHEEL_VEL,
@@ -43,7 +44,6 @@ from hybridsusp_mj.compiled.hydraulics import (
     cylinder_valve_flow,
     position_controller_update,
 )
-from hybridsusp_mj.compiled import drop_stale_kernel_cache
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 
@@ -462,6 +462,18 @@ def advance(n_steps, config, state, progress, y, commands, info,
         if python_step:
             return NEED_COMMIT
     return DONE
+
+
+def entry_point(args: tuple):
+    """:func:`advance` compiled for ``args``' types, as its machine-code entry point: calling it
+    skips numba's type dispatch (several microseconds per record argument), which matters where
+    Python calls the loop every step or tick. Plain :func:`advance` under ``NUMBA_DISABLE_JIT``."""
+    if numba.config.DISABLE_JIT:
+        return advance
+    signature = tuple(numba.typeof(a) for a in args)
+    if signature not in advance.overloads:
+        advance.compile(signature)
+    return advance.overloads[signature].entry_point
 
 
 NO_SUSPENSION = tuple(np.zeros(64) for _ in range(10))
