@@ -9,10 +9,10 @@ import mediapy  # noqa: E402
 import mujoco  # noqa: E402
 
 from hybridsusp_mj.kinematics import corner_kinematics  # noqa: E402
-from hybridsusp_mj.plots import plot_kinematics  # noqa: E402
+from hybridsusp_mj.plots import plot_iso_road_psd, plot_kinematics  # noqa: E402
 from hybridsusp_mj.resources import scene_path  # noqa: E402
 from hybridsusp_mj.rig import build_rig  # noqa: E402
-from hybridsusp_mj.roads import IsoRoad, plot_iso_road_psd  # noqa: E402
+from hybridsusp_mj.roads import IsoRoad  # noqa: E402
 
 DOCS = Path(__file__).parent
 

@@ -59,7 +59,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a scene and write its result folder")
     p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
-    p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (default iso:C:20)")
+    p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (see 'hybridsusp roads'; "
+                                  "default iso:C:20)")
     p.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the road's)")
     p.add_argument("--scenario", type=Path, help="TOML file with Scenario fields; options override it")
     p.add_argument("--controller", help="controller name or path/to/file.py:Class")
@@ -127,6 +128,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("bench", help="speed figures measured side by side in one run (own --help)")
 
     sub.add_parser("scenes", help="list the runnable scenes")
+    sub.add_parser("roads", help="list the road kinds and their spec grammar")
     return parser
 
 
@@ -347,11 +349,19 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_roads(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.roads import road_spec_help
+
+    print(road_spec_help())
+    return 0
+
+
 COMMANDS = {
     "kinematics": _cmd_kinematics,
     "run": _cmd_run,
     "render": _cmd_render,
     "scenes": _cmd_scenes,
+    "roads": _cmd_roads,
     "demo": _cmd_demo,
     "validate": _cmd_validate,
     "compare": _cmd_compare,

@@ -1,4 +1,5 @@
-"""Figures people look at: kinematics curves and time histories (matplotlib, Agg backend)."""
+"""Figures people look at: kinematics curves, time histories, ISO road spectra (matplotlib, Agg
+backend)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,19 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["plot_kinematics", "plot_time_histories"]
+from hybridsusp_mj.roads import (  # noqa: E402
+    ISO8608_BAND,
+    ISO8608_N0,
+    ISO8608_WAVINESS,
+    IsoRoad,
+    iso8608_class_bounds,
+    iso8608_psd,
+    road_psd,
+)
+
+__all__ = ["plot_kinematics", "plot_time_histories", "plot_iso_road_psd"]
 
 
 def plot_kinematics(kin, out: Path) -> None:
@@ -54,3 +66,30 @@ def plot_time_histories(recordings: Mapping[str, object], out: Path) -> None:
     axes[-1].set_xlabel("time (s)")
     fig.savefig(out, dpi=100)
     plt.close(fig)
+
+
+def plot_iso_road_psd(road: IsoRoad, t_end: float | None = None, fs: float | None = None, ax=None):
+    """Plot the generated road's spatial PSD Gd(n) against its ISO 8608 class band; returns the axes.
+
+    Sampling defaults: the road's duration, 8 samples per shortest wavelength. Without ``ax`` a
+    new matplotlib Figure is made (no pyplot state).
+    """
+    n_lo, n_hi = ISO8608_BAND
+    fs = 8.0 * n_hi * road.speed if fs is None else fs
+    t_end = road.duration if t_end is None else t_end
+    nperseg = min(int(t_end * fs), int(8 * fs / (n_lo * road.speed)))  # 8 periods of n_lo
+    f, p = road_psd(road, t_end, fs, nperseg=nperseg)
+    n, gd = f[1:] / road.speed, p[1:] * road.speed
+    if ax is None:
+        ax = Figure(figsize=(6.0, 4.0)).add_subplot()
+    lower, upper = iso8608_class_bounds(road.road_class)
+    band = np.geomspace(n_lo, n_hi, 50)
+    shape = (band / ISO8608_N0) ** -ISO8608_WAVINESS
+    ax.fill_between(band, lower * shape, upper * shape, alpha=0.25,
+                    label=f"class {road.road_class} band")
+    ax.loglog(band, iso8608_psd(band, road.road_class), "k--", label="class mean Gd(n0) (n/n0)^-2")
+    ax.loglog(n, gd, lw=0.8, label=f"generated, seed {road.seed}")
+    ax.set(xlim=(0.5 * n_lo, 2 * n_hi), xlabel="spatial frequency n (cycles/m)",
+           ylabel="Gd(n) (m^3)", title=f"ISO 8608 class {road.road_class} at {road.speed:g} m/s")
+    ax.legend()
+    return ax

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from scipy.integrate import cumulative_trapezoid
 from scipy.signal import welch
 
+from hybridsusp_mj.plots import plot_iso_road_psd
 from hybridsusp_mj.roads import (
     ISO8608_BAND,
     ISO8608_CLASSES,
@@ -28,7 +29,6 @@ from hybridsusp_mj.roads import (
     iso8608_class_bounds,
     iso8608_psd,
     parse_road_spec,
-    plot_iso_road_psd,
     road_psd,
 )
 
@@ -368,3 +368,132 @@ def test_road_psd_of_a_sine():
     np.testing.assert_allclose(p, ref_p)
     with pytest.raises(ValueError, match="nperseg must be an integer in 16"):
         road_psd(Sine(0.01, 5.0), 1.0, 100.0, nperseg=1000)
+
+
+def _log_sweep_phase(f0, f1, T, t):
+    r = math.log(f1 / f0) / T
+    return 2 * math.pi * f0 * (math.exp(r * t) - 1) / r
+
+
+# (spec, [(t, displacement)], [(t, velocity)], duration): values from each profile's closed form
+CLOSED_FORMS = [
+    ("zero", [(1.0, 0.0)], [(1.0, 0.0)], 10.0),
+    ("zero:7", [(3.0, 0.0)], [], 7.0),
+    (" ZERO:duration=2.5 ", [(1.0, 0.0)], [], 2.5),
+    # step: half-cosine rise, half height and peak velocity pi h / (2 rise) at mid-rise
+    ("step:0.05", [(0.49, 0.0), (0.525, 0.025), (0.55, 0.05), (9.0, 0.05)],
+     [(0.525, math.pi * 0.05 / (2 * 0.05)), (0.6, 0.0)], 0.5 + 0.05 + 3.0),
+    ("step:0.05:1", [(0.99, 0.0), (1.025, 0.025), (1.05, 0.05)], [], 1.0 + 0.05 + 3.0),
+    ("step:0.05:1:0.1", [(1.05, 0.025), (1.1, 0.05)], [(1.05, math.pi * 0.05 / 0.2)], 4.1),
+    ("step:height=-0.02,rise=0.02", [(0.51, -0.01), (0.52, -0.02)], [(0.51, -math.pi * 0.02 / 0.04)], 3.52),
+    ("step:0.03,time=0.2", [(0.225, 0.015), (1.0, 0.03)], [], 3.25),
+    # steps: each level reached one rise after its time, half way at mid-rise
+    ("steps:0.02@0.5,-0.01@1.5,0@3", [(0.4, 0.0), (0.525, 0.01), (1.0, 0.02), (1.525, 0.005),
+                                       (2.0, -0.01), (4.0, 0.0)], [], 3.05 + 3.0),
+    ("steps:0.02@0.5,rise=0.1", [(0.55, 0.01), (0.6, 0.02)], [(0.55, math.pi * 0.02 / 0.2)], 3.6),
+    ("steps:0.02@0.5,rise=0.1,0.01@1", [(1.05, 0.015), (1.2, 0.01)], [], 4.1),
+    # bump: one cosine period, crest height at start + duration/2, half height at a quarter
+    ("bump:height=0.05,length=0.5,speed=10", [(0.49, 0.0), (0.5125, 0.025), (0.525, 0.05), (0.56, 0.0)],
+     [(0.525, 0.0), (0.5125, math.pi * 0.05 / 0.05)], 0.5 + 0.05 + 3.0),
+    ("bump:0.05:0.5:10:start=2", [(2.025, 0.05), (1.9, 0.0)], [], 5.05),
+    ("bump:height=0.05,duration=0.2", [(0.6, 0.05), (0.55, 0.025)], [], 3.7),
+    ("bump:height=0.05,duration=0.2,start=0,speed=10", [(0.1, 0.05)], [], 3.2),
+    # pothole: half depth half way down the edge (width/4 by default), flat bottom
+    ("pothole:depth=0.04,width=0.6,speed=10", [(0.5075, -0.02), (0.53, -0.04), (0.5525, -0.02), (0.57, 0.0)],
+     [(0.53, 0.0)], 0.5 + 0.06 + 3.0),
+    ("pothole:0.04:0.6:10:edge=0.1,start=1", [(1.005, -0.02), (1.02, -0.04), (1.04, -0.04), (1.055, -0.02)],
+     [], 1.0 + 0.06 + 3.0),
+    ("pothole:depth=0.04,duration=0.1,edge=0.05", [(0.525, -0.02), (0.55, -0.04), (0.575, -0.02)], [], 3.6),
+    ("pothole:depth=0.04,duration=0.1", [(0.5125, -0.02), (0.55, -0.04), (0.5875, -0.02)], [], 3.6),
+    # sine: A sin(2 pi f t + phase)
+    ("sine:amp=0.01,freq=2", [(0.125, 0.01), (0.375, -0.01)], [(0.0, 2 * math.pi * 2 * 0.01)], 10.0),
+    ("sine:0.01:2:phase=0.3,duration=4", [(0.7, 0.01 * math.sin(4 * math.pi * 0.7 + 0.3))],
+     [(0.7, 0.04 * math.pi * math.cos(4 * math.pi * 0.7 + 0.3))], 4.0),
+    # sweep: A sin(phase(t)) between the fades, zero outside
+    ("sweep:0.5:25:30", [(7.3, 0.005 * math.sin(_log_sweep_phase(0.5, 25.0, 30.0, 7.3))), (-1.0, 0.0),
+                         (31.0, 0.0)], [], 30.0),
+    ("sweep:1:10:8:amp=0.002,law=lin,fade=1",
+     [(4.2, 0.002 * math.sin(2 * math.pi * (4.2 + 0.5 * 9 / 8 * 4.2**2)))], [], 8.0),
+    ("sweep:1:10:8:fade=0", [(0.3, 0.005 * math.sin(_log_sweep_phase(1.0, 10.0, 8.0, 0.3))), (8.5, 0.0)], [], 8.0),
+    # velocity mode: displacement amplitude amp / (2 pi f(t))
+    ("sweep:f0=2,f1=1,duration=5,mode=velocity,amp=0.1",
+     [(2.5, 0.1 / (2 * math.pi * 2 * 0.5 ** 0.5) * math.sin(_log_sweep_phase(2.0, 1.0, 5.0, 2.5)))], [], 5.0),
+]
+
+
+@pytest.mark.parametrize("spec,displacements,velocities,duration", CLOSED_FORMS, ids=[c[0] for c in CLOSED_FORMS])
+def test_spec_gives_the_closed_form_profile(spec, displacements, velocities, duration):
+    road = parse_road_spec(spec)
+    assert road.duration == pytest.approx(duration, rel=1e-12)
+    for t, z in displacements:
+        assert road.displacement(t) == pytest.approx(z, rel=1e-9, abs=1e-15), f"z({t})"
+    for t, v in velocities:
+        assert road.velocity(t) == pytest.approx(v, rel=1e-9, abs=1e-12), f"v({t})"
+
+
+def _spectral_lines(road, period):
+    """Amplitudes of the profile's Fourier lines over one period (exact for a sum of sinusoids)."""
+    m = 2**16
+    z = road.displacement(np.arange(m) * period / m)
+    return np.abs(np.fft.rfft(z)) * 2 / m, np.arange(m // 2 + 1) / period
+
+
+@pytest.mark.parametrize(
+    "spec,rms,band,period",
+    [
+        ("noise:rms=0.005,fmax=20", 0.005, (1 / 60, 20.0), 60.0),
+        ("noise:0.002:25:duration=10", 0.002, (0.1, 25.0), 10.0),
+        ("noise:rms=0.003,fmax=30,fmin=2,seed=5,duration=10", 0.003, (2.0, 30.0), 10.0),
+    ],
+)
+def test_noise_spec_rms_and_band(spec, rms, band, period):
+    """Equal lines k / period inside the band, RMS exactly ``rms``, nothing outside."""
+    road = parse_road_spec(spec)
+    assert road.period == pytest.approx(period)
+    amplitudes, f = _spectral_lines(road, period)
+    inside = (f >= band[0] - 1e-9) & (f <= band[1] + 1e-9)
+    assert np.sqrt(0.5 * np.sum(amplitudes[inside] ** 2)) == pytest.approx(rms, rel=1e-3)
+    np.testing.assert_allclose(amplitudes[inside], rms * math.sqrt(2.0 / inside.sum()), rtol=1e-2)
+    assert np.max(amplitudes[~inside]) < 1e-3 * np.max(amplitudes[inside])
+
+
+@pytest.mark.parametrize(
+    "spec,road_class,speed,duration",
+    [("iso:C:20", "C", 20.0, 60.0), ("iso:class=a,speed=30,seed=3", "A", 30.0, 60.0),
+     ("iso:E:8:seed=2,duration=150", "E", 8.0, 150.0)],
+)
+def test_iso_spec_line_amplitudes(spec, road_class, speed, duration):
+    """Line k / L (spatial) has amplitude sqrt(2 Gd(k / L) / L), L = max(speed * duration, 10 / n_lo)."""
+    road = parse_road_spec(spec)
+    n_lo, n_hi = ISO8608_BAND
+    length = max(speed * duration, 10 / n_lo)
+    assert (road.road_class, road.duration, road.period) == (road_class, duration, pytest.approx(length / speed))
+    amplitudes, f = _spectral_lines(road, length / speed)
+    n = f * length / speed  # line index k
+    inside = (n >= math.ceil(n_lo * length) - 1e-6) & (n <= math.floor(n_hi * length) + 1e-6)
+    expected = np.sqrt(2 * iso8608_psd(f[inside] / speed, road_class) / length)
+    np.testing.assert_allclose(amplitudes[inside], expected, rtol=1e-2)
+    assert np.max(amplitudes[~inside]) < 1e-3 * np.min(expected)
+
+
+def test_every_kind_and_key_is_covered_by_the_spec_tests():
+    from hybridsusp_mj.roads import ROAD_KINDS
+
+    specs = [c[0].strip().lower() for c in CLOSED_FORMS] + [
+        "noise:rms=0.003,fmax=30,fmin=2,seed=5,duration=10", "iso:class=a,speed=30,seed=3",
+        "iso:E:8:seed=2,duration=150", "csv:d.csv,speed=5"]
+    for name, kind in ROAD_KINDS.items():
+        mine = [s for s in specs if s.split(":")[0] == name]
+        assert mine, f"no spec of kind {name!r}"
+        for key in kind.keys:
+            assert any(f"{key.name}=" in s for s in mine), f"{name}: key {key.name!r} never given"
+
+
+def test_spec_help_lists_every_kind_with_the_road_defaults():
+    from hybridsusp_mj.roads import ROAD_KINDS, road_spec_help
+
+    text = road_spec_help()
+    assert all(f"  {name} " in text for name in ROAD_KINDS)
+    assert f"rise (s, default {Step.rise_time!r})" in text
+    assert f"duration (s, the period, default {BandLimitedWhiteNoise.duration!r})" in text
+    assert "class (A .. H, required)" in text
