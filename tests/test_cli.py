@@ -56,6 +56,16 @@ def test_help_mentions_demo(tmp_path):
     assert "demo" in proc.stdout
 
 
+def test_roads_lists_every_kind_with_its_keys(tmp_path):
+    from hybridsusp_mj.roads import ROAD_KINDS
+
+    proc = cli("roads", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for name, kind in ROAD_KINDS.items():
+        assert f"  {name} " in proc.stdout
+        assert kind.grammar() in proc.stdout
+
+
 def test_kinematics_json(tmp_path):
     proc = cli("kinematics", "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
