@@ -3,13 +3,21 @@ hold on a noisy machine.
 
 Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a table or JSON):
 
-* ``bare_step_us``: ``mj_step`` of the hybrid rig without Python (``mujoco.rollout``);
+* ``bare_step_us``: ``mj_step`` of the hybrid rig without Python (``mujoco.rollout``), the median
+  of every bare measurement of the run;
 * per configuration, actuator mode and backend (the Python loop, and the compiled one where it
   takes the configuration): cost per physics step of the full run (road, hydraulic ODE, damper,
-  estimator, controller, logging), its ratio to the bare step and the real-time factor;
+  estimator, controller, logging), its ratio to the bare step and the real-time factor. Each
+  ratio is the median of ``pairs`` (at least five) bare and loaded measurements taken back to
+  back, with its spread (min .. max): the machine's speed drifts between seconds, so only a
+  bare step measured next to the loaded one is a fair yardstick;
+* ``start``: cold start (a fresh process with an empty numba cache, ``NUMBA_CACHE_DIR`` in a
+  temporary folder: the kernels compile) and warm start (a second fresh process on that cache):
+  wall time from launch to the end of a first short hybrid run, and its parts;
 * ``render_fps``: offscreen frames per second at 640x480 (``MUJOCO_GL=egl``, run in a child
   process because the GL backend is chosen at import);
-* ``hydraulic_element_us``: ``HydraulicCylinder.prepare + commit`` alone, and its ratio;
+* ``hydraulic_element_us``: ``HydraulicCylinder.prepare + commit`` alone, and its ratio (paired
+  like the runs);
 * ``sweep``: runs per second of a parameter sweep with 1 worker and with all cores
   (``ProcessPoolExecutor.map`` with a chunksize), raw (pool start-up included) and with the
   workers warmed up; see :func:`sweep_scaling` for what limits it;
@@ -31,6 +39,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from collections.abc import Callable, Collection
 from concurrent.futures import ProcessPoolExecutor
 
 import mujoco
@@ -41,57 +50,82 @@ from hybridsusp_mj.scenario import Scenario
 __all__ = ["run_benchmark", "main"]
 
 
-def _best(fn, repeats: int) -> float:
-    """Smallest wall time (s) of ``repeats`` calls: the least disturbed one."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+class BareStep:
+    """One measurement per call: cost (us) of ``mj_step`` of the hybrid rig without Python, ram
+    moving as it does, over the steps of ``duration`` s from the same state."""
 
-
-def bare_step_us(n_steps: int = 20_000) -> float:
-    """Cost (us) of one ``mj_step`` of the hybrid rig without Python, ram moving as it does."""
-    sim = Scenario(configuration="hybrid").make_simulator()
-    m, d = sim.model, sim.data
-    try:
-        from mujoco import rollout
-
+    def __init__(self, duration: float) -> None:
+        sim = Scenario(configuration="hybrid").make_simulator()
+        self.model, self.data = sim.model, sim.data
+        self.n_steps = n_steps = max(1, round(duration / self.model.opt.timestep))
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        state = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, state, spec)
-        ctrl = np.tile(d.ctrl, (n_steps, 1))[None]
-        rollout.rollout(m, d, state[None], ctrl[:, :10])  # warm up
-        return _best(lambda: rollout.rollout(m, d, state[None], ctrl), 3) / n_steps * 1e6
-    except Exception:  # noqa: BLE001 - fall back to a tight loop
-        def loop():
-            for _ in range(n_steps):
-                mujoco.mj_step(m, d)
-        return _best(loop, 3) / n_steps * 1e6
+        self.state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, self.state, spec)
+        try:
+            from mujoco import rollout
+
+            ctrl = np.tile(self.data.ctrl, (n_steps, 1))[None]
+            rollout.rollout(self.model, self.data, self.state[None], ctrl[:, :10])  # warm up
+            self._steps = lambda: rollout.rollout(self.model, self.data, self.state[None], ctrl)
+        except Exception:  # noqa: BLE001 - fall back to a tight loop
+            self._steps = self._loop
+
+    def _loop(self) -> None:
+        mujoco.mj_setState(self.model, self.data, self.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        for _ in range(self.n_steps):
+            mujoco.mj_step(self.model, self.data)
+
+    def __call__(self) -> float:
+        t0 = time.perf_counter()
+        self._steps()
+        return (time.perf_counter() - t0) / self.n_steps * 1e6
 
 
-def run_cost(configuration: str, actuator_mode: str, duration: float, repeats: int = 2,
-             backend: str = "auto") -> dict:
-    """Cost per physics step (us) and real-time factor of a full run on ``backend``, and the
-    backend that ran it. The compiled kernels are loaded (or compiled) before the clock starts."""
+def paired_ratio(loaded: Callable[[], float], bare: Callable[[], float], pairs: int) -> dict:
+    """Median and spread of ``loaded() / bare()`` (two costs per step, us) over ``pairs`` pairs
+    measured back to back, bare first in even pairs and loaded first in odd ones, so that a drift
+    of the machine's speed falls on both alike."""
+    loaded_us, bare_us = [], []
+    for i in range(pairs):
+        first, second = (bare, loaded) if i % 2 == 0 else (loaded, bare)
+        a, b = first(), second()
+        bare_us.append(a if first is bare else b)
+        loaded_us.append(b if first is bare else a)
+    ratios = [x / y for x, y in zip(loaded_us, bare_us)]
+    return {"step_us": float(np.median(loaded_us)), "bare_step_us": float(np.median(bare_us)),
+            "ratio_to_bare": float(np.median(ratios)), "ratio_min": min(ratios),
+            "ratio_max": max(ratios), "pairs": pairs, "bare_samples_us": bare_us}
+
+
+def run_cost(configuration: str, actuator_mode: str, duration: float, bare: Callable[[], float],
+             pairs: int = 5, backend: str = "auto", skip: Collection[str] = ()) -> dict | None:
+    """Cost per physics step (us) of a full run on ``backend`` against the bare step (see
+    :func:`paired_ratio`), the real-time factor at the median cost, and the backend that ran
+    it; None where that backend is in ``skip`` (already measured). The kernels are loaded (or
+    compiled) before the clock starts; the loaded measurements are successive ``duration`` s
+    stretches of one run on the 100 s class C road."""
     scenario = Scenario(configuration=configuration, actuator_mode=actuator_mode, road="iso:C:20:duration=100")
-    warm = scenario.make_simulator(backend=backend)
-    warm.run(0.01)
-    used = "python" if isinstance(warm.compiled_plan(), str) else "compiled"
+    sim = scenario.make_simulator(backend=backend)
+    sim.run(0.01)
+    used = "python" if isinstance(sim.compiled_plan(), str) else "compiled"
+    if used in skip:
+        return None
 
-    def once():
-        sim = scenario.make_simulator(backend=backend)
+    def once() -> float:
+        steps = sim.step_count
         t0 = time.perf_counter()
         sim.run(duration)
-        return time.perf_counter() - t0, sim.step_count
+        return (time.perf_counter() - t0) / (sim.step_count - steps) * 1e6
 
-    best, steps = min(once() for _ in range(repeats))
-    return {"step_us": best / steps * 1e6, "rtf": duration / best, "backend": used}
+    out = paired_ratio(once, bare, pairs)
+    out["rtf"] = sim.model.opt.timestep / (out["step_us"] * 1e-6)
+    out["backend"] = used
+    return out
 
 
-def hydraulic_element_us(n_steps: int = 20_000) -> float:
-    """Cost (us) of ``HydraulicCylinder.prepare + commit`` alone, rod moving sinusoidally."""
+def hydraulic_element_us(bare: Callable[[], float], pairs: int, n_steps: int = 20_000) -> dict:
+    """Cost (us) of ``HydraulicCylinder.prepare + commit`` alone, rod moving sinusoidally,
+    against the bare step (see :func:`paired_ratio`)."""
     from hybridsusp_mj.hydraulics import HydraulicCylinder, HydraulicParams
 
     p = HydraulicParams()
@@ -102,12 +136,47 @@ def hydraulic_element_us(n_steps: int = 20_000) -> float:
     qd = np.gradient(q, h)
     qs, qds = q.tolist(), qd.tolist()
 
-    def loop():
+    def once() -> float:
+        t0 = time.perf_counter()
         for i in range(n_steps):
             cyl.prepare(0.0, h, qs[i], qds[i])
             cyl.commit(0.0, h, qs[i], qds[i])
+        return (time.perf_counter() - t0) / n_steps * 1e6
 
-    return _best(loop, 3) / n_steps * 1e6
+    return paired_ratio(once, bare, pairs)
+
+
+_START = r"""
+import json, time
+t0 = time.perf_counter()
+from hybridsusp_mj.scenario import Scenario
+t1 = time.perf_counter()
+sim = Scenario(configuration="hybrid", road="iso:C:20:duration=100").make_simulator()
+sim.run(0.01)
+t2 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "first_run_s": t2 - t1,
+                  "backend": "python" if isinstance(sim.compiled_plan(), str) else "compiled"}))
+"""
+
+
+def start_times() -> dict:
+    """Cold and warm start: two fresh processes on one empty numba cache (``NUMBA_CACHE_DIR`` in a
+    temporary folder), the first compiling the kernels, the second loading them. Each: wall time
+    from launch to the end of a first 10 ms hybrid run (``wall_s``), of which the import of the
+    package and the first simulator built and run."""
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for name in ("cold", "warm"):
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", _START], env=env, capture_output=True,
+                                  text=True, timeout=600)
+            wall = time.perf_counter() - t0
+            if proc.returncode != 0:
+                out[name] = {"wall_s": None, "error": proc.stderr.strip().splitlines()[-1:]}
+                continue
+            out[name] = {"wall_s": wall, **json.loads(proc.stdout.strip().splitlines()[-1])}
+    return out
 
 
 _RENDER = r"""
@@ -280,26 +349,30 @@ def soak(hours: float) -> dict:
 
 
 def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = True) -> dict:
-    """All figures of the module docstring; ``quick`` keeps it to tens of seconds."""
+    """All figures of the module docstring; ``quick`` keeps it to about two minutes."""
     duration = 2.0 if quick else 10.0
-    result: dict = {"quick": quick, "mujoco": mujoco.__version__, "cores": os.cpu_count()}
-    bare = bare_step_us(10_000 if quick else 50_000)
-    result["bare_step_us"] = bare
+    pairs = 5 if quick else 9
+    result: dict = {"quick": quick, "mujoco": mujoco.__version__, "cores": os.cpu_count(), "pairs": pairs}
+    bare = BareStep(duration)
+    bare_samples: list[float] = []
     runs = {}
     for configuration in ("passive", "semi_active", "slow_active", "hybrid", "fully_active"):
         for mode in ("hydraulic", "servo"):
             if mode == "servo" and configuration not in ("slow_active", "hybrid"):
                 continue
+            measured: list[str] = []
             for backend in ("python", "auto"):
-                r = run_cost(configuration, mode, duration, repeats=1 if quick else 3, backend=backend)
-                r["ratio_to_bare"] = r["step_us"] / bare
-                key = f"{configuration}/{mode}/{r['backend']}"
-                if key not in runs:
-                    runs[key] = r
+                r = run_cost(configuration, mode, duration, bare, pairs, backend, skip=measured)
+                if r is not None:
+                    bare_samples += r.pop("bare_samples_us")
+                    runs[f"{configuration}/{mode}/{r['backend']}"] = r
+                    measured.append(r["backend"])
     result["runs"] = runs
-    hyd = hydraulic_element_us(10_000 if quick else 50_000)
-    result["hydraulic_element_us"] = hyd
-    result["hydraulic_element_ratio_to_bare"] = hyd / bare
+    hyd = hydraulic_element_us(bare, pairs, 10_000 if quick else 50_000)
+    bare_samples += hyd.pop("bare_samples_us")
+    result["hydraulic_element"] = hyd
+    result["bare_step_us"] = float(np.median(bare_samples))
+    result["start"] = start_times()
     result["render"] = render_fps(20 if quick else 100) if render else {"fps": None, "skipped": True}
     result["sweep"] = sweep_scaling(4 * (os.cpu_count() or 1) if quick else 16 * (os.cpu_count() or 1),
                                     duration=SWEEP_RUN_S if quick else 4 * SWEEP_RUN_S)
@@ -310,13 +383,23 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
 
 
 def format_table(r: dict) -> str:
-    lines = [f"mujoco {r['mujoco']}, {r['cores']} cores{' (quick)' if r['quick'] else ''}",
-             f"bare mj_step (rollout)          {r['bare_step_us']:8.2f} us",
-             f"{'run (configuration/actuator/backend)':38s} {'us/step':>9s} {'x bare':>7s} {'RTF':>7s}"]
+    lines = [f"mujoco {r['mujoco']}, {r['cores']} cores{' (quick)' if r['quick'] else ''}; "
+             f"x bare: median of {r['pairs']} back-to-back pairs (min-max)",
+             f"bare mj_step (rollout)          {r['bare_step_us']:8.2f} us (median of all pairs)",
+             f"{'run (configuration/actuator/backend)':38s} {'us/step':>9s} {'x bare':>7s} "
+             f"{'min-max':>11s} {'RTF':>7s}"]
     for name, v in r["runs"].items():
-        lines.append(f"{name:38s} {v['step_us']:9.1f} {v['ratio_to_bare']:7.2f} {v['rtf']:7.1f}")
-    lines.append(f"hydraulic element prepare+commit {r['hydraulic_element_us']:7.2f} us "
-                 f"({r['hydraulic_element_ratio_to_bare']:.1f} x bare)")
+        lines.append(f"{name:38s} {v['step_us']:9.1f} {v['ratio_to_bare']:7.2f} "
+                     f"{v['ratio_min']:5.2f}-{v['ratio_max']:<5.2f} {v['rtf']:7.1f}")
+    hyd = r["hydraulic_element"]
+    lines.append(f"hydraulic element prepare+commit {hyd['step_us']:7.2f} us "
+                 f"({hyd['ratio_to_bare']:.2f} x bare, {hyd['ratio_min']:.2f}-{hyd['ratio_max']:.2f})")
+    for name, k in r["start"].items():
+        what = "empty numba cache: kernels compile" if name == "cold" else "second process: cache loads"
+        lines.append(f"{name} start ({what}) "
+                     + (f"{k['wall_s']:.1f} s to a first run: import {k['import_s']:.1f} s, "
+                        f"first simulator and run {k['first_run_s']:.1f} s ({k['backend']})"
+                        if k["wall_s"] is not None else f"failed: {k['error']}"))
     rend = r["render"]
     lines.append(f"render 640x480 ({rend.get('backend')})      "
                  + (f"{rend['fps']:.1f} fps" if rend.get("fps") else f"n/a {rend.get('error', '')}"))
