@@ -40,11 +40,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybridsusp_mj.actuator_control import ActuatorControlParams, ActuatorPositionController
 from hybridsusp_mj.control import Commands, Controller, Measurements, RigDescription, load_controller
 from hybridsusp_mj.damper import ContinuouslyVariableDamper, DamperMapParams, ParametricDamperMap
 from hybridsusp_mj.estimation import DEFAULT_DAMPING, KalmanEstimator
-from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicCylinder
+from hybridsusp_mj.hydraulics import (
+    ActuatorControlParams,
+    ActuatorPositionController,
+    ClosedLoopActuatorModel,
+    HydraulicCylinder,
+)
 from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
 from hybridsusp_mj.rig import Rig
 
@@ -247,7 +251,7 @@ class Suspension:
             body_acc, wheel_acc, wheel_travel = y["body_acc"], y["wheel_acc"], y["wheel_travel"]
             actuator_pos, strut_vel = y["actuator_pos"], y["strut_vel"]
         cylinder = self.cylinder
-        cylinder_pressure = cylinder._s[0] if cylinder is not None else self._p_static
+        cylinder_pressure = cylinder.pressure if cylinder is not None else self._p_static
         if self._noise:
             draws = self._rng.standard_normal(len(self._noise)) * self._noise_sigma
             # NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure
@@ -338,10 +342,9 @@ class Suspension:
         cylinder = self.cylinder
         if cylinder is not None:
             # HydraulicCylinder.signals()' p_c, u, P_supply, q_v without its other entries.
-            state = cylinder._s
             q_v = cylinder.valve_flow()
-            out["cylinder_pressure"] = state[0]
-            out["valve_voltage"] = state[5]
+            out["cylinder_pressure"] = cylinder.pressure
+            out["valve_voltage"] = cylinder.u
             out["hydraulic_power"] = cylinder.params.p_V * max(q_v, 0.0)
             out["valve_flow"] = q_v
         elif self.servo is not None:

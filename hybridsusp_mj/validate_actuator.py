@@ -24,17 +24,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hybridsusp_mj.actuator_control import (  # noqa: E402
+from hybridsusp_mj.hydraulics import (  # noqa: E402
     ActuatorControlParams,
     ActuatorPositionController,
-    PController,
-    compensation_comparison,
-)
-from hybridsusp_mj.hydraulics import (  # noqa: E402
     ClosedLoopActuatorModel,
     HydraulicCylinder,
     HydraulicParams,
     LinearSpringLoad,
+    PController,
+    compensation_comparison,
     equilibrium_state,
     simulate_reference,
 )

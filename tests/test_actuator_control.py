@@ -1,4 +1,4 @@
-"""Tests of the actuator position controller (hybridsusp_mj.actuator_control)."""
+"""Tests of the actuator position controller (hybridsusp_mj.hydraulics.position_control)."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from hybridsusp_mj.actuator_control import (
+from hybridsusp_mj.hydraulics import (
     ActuatorControlParams,
     ActuatorPositionController,
+    HydraulicParams,
     PController,
     compensation_comparison,
     compensation_factor,
 )
-from hybridsusp_mj.hydraulics import HydraulicParams
 from hybridsusp_mj.validate_actuator import bench_spring, controlled_reference_run, measure_static_gains
 
 PAR = HydraulicParams()

@@ -8,13 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hybridsusp_mj.actuator_control import PController
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.hydraulics import (
     ClosedLoopActuatorModel,
     HydraulicCylinder,
     HydraulicParams,
     LinearSpringLoad,
+    PController,
     actuator_jacobian,
     actuator_rhs,
     equilibrium_state,
@@ -247,3 +247,144 @@ def test_closed_loop_model_step_response_closed_form():
     model.set_state((0.2, 0.1))
     assert model.get_state() == (0.2, 0.1)
     assert model.output()[1] == pytest.approx((0.2 - 0.1) / 3e-3)
+
+
+H = 5e-4  # the rig's physics step
+
+
+@pytest.mark.parametrize("theta_min", [0.55, 1.0])
+def test_closed_valve_conserves_oil_volume(theta_min):
+    # Valve closed (u = 0, spool at rest): no oil enters or leaves the tube and cylinder, so
+    # each step's compressed volume V/beta dp_c + C_h dp_v equals the volume the rod displaced,
+    # -A h qd_next (the rod moves h qd_next, as MuJoCo integrates it).
+    rng = np.random.default_rng(5)
+    cyl = HydraulicCylinder.equilibrium(MID, PAR.p_c0 * PAR.A, PAR, theta_min=theta_min)
+    q, qd = MID, 0.0
+    worst = 0.0
+    for k in range(2000):  # +-0.2 mm at 5 Hz with jitter: pressures within +-40 bar
+        qd_next = 0.005 * math.cos(2 * np.pi * 5.0 * H * (k + 1)) + 0.002 * rng.standard_normal()
+        p_c, p_v = cyl.get_state()[:2]
+        cyl.prepare(0.0, H, q, qd)
+        cyl.commit(0.0, H, q + H * qd_next, qd_next)
+        p_c1, p_v1 = cyl.get_state()[:2]
+        stored = PAR.volume(q) / PAR.beta * (p_c1 - p_c) + PAR.C_h * (p_v1 - p_v)
+        displaced = PAR.A * H * qd_next
+        worst = max(worst, abs(stored + displaced) / (PAR.A * H * 0.005))
+        q, qd = q + H * qd_next, qd_next
+    assert cyl.valve_flow() == 0.0 and cyl.pressure > PAR.p_cav
+    assert worst < 1e-10
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("u", [0.0, -10.0])
+def test_cavitation_holds_the_floor_and_recovers(substeps, u):
+    # Fast extension (volume grows, p_c falls to the floor), then compression back.
+    cyl = HydraulicCylinder.equilibrium(MID, PAR.p_c0 * PAR.A, PAR, substeps=substeps)
+    cyl.u = u
+    q = MID
+    cavitating = 0
+    for k in range(400):
+        v = 0.8 if k < 60 else (-0.3 if k < 260 else 0.0)
+        sf = cyl.prepare(0.0, H, q, v)
+        if sf.damping == 0.0:  # a cavitating step: force A p_cav, no oil-column stiffness
+            assert sf.force == PAR.A * PAR.p_cav
+            cavitating += 1
+        cyl.commit(0.0, H, q + H * v, v)
+        q += H * v
+        p_c, p_v = cyl.get_state()[:2]
+        assert p_c >= PAR.p_cav and p_v >= PAR.p_cav
+        if k == 260:
+            cyl.u = 2.0
+    assert cavitating > 0
+    assert cyl.pressure > 10 * PAR.p_cav  # recovered
+
+
+def test_missed_prediction_clamps_to_the_floor_and_commit_needs_prepare():
+    cyl = HydraulicCylinder.equilibrium(MID, PAR.p_c0 * PAR.A, PAR)
+    with pytest.raises(RuntimeError, match="prepare"):
+        cyl.commit(0.0, H, MID, 0.0)
+    # prepared at rest, committed with a fast extension: the affine map would go below p_cav
+    sf = cyl.prepare(0.0, H, MID, 0.0)
+    assert sf.force - sf.damping * 80.0 < PAR.A * PAR.p_cav
+    cyl.commit(0.0, H, MID, 80.0)
+    assert cyl.pressure == PAR.p_cav
+    with pytest.raises(RuntimeError, match="prepare"):
+        cyl.commit(0.0, H, MID, 0.0)  # one commit per prepare
+    cyl.prepare(0.0, H, MID, 0.0)
+    cyl.set_state(cyl.get_state())  # a restored state has no prepared step
+    with pytest.raises(RuntimeError, match="prepare"):
+        cyl.commit(0.0, H, MID, 0.0)
+
+
+def test_affine_force_matches_committed_pressure():
+    # prepare's force - damping * qd_next is A times the theta-weighted cylinder pressure of the
+    # step taken at qd_next: with theta = 1 (backward Euler) that is A p_c at the step's end.
+    cyl = HydraulicCylinder.equilibrium(MID, PAR.p_c0 * PAR.A, PAR, theta_min=1.0)
+    cyl.u = 1.5
+    for qd_next in (-0.05, 0.0, 0.03):
+        saved = cyl.get_state()
+        sf = cyl.prepare(0.0, H, MID, 0.01)
+        assert sf.damping > 0.0
+        cyl.commit(0.0, H, MID + H * qd_next, qd_next)
+        assert sf.force - sf.damping * qd_next == pytest.approx(PAR.A * cyl.pressure, rel=1e-12)
+        cyl.set_state(saved)
+
+
+def test_kernels_run_as_plain_python():
+    # NUMBA_DISABLE_JIT=1 runs the kernels' source as Python: same numbers as compiled.
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np\n"
+        "from hybridsusp_mj.hydraulics import *\n"
+        "p = HydraulicParams()\n"
+        "cyl = HydraulicCylinder.equilibrium(0.04, p.p_c0 * p.A, p, substeps=2)\n"
+        "pc = ActuatorPositionController(ActuatorControlParams.from_hydraulics(p, compensation='orifice'))\n"
+        "pc.reset(0.04)\n"
+        "servo = ClosedLoopActuatorModel(5.0, x0=0.04)\n"
+        "out = []\n"
+        "q, qd = 0.04, 0.0\n"
+        "for k in range(300):\n"
+        "    w = 0.04 + 0.01 * np.sin(0.05 * k)\n"
+        "    if k % 2 == 0:\n"
+        "        cyl.u = pc.update(w, q, cyl.pressure)\n"
+        "        out.append(servo.step(w, 1e-3)[0])\n"
+        "    sf = cyl.prepare(0.0, 5e-4, q, qd)\n"
+        "    qd1 = (sf.force - 67e5 * p.A) / 5e4\n"
+        "    cyl.commit(0.0, 5e-4, q + 5e-4 * qd1, qd1)\n"
+        "    q, qd = q + 5e-4 * qd1, qd1\n"
+        "    out.extend(cyl.get_state())\n"
+        "print(np.array(out, dtype=float).view(np.uint64).sum() % 2**61)\n"
+    )
+    runs = []
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+        runs.append(done.stdout.strip())
+    assert runs[0] == runs[1]
+
+
+def test_closed_loop_model_bandwidth_eq14():
+    # eq. 14: a first-order reference low-pass of cutoff f_c in series with the T_d lag; the
+    # stepped (exact zero-order-hold) model follows a sinusoid with that gain and phase.
+    model = ClosedLoopActuatorModel(5.0)
+    f_c, T_d = 5.0, model.T_d
+    for f in (1.0, 5.0, 12.0):
+        expected = 1.0 / ((1.0 + 1j * f / f_c) * (1.0 + 2j * np.pi * f * T_d))
+        assert model.frequency_response([f])[0] == pytest.approx(expected, rel=1e-12)
+        dt = 1e-4
+        t = dt * np.arange(int(round(6.0 / f / dt)))
+        model.reset(0.0)
+        # reference held over each sample from its start: half a sample's delay
+        x = np.array([model.step(math.sin(2 * np.pi * f * tk), dt)[0] for tk in t])
+        late = t >= 3.0 / f
+        basis = np.column_stack([np.sin(2 * np.pi * f * t[late]), np.cos(2 * np.pi * f * t[late])])
+        (a, b), *_ = np.linalg.lstsq(basis, x[late], rcond=None)
+        measured = complex(a, b) * np.exp(-1j * np.pi * f * dt)  # undo the hold's half-sample delay
+        assert measured == pytest.approx(expected, rel=2e-3)
+    # the -3 dB point lies below f_c (the lag adds attenuation), within the lag's share
+    freqs = np.linspace(1.0, 10.0, 90001)
+    f3 = freqs[np.argmax(np.abs(model.frequency_response(freqs)) < 10 ** (-3 / 20))]
+    assert 0.95 * f_c < f3 < f_c

@@ -7,7 +7,9 @@ reference implementation and the public interface. Each has a kernel here that r
 arithmetic operation for operation, so the two backends give bit-identical trajectories
 (``tests/test_compiled.py`` checks every kernel against its class, and whole runs against the
 Python backend). A change to a class's arithmetic must be made in its kernel too; those tests
-fail until it is.
+fail until it is. The hydraulic cylinder and its position controller have no twin here: their
+classes call their own kernels (:mod:`hybridsusp_mj.hydraulics`), and the loop runs those
+kernels on the objects' own record arrays.
 
 Conventions shared by the kernel modules:
 
@@ -20,32 +22,6 @@ Conventions shared by the kernel modules:
   out, no allocation, no fastmath (IEEE arithmetic in Python's order).
 """
 
-import hashlib as _hashlib
-from pathlib import Path as _Path
-
-
-def _drop_stale_kernel_cache() -> None:
-    """Delete numba's on-disk cache of these kernels when any module of this package changed.
-
-    numba keys a cached function on its own file only, but :func:`loop.advance` inlines the
-    kernels of the sibling modules: after an edit of ``damper.py`` it would load machine code
-    with the old damper in it. A digest of all the package's sources, kept beside the cache,
-    invalidates the whole cache together. (Only the in-tree cache; a read-only install caches
-    elsewhere and its sources do not change.)
-    """
-    folder = _Path(__file__).parent
-    cache = folder / "__pycache__"
-    digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sorted(folder.glob("*.py")))).hexdigest()
-    stamp = cache / "kernels.sha256"
-    try:
-        if stamp.exists() and stamp.read_text() == digest:
-            return
-        for path in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            path.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # a read-only tree: nothing cached here to go stale
-        pass
-
+from hybridsusp_mj.kernel_cache import drop_stale_kernel_cache as _drop_stale_kernel_cache
 
 _drop_stale_kernel_cache()

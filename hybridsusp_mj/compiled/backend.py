@@ -31,14 +31,14 @@ from hybridsusp_mj.compiled.control import (
     unpack_kalman,
 )
 from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
-from hybridsusp_mj.compiled.hydraulics import (
-    pack_cylinder,
-    pack_position_controller,
-    unpack_cylinder,
-    unpack_position_controller,
-)
 from hybridsusp_mj.compiled.mujoco_c import step_functions
 from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.hydraulics.cylinder import CONSTANTS as CYLINDER_CONSTANTS
+from hybridsusp_mj.hydraulics.cylinder import STATE as CYLINDER_STATE
+from hybridsusp_mj.hydraulics.cylinder import HydraulicCylinder
+from hybridsusp_mj.hydraulics.position_control import CONSTANTS as POSITION_CONTROL_CONSTANTS
+from hybridsusp_mj.hydraulics.position_control import STATE as POSITION_CONTROL_STATE
+from hybridsusp_mj.hydraulics.position_control import ActuatorPositionController
 from hybridsusp_mj.rig import GRAVITY
 
 __all__ = ["CYLINDER_SIGNALS", "SIGNALS", "CompiledRun", "plan"]
@@ -54,6 +54,11 @@ CYLINDER_SIGNALS = ("cylinder_pressure", "valve_voltage", "hydraulic_power", "va
 
 _COMMAND_NAMES = ("actuator_reference", "damper_force", "active_force")
 _EMPTY = np.zeros(0)
+
+
+def _records(dtype: np.dtype) -> np.recarray:
+    """A zeroed one-element record array of ``dtype``, as the elements own theirs."""
+    return np.zeros(1, dtype).view(np.recarray)
 
 
 @dataclass
@@ -101,9 +106,6 @@ class CompiledRun:
         """The kernel's states back into the Python objects."""
         sim, sus = self.sim, self.suspension
         unpack_damper(sus.damper, self.damper[1])
-        if sus.cylinder is not None:
-            unpack_cylinder(sus.cylinder, self.cylinder[1])
-            unpack_position_controller(sus.position_controller, self.position_controller[1])
         if sus.estimator is not None:
             unpack_kalman(sus.estimator, self.kalman[1])
         if self.controller_kind >= 0:
@@ -373,9 +375,16 @@ def plan(sim) -> CompiledRun | str:
     fcfg[loop.F_EQUALITY_LIMIT] = EQUALITY_VIOLATION_LIMIT
     fcfg[loop.F_P_SUPPLY] = sus.cylinder.params.p_V if sus.cylinder is not None else math.nan
     fcfg[loop.F_LOCK_QPOS0] = m.qpos0[lock_qadr] if lock_qadr >= 0 else 0.0
-    cylinder = pack_cylinder(sus.cylinder, h) if sus.cylinder is not None else (_EMPTY, np.zeros(8))
-    if cylinder is None:
-        return f"a cylinder with {sus.cylinder.substeps} substeps has no kernel"
+    if sus.cylinder is not None and (type(sus.cylinder) is not HydraulicCylinder
+                                     or type(pc) is not ActuatorPositionController):
+        return "a subclass of the cylinder or its position controller runs on the Python backend"
+    if sus.cylinder is not None:
+        sus.cylinder.configure(h)
+        cylinder = (sus.cylinder.constants, sus.cylinder.state)
+        position_controller = (pc.constants, pc.state)
+    else:  # unused arrays of the kernel's types
+        cylinder = (_records(CYLINDER_CONSTANTS), _records(CYLINDER_STATE))
+        position_controller = (_records(POSITION_CONTROL_CONSTANTS), _records(POSITION_CONTROL_STATE))
     return CompiledRun(
         sim=sim,
         suspension=sus,
@@ -386,7 +395,7 @@ def plan(sim) -> CompiledRun | str:
         warnings0=np.array(list(zip(_INSTABILITY_WARNINGS, sim._warnings0)), dtype=np.int32),
         damper=damper,
         cylinder=cylinder,
-        position_controller=pack_position_controller(pc) if pc is not None else (_EMPTY, _EMPTY),
+        position_controller=position_controller,
         kalman=kalman,
         controller_kind=kind,
         controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),

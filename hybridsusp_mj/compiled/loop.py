@@ -32,15 +32,16 @@ from hybridsusp_mj.compiled.damper import (
     damper_prepare,
     damper_set_command,
 )
-from hybridsusp_mj.compiled.hydraulics import (
+from hybridsusp_mj.compiled.mujoco_c import call_model_data
+from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.hydraulics.cylinder import (
     cylinder_commit,
     cylinder_prepare,
     cylinder_set_u,
     cylinder_valve_flow,
-    position_controller_update,
+    state_finite,
 )
-from hybridsusp_mj.compiled.mujoco_c import call_model_data
-from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.hydraulics.position_control import position_controller_update
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -124,10 +125,9 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
         total += qacc[k]
     for k in range(6):
         total += ds[k]
-    if icfg[I_HAS_CYLINDER]:
-        for k in range(8):
-            total += cs[k]
     if not math.isfinite(total):
+        return False
+    if icfg[I_HAS_CYLINDER] and not state_finite(cs):
         return False
     limit = fcfg[F_EQUALITY_LIMIT]
     # Loop-closure violation of the active equalities at the last mj_step1 (MuJoCo's efc_pos):
@@ -153,7 +153,7 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
     wheel_travel = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
     actuator_pos = sensordata[icfg[I_S_ACT_POS]]
     strut_vel = sensordata[icfg[I_S_STRUT_VEL]]
-    cylinder_pressure = cs[0] if icfg[I_HAS_CYLINDER] else fcfg[F_P_STATIC]
+    cylinder_pressure = cs[0].p_c if icfg[I_HAS_CYLINDER] else fcfg[F_P_STATIC]
     # noise in NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos,
     # cylinder_pressure
     for j in range(noise_index.size):
@@ -226,7 +226,7 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
         ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else fcfg[F_X0]
         x_ref = py_min(py_max(ref, 0.0), fcfg[F_STROKE])
         tick[T_X_REF] = x_ref
-        u = position_controller_update(pcp, pcs, x_ref, y[4], y[5])
+        u = position_controller_update(pcp, pcs, x_ref, y[4], y[5], False, 0.0)
         tick[T_U] = u
         if math.isnan(u):
             return BAD_VOLTAGE
@@ -265,8 +265,8 @@ def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
     rows[14, row] = active * strut_vel
     if icfg[I_HAS_CYLINDER]:
         q_v = cylinder_valve_flow(cp, cs)
-        rows[15, row] = cs[0]
-        rows[16, row] = cs[5]
+        rows[15, row] = cs[0].p_c
+        rows[16, row] = cs[0].u
         rows[17, row] = fcfg[F_P_SUPPLY] * py_max(q_v, 0.0)
         rows[18, row] = q_v
 

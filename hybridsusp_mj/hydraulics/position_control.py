@@ -1,4 +1,4 @@
-"""Position control of the hydraulic series actuator (seed section 3.2).
+"""Position control of the hydraulic series actuator (report section 3.2).
 
 Pressure compensation (eq. 9-13): the valve flow per volt depends on the pressure drop across
 the open control edge, ``p_V - p_c`` (supply edge, ``u >= 0``) or ``p_c - p_T`` (tank edge,
@@ -6,13 +6,13 @@ the open control edge, ``p_V - p_c`` (supply edge, ``u >= 0``) or ``p_c - p_T`` 
 for ``u >= 0`` (the reference drop ``p_0 = p_V - p_c0``, eq. 5), a demanded flow ``q = c u*``
 (eq. 12) needs ``u = u* / f``. Two forms of ``f``:
 
-* ``"linear"`` (seed eq. 13): ``f = dp/p_0 + 1`` with ``dp = p_c0 - p_c`` (u >= 0) or
+* ``"linear"`` (report eq. 13): ``f = dp/p_0 + 1`` with ``dp = p_c0 - p_c`` (u >= 0) or
   ``dp = p_c - p_0`` (u < 0), i.e. ``f = (p_V - p_c)/p_0`` or ``f = p_c/p_0``
   (tank pressure neglected). At the equilibrium ``f = 1`` and ``p_c0/p_0 = 0.504`` (eq. 11).
 * ``"orifice"`` (consistent with the orifice law eq. 4): ``f = sqrt((p_V - p_c)/p_0)`` or
   ``f = sqrt((p_c - p_T)/p_0)``; at the equilibrium 1 and ``sqrt((p_c0 - p_T)/p_0) = 0.699``.
 
-Controller (seed 3.2.2, physics.md section 2): the reference ``w`` and its velocity pass a
+Controller (report 3.2.2, physics.md section 2): the reference ``w`` and its velocity pass a
 first-order low-pass of cutoff ``bandwidth_hz``; ``u* = k_f v_f + k_p e + k_i int(e)`` with
 ``e = w_f - x_r``. The branch (supply or tank edge) is the sign of the total demand ``u*``,
 because the valve opens the edge of the voltage's sign. The feedforward is divided by ``f`` at
@@ -22,6 +22,10 @@ sign (1, or 0.504 in linear mode: a negative proportional voltage is multiplied 
 part is not scaled (it trims slow offsets whatever the branch). The sum saturates at
 ``+-u_max``. Anti-windup by conditional integration: the integrator is frozen while the
 output is saturated and the error would drive it further into saturation.
+
+The factor :func:`flow_factor` and the controller's sample :func:`position_controller_update`
+are kernels; :class:`ActuatorPositionController` owns their :data:`CONSTANTS` and :data:`STATE`
+records, and the compiled run loop calls the same kernel on them.
 """
 
 from __future__ import annotations
@@ -29,27 +33,45 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
-from hybridsusp_mj.hydraulics import HydraulicParams
+from hybridsusp_mj.hydraulics.params import HydraulicParams
 
 __all__ = [
+    "CONSTANTS",
+    "STATE",
     "ActuatorControlParams",
-    "compensation_factor",
-    "compensation_comparison",
     "ActuatorPositionController",
     "PController",
+    "compensation_comparison",
+    "compensation_factor",
+    "flow_factor",
+    "position_controller_update",
 ]
 
 _MODES = ("linear", "orifice")
+
+CONSTANTS = np.dtype([
+    ("a", "f8"),  # low-pass coefficient exp(-2 pi bandwidth_hz dt)
+    ("dt", "f8"),
+    ("k_f", "f8"), ("k_p", "f8"), ("k_i", "f8"), ("u_max", "f8"),
+    ("p_V", "f8"), ("p_T", "f8"), ("p_0", "f8"), ("f_min", "f8"),
+    ("f_eq_supply", "f8"), ("f_eq_tank", "f8"),  # the factor at the equilibrium, per edge, bounded by f_min
+    ("orifice", "b1"),  # the orifice compensation (else the linear one)
+])
+"""What a controller sample needs, constant while the bandwidth is."""
+
+STATE = np.dtype([("w_f", "f8"), ("v_f", "f8"), ("z", "f8"), ("u", "f8"), ("bandwidth_hz", "f8")])
+"""Filtered reference and its velocity, integrator, last output, the low-pass cutoff (Hz)."""
 
 
 @dataclass(frozen=True)
 class ActuatorControlParams:
     """Gains and operating point of the actuator position controller.
 
-    Sources: seed 3.2.2 for ``k_f``, ``k_p``, ``k_i`` and the default 5 Hz bandwidth; Table 1
-    for ``u_max``, ``p_V``, ``p_T``; seed eq. 5 for ``p_c0``. ``f_min`` (assumption) bounds the
+    Sources: report 3.2.2 for ``k_f``, ``k_p``, ``k_i`` and the default 5 Hz bandwidth; Table 1
+    for ``u_max``, ``p_V``, ``p_T``; report eq. 5 for ``p_c0``. ``f_min`` (assumption) bounds the
     compensation gain ``1/f`` to 10 when the open edge has almost no pressure drop left.
     """
 
@@ -70,7 +92,7 @@ class ActuatorControlParams:
     p_c0: float = 67e5
     """Equilibrium cylinder pressure (Pa)."""
     compensation: str = "linear"
-    """``"linear"`` (seed eq. 13) or ``"orifice"`` (square-root law, eq. 4)."""
+    """``"linear"`` (report eq. 13) or ``"orifice"`` (square-root law, eq. 4)."""
     f_min: float = 0.1
     """Lower bound of the compensation factor (-)."""
 
@@ -105,15 +127,20 @@ class ActuatorControlParams:
         return self.p_V - self.p_c0
 
 
-def compensation_factor(p_c: float, positive: bool, params: ActuatorControlParams) -> float:
-    """Flow factor ``f(p_c)`` of the open edge relative to the equilibrium supply edge (module doc).
+@numba.njit(cache=True)
+def flow_factor(p_c, supply_edge, orifice, p_V, p_T, p_0):
+    """Flow factor ``f(p_c)`` of the open edge relative to the equilibrium supply edge (module
+    docstring), linear (eq. 13) or orifice form; not bounded below."""
+    if not orifice:
+        return (p_V - p_c) / p_0 if supply_edge else p_c / p_0
+    drop = p_V - p_c if supply_edge else p_c - p_T
+    return math.sqrt((0.0 if 0.0 > drop else drop) / p_0)
 
-    Not bounded below; the controller applies ``f_min``.
-    """
-    if params.compensation == "linear":
-        return (params.p_V - p_c) / params.p_0 if positive else p_c / params.p_0
-    drop = params.p_V - p_c if positive else p_c - params.p_T
-    return math.sqrt(max(drop, 0.0) / params.p_0)
+
+def compensation_factor(p_c: float, positive: bool, params: ActuatorControlParams) -> float:
+    """:func:`flow_factor` at ``p_c`` for the supply edge (``positive``) or the tank edge."""
+    return float(flow_factor(float(p_c), bool(positive), params.compensation == "orifice",
+                             params.p_V, params.p_T, params.p_0))
 
 
 def compensation_comparison(
@@ -123,7 +150,7 @@ def compensation_comparison(
 
     The two agree at the equilibrium of the supply edge (both 1) and differ most at the tank
     edge: linear 0.504 against orifice 0.699 at ``p_c0``; the orifice law predicts a negative
-    to positive static-gain ratio of 0.699, the seed measured 8.9/18.2 = 0.489.
+    to positive static-gain ratio of 0.699, the report measured 8.9/18.2 = 0.489.
     """
     if p_c is None:
         p_c = np.linspace(params.p_T, params.p_V, 200)
@@ -139,8 +166,56 @@ def compensation_comparison(
     return out
 
 
+@numba.njit(cache=True)
+def _output(c, ff, fb, z, p_c):
+    """Valve voltage of feedforward ``ff``, proportional part ``fb`` and integrator ``z`` at
+    ``p_c``, and whether it saturated: ``(u, saturated)``."""
+    integral = c.k_i * z
+    supply_edge = ff + fb + integral >= 0.0
+    f = flow_factor(p_c, supply_edge, c.orifice, c.p_V, c.p_T, c.p_0)
+    f_min = c.f_min
+    f = f_min if f_min > f else f
+    u = ff / f + fb / (c.f_eq_supply if supply_edge else c.f_eq_tank) + integral
+    u_max = c.u_max
+    if u > u_max:
+        return u_max, True
+    if u < -u_max:
+        return -u_max, True
+    return u, False
+
+
+@numba.njit(cache=True)
+def position_controller_update(constants, state, w, x_r, p_c, use_w_dot, w_dot):
+    """One sample with reference ``w``, measured rod position ``x_r`` and cylinder pressure
+    ``p_c``: the valve voltage to hold until the next. The reference velocity is ``w_dot``
+    low-passed where ``use_w_dot``, else the slope of the filtered reference over the sample."""
+    c = constants[0]
+    st = state[0]
+    a = c.a
+    w_f_old = st.w_f
+    w_f = a * w_f_old + (1.0 - a) * w
+    st.w_f = w_f
+    if use_w_dot:
+        v_f = a * st.v_f + (1.0 - a) * w_dot
+    else:
+        v_f = (w_f - w_f_old) / c.dt
+    st.v_f = v_f
+    e = w_f - x_r
+    ff = c.k_f * v_f
+    fb = c.k_p * e
+    z = st.z
+    z_new = z + e * c.dt
+    u, saturated = _output(c, ff, fb, z_new, p_c)
+    if saturated and e * u > 0.0:
+        u, _ = _output(c, ff, fb, z, p_c)
+    else:
+        st.z = z_new
+    st.u = u
+    return u
+
+
 class ActuatorPositionController:
-    """Discrete position controller of seed 3.2 (module docstring), sampled every ``dt``.
+    """Discrete position controller of report 3.2 (module docstring), sampled every ``dt``.
 
     Call :meth:`update` once per sample with the reference ``w``, the measured rod position
     ``x_r`` and cylinder pressure ``p_c``; it returns the valve voltage to hold until the next
@@ -153,82 +228,65 @@ class ActuatorPositionController:
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
         self.params = params
         self.dt = float(dt)
-        self._bw = params.bandwidth_hz
-        self._a = math.exp(-2.0 * math.pi * self._bw * self.dt)
-        f_neg = compensation_factor(params.p_c0, False, params)
-        self._f_eq = (1.0, max(f_neg, params.f_min))
+        self.constants = np.zeros(1, CONSTANTS).view(np.recarray)
+        """The kernel's constants (:data:`CONSTANTS`)."""
+        self.state = np.zeros(1, STATE).view(np.recarray)
+        """The controller's state (:data:`STATE`), advanced in place by the kernel."""
+        c = self.constants[0]
+        c.dt = self.dt
+        for name in ("k_f", "k_p", "k_i", "u_max", "p_V", "p_T", "p_0", "f_min"):
+            setattr(c, name, getattr(params, name))
+        c.orifice = params.compensation == "orifice"
+        c.f_eq_supply = 1.0
+        c.f_eq_tank = max(compensation_factor(params.p_c0, False, params), params.f_min)
+        self.bandwidth_hz = params.bandwidth_hz
         self.reset()
 
     @property
     def bandwidth_hz(self) -> float:
         """Reference low-pass cutoff (Hz), settable in 1 .. 20."""
-        return self._bw
+        return float(self.state[0].bandwidth_hz)
 
     @bandwidth_hz.setter
     def bandwidth_hz(self, value: float) -> None:
         if not (math.isfinite(value) and 1.0 <= value <= 20.0):
             raise ValueError(f"bandwidth_hz must be in [1, 20] Hz, got {value!r}")
-        self._bw = float(value)
-        self._a = math.exp(-2.0 * math.pi * self._bw * self.dt)
+        self.state[0].bandwidth_hz = float(value)
+        self.constants[0].a = math.exp(-2.0 * math.pi * float(value) * self.dt)
 
     def reset(self, w0: float = 0.0) -> None:
         """Filters at rest on ``w0``, integrator and output zero."""
-        self._w_f = float(w0)
-        self._v_f = 0.0
-        self._z = 0.0
-        self._u = 0.0
+        st = self.state[0]
+        st.w_f = float(w0)
+        st.v_f = 0.0
+        st.z = 0.0
+        st.u = 0.0
 
     def update(self, w: float, x_r: float, p_c: float, w_dot: float | None = None) -> float:
         """One sample: returns the valve voltage (V), within ``+-u_max``."""
-        par = self.params
-        a = self._a
-        w_f_old = self._w_f
-        self._w_f = a * w_f_old + (1.0 - a) * w
-        if w_dot is None:
-            self._v_f = (self._w_f - w_f_old) / self.dt
-        else:
-            self._v_f = a * self._v_f + (1.0 - a) * w_dot
-        e = self._w_f - x_r
-        ff = par.k_f * self._v_f
-        fb = par.k_p * e
-        z_new = self._z + e * self.dt
-        u, sat = self._output(ff, fb, z_new, p_c)
-        if sat and e * u > 0.0:
-            u, _ = self._output(ff, fb, self._z, p_c)
-        else:
-            self._z = z_new
-        self._u = u
-        return u
-
-    def _output(self, ff: float, fb: float, z: float, p_c: float) -> tuple[float, bool]:
-        par = self.params
-        integral = par.k_i * z
-        positive = ff + fb + integral >= 0.0
-        f = max(compensation_factor(p_c, positive, par), par.f_min)
-        u = ff / f + fb / self._f_eq[0 if positive else 1] + integral
-        if u > par.u_max:
-            return par.u_max, True
-        if u < -par.u_max:
-            return -par.u_max, True
-        return u, False
+        return float(position_controller_update(
+            self.constants, self.state, float(w), float(x_r), float(p_c),
+            w_dot is not None, 0.0 if w_dot is None else float(w_dot)))
 
     def signals(self) -> dict[str, float]:
         """Filtered reference, its velocity, integrator state and last output."""
-        return {"w_f": self._w_f, "v_f": self._v_f, "z": self._z, "u": self._u}
+        w_f, v_f, z, u, _ = self.state.item(0)
+        return {"w_f": w_f, "v_f": v_f, "z": z, "u": u}
 
     def get_state(self) -> tuple[float, float, float, float, float]:
         """``(w_f, v_f, z, u, bandwidth_hz)``."""
-        return (self._w_f, self._v_f, self._z, self._u, self._bw)
+        return self.state.item(0)
 
     def set_state(self, state: tuple[float, ...]) -> None:
         """Restore :meth:`get_state`."""
         w_f, v_f, z, u, bw = (float(v) for v in state)
         self.bandwidth_hz = bw
-        self._w_f, self._v_f, self._z, self._u = w_f, v_f, z, u
+        st = self.state[0]
+        st.w_f, st.v_f, st.z, st.u = w_f, v_f, z, u
 
 
 class PController:
-    """Proportional rod-position controller used for the model validation (seed 3.1, ``k_p = 120``)."""
+    """Proportional rod-position controller used for the model validation (report 3.1, ``k_p = 120``)."""
 
     def __init__(self, k_p: float = 120.0, u_max: float = 10.0) -> None:
         if not (math.isfinite(k_p) and k_p > 0.0):
