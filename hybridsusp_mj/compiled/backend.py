@@ -56,9 +56,9 @@ _COMMAND_NAMES = ("actuator_reference", "damper_force", "active_force")
 _EMPTY = np.zeros(0)
 
 
-def _records(dtype: np.dtype) -> np.recarray:
+def _records(dtype: np.dtype) -> np.ndarray:
     """A zeroed one-element record array of ``dtype``, as the elements own theirs."""
-    return np.zeros(1, dtype).view(np.recarray)
+    return np.zeros(1, dtype)
 
 
 @dataclass

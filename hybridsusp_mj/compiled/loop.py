@@ -153,7 +153,7 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
     wheel_travel = sensordata[icfg[I_S_WHEEL_POS]] - fcfg[F_DESIGN_WHEEL]
     actuator_pos = sensordata[icfg[I_S_ACT_POS]]
     strut_vel = sensordata[icfg[I_S_STRUT_VEL]]
-    cylinder_pressure = cs[0].p_c if icfg[I_HAS_CYLINDER] else fcfg[F_P_STATIC]
+    cylinder_pressure = cs[0]["p_c"] if icfg[I_HAS_CYLINDER] else fcfg[F_P_STATIC]
     # noise in NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos,
     # cylinder_pressure
     for j in range(noise_index.size):
@@ -265,8 +265,8 @@ def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
     rows[14, row] = active * strut_vel
     if icfg[I_HAS_CYLINDER]:
         q_v = cylinder_valve_flow(cp, cs)
-        rows[15, row] = cs[0].p_c
-        rows[16, row] = cs[0].u
+        rows[15, row] = cs[0]["p_c"]
+        rows[16, row] = cs[0]["u"]
         rows[17, row] = fcfg[F_P_SUPPLY] * py_max(q_v, 0.0)
         rows[18, row] = q_v
 

@@ -71,33 +71,33 @@ def _cavitating(constants, state, qd):
     (same operations from the committed spool state)."""
     c = constants[0]
     st = state[0]
-    p_cav = c.p_cav
-    capacity = c.substep_over_capacity
-    inductance = c.substep_over_inductance
-    u = st.u
-    p_v = st.p_v
-    q_c = st.q_c
-    x_v = st.x_v
-    dx_v = st.dx_v
-    for _ in range(c.substeps):
-        x_v, dx_v = (c.phi_xx * x_v + c.phi_xv * dx_v + c.gamma_x * u,
-                     c.phi_vx * x_v + c.phi_vv * dx_v + c.gamma_v * u)
-        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c.k_sv, c.dp_lam, c.p_V, c.p_T)
+    p_cav = c["p_cav"]
+    capacity = c["substep_over_capacity"]
+    inductance = c["substep_over_inductance"]
+    u = st["u"]
+    p_v = st["p_v"]
+    q_c = st["q_c"]
+    x_v = st["x_v"]
+    dx_v = st["dx_v"]
+    for _ in range(c["substeps"]):
+        x_v, dx_v = (c["phi_xx"] * x_v + c["phi_xv"] * dx_v + c["gamma_x"] * u,
+                     c["phi_vx"] * x_v + c["phi_vv"] * dx_v + c["gamma_v"] * u)
+        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])
         gam = capacity / (1.0 - capacity * dq_dp)
         pv_star = p_v + gam * q_v
         q_c = (q_c + inductance * (pv_star - p_cav)) / (1.0 + inductance * gam)
         p_v = pv_star - gam * q_c
-    st.prepared = 1
-    st.next_p_c = p_cav
-    st.next_p_v = p_v
-    st.next_q_c = q_c
-    st.next_x_v = x_v
-    st.next_dx_v = dx_v
-    st.p_c_slope = 0.0
-    st.p_v_slope = 0.0
-    st.q_c_slope = 0.0
-    st.prepared_qd = qd
-    return c.A * p_cav, 0.0
+    st["prepared"] = 1
+    st["next_p_c"] = p_cav
+    st["next_p_v"] = p_v
+    st["next_q_c"] = q_c
+    st["next_x_v"] = x_v
+    st["next_dx_v"] = dx_v
+    st["p_c_slope"] = 0.0
+    st["p_v_slope"] = 0.0
+    st["q_c_slope"] = 0.0
+    st["prepared_qd"] = qd
+    return c["A"] * p_cav, 0.0
 
 
 @numba.njit(cache=True)
@@ -107,20 +107,20 @@ def cylinder_prepare(constants, state, q, qd):
     the predicted step in ``state`` for :func:`cylinder_commit`."""
     c = constants[0]
     st = state[0]
-    n = c.substeps
-    tm = c.theta_min
-    capacity = c.substep_over_capacity
-    inductance = c.substep_over_inductance
-    V0 = c.V0
-    A = c.A
-    p_c = st.p_c
-    p_v = st.p_v
-    q_c = st.q_c
-    x_v = st.x_v
-    dx_v = st.dx_v
-    u = st.u
-    om2 = c.mode_numerator / (c.m_r * (V0 + A * (0.0 if 0.0 > q else q)))
-    th = tm + c.theta_span * om2 / (1.0 + om2)
+    n = c["substeps"]
+    tm = c["theta_min"]
+    capacity = c["substep_over_capacity"]
+    inductance = c["substep_over_inductance"]
+    V0 = c["V0"]
+    A = c["A"]
+    p_c = st["p_c"]
+    p_v = st["p_v"]
+    q_c = st["q_c"]
+    x_v = st["x_v"]
+    dx_v = st["dx_v"]
+    u = st["u"]
+    om2 = c["mode_numerator"] / (c["m_r"] * (V0 + A * (0.0 if 0.0 > q else q)))
+    th = tm + c["theta_span"] * om2 / (1.0 + om2)
     th1 = 1.0 - th
     s_pc = 0.0  # sensitivities of the states to qd_next
     s_pv = 0.0
@@ -129,11 +129,11 @@ def cylinder_prepare(constants, state, q, qd):
     s_sum = 0.0
     x = q
     for _ in range(n):
-        q_n, dq_n, _ = valve_flow_and_slopes(x_v, p_v, c.k_sv, c.dp_lam, c.p_V, c.p_T)
-        x_v, dx_v = (c.phi_xx * x_v + c.phi_xv * dx_v + c.gamma_x * u,
-                     c.phi_vx * x_v + c.phi_vv * dx_v + c.gamma_v * u)
-        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c.k_sv, c.dp_lam, c.p_V, c.p_T)
-        ha = c.substep_beta / (V0 + A * (x if x > 0.0 else 0.0))
+        q_n, dq_n, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])
+        x_v, dx_v = (c["phi_xx"] * x_v + c["phi_xv"] * dx_v + c["gamma_x"] * u,
+                     c["phi_vx"] * x_v + c["phi_vv"] * dx_v + c["gamma_v"] * u)
+        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])
+        ha = c["substep_beta"] / (V0 + A * (x if x > 0.0 else 0.0))
         w = capacity / (1.0 - capacity * th * dq_dp)
         gam = th * w
         den = 1.0 + inductance * th * (gam + th * ha)
@@ -153,19 +153,19 @@ def cylinder_prepare(constants, state, q, qd):
         s_pv = s_pvs - gam * s_qc
         f_sum += th * p_c
         s_sum += th * s_pc
-        x += c.substep_h * qd
-    if not p_c >= c.p_cav:
+        x += c["substep_h"] * qd
+    if not p_c >= c["p_cav"]:
         return _cavitating(constants, state, qd)
-    st.prepared = 1
-    st.next_p_c = p_c
-    st.next_p_v = p_v
-    st.next_q_c = q_c
-    st.next_x_v = x_v
-    st.next_dx_v = dx_v
-    st.p_c_slope = s_pc
-    st.p_v_slope = s_pv
-    st.q_c_slope = s_qc
-    st.prepared_qd = qd
+    st["prepared"] = 1
+    st["next_p_c"] = p_c
+    st["next_p_v"] = p_v
+    st["next_q_c"] = q_c
+    st["next_x_v"] = x_v
+    st["next_dx_v"] = dx_v
+    st["p_c_slope"] = s_pc
+    st["p_v_slope"] = s_pv
+    st["q_c_slope"] = s_qc
+    st["prepared_qd"] = qd
     f_sum /= n
     s_sum /= n
     return A * (f_sum - s_sum * qd), -A * s_sum
@@ -177,30 +177,30 @@ def cylinder_commit(constants, state, q, qd):
     map of :func:`cylinder_prepare` at ``qd``; pressures held at or above the cavitation floor,
     NaN kept). Returns False, changing nothing, when no step was prepared."""
     st = state[0]
-    if st.prepared == 0:
+    if st["prepared"] == 0:
         return False
-    dv = qd - st.prepared_qd
-    floor = constants[0].p_cav
-    p_c = st.next_p_c + st.p_c_slope * dv
-    p_v = st.next_p_v + st.p_v_slope * dv
-    st.p_c = floor if floor > p_c else p_c
-    st.p_v = floor if floor > p_v else p_v
-    st.q_c = st.next_q_c + st.q_c_slope * dv
-    st.x_v = st.next_x_v
-    st.dx_v = st.next_dx_v
-    st.x_r = q
-    st.dx_r = qd
-    st.prepared = 0
+    dv = qd - st["prepared_qd"]
+    floor = constants[0]["p_cav"]
+    p_c = st["next_p_c"] + st["p_c_slope"] * dv
+    p_v = st["next_p_v"] + st["p_v_slope"] * dv
+    st["p_c"] = floor if floor > p_c else p_c
+    st["p_v"] = floor if floor > p_v else p_v
+    st["q_c"] = st["next_q_c"] + st["q_c_slope"] * dv
+    st["x_v"] = st["next_x_v"]
+    st["dx_v"] = st["next_dx_v"]
+    st["x_r"] = q
+    st["dx_r"] = qd
+    st["prepared"] = 0
     return True
 
 
 @numba.njit(cache=True)
 def cylinder_set_u(constants, state, u):
     """Valve voltage ``u`` held from now on, clipped to ``+-u_max`` (``u`` not NaN)."""
-    u_max = constants[0].u_max
+    u_max = constants[0]["u_max"]
     lo = -u_max
     v = lo if lo > u else u
-    state[0].u = u_max if u_max < v else v
+    state[0]["u"] = u_max if u_max < v else v
 
 
 @numba.njit(cache=True)
@@ -208,14 +208,14 @@ def cylinder_valve_flow(constants, state):
     """Flow through the valve into the tube at the committed state (m^3/s)."""
     c = constants[0]
     st = state[0]
-    return valve_flow_and_slopes(st.x_v, st.p_v, c.k_sv, c.dp_lam, c.p_V, c.p_T)[0]
+    return valve_flow_and_slopes(st["x_v"], st["p_v"], c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])[0]
 
 
 @numba.njit(cache=True)
 def state_finite(state):
     """Whether the committed state is finite (its sum, in :data:`COMMITTED` order, is)."""
     st = state[0]
-    return math.isfinite(0.0 + st.p_c + st.p_v + st.q_c + st.x_v + st.dx_v + st.u + st.x_r + st.dx_r)
+    return math.isfinite(0.0 + st["p_c"] + st["p_v"] + st["q_c"] + st["x_v"] + st["dx_v"] + st["u"] + st["x_r"] + st["dx_r"])
 
 
 def _spool_matrices(h: float, par: HydraulicParams) -> tuple[float, float, float, float, float, float]:
@@ -271,17 +271,17 @@ class HydraulicCylinder:
             raise ValueError(f"theta_min must be in [0.5, 1], got {theta_min!r}")
         self._params = params
         self.joint = joint
-        self.constants = np.zeros(1, CONSTANTS).view(np.recarray)
+        self.constants = np.zeros(1, CONSTANTS)
         """The kernels' constants (:data:`CONSTANTS`), filled for a step by :meth:`configure`."""
-        self.state = np.zeros(1, STATE).view(np.recarray)
+        self.state = np.zeros(1, STATE)
         """The element's state (:data:`STATE`), advanced in place by the kernels."""
-        c = self.constants[0]
-        c.h = math.nan
-        c.substeps = substeps
-        c.theta_min = float(theta_min)
-        c.theta_span = 1.0 - float(theta_min)
+        c = self.constants
+        c["h"] = math.nan
+        c["substeps"] = substeps
+        c["theta_min"] = float(theta_min)
+        c["theta_span"] = 1.0 - float(theta_min)
         for name in ("m_r", "V0", "A", "k_sv", "dp_lam", "p_V", "p_T", "p_cav", "u_max"):
-            setattr(c, name, getattr(params, name))
+            c[name] = getattr(params, name)
         self._h = math.nan
         p = params.p_c0
         self.set_state(state if state is not None else (p, p, 0.0, 0.0, 0.0, 0.0, 0.5 * params.stroke, 0.0))
@@ -309,31 +309,33 @@ class HydraulicCylinder:
     @property
     def substeps(self) -> int:
         """Substeps of each physics step."""
-        return int(self.constants[0].substeps)
+        return int(self.constants["substeps"][0])
 
     @property
     def theta_min(self) -> float:
         """Smallest theta of the theta-method (where the oil-column mode is resolved)."""
-        return float(self.constants[0].theta_min)
+        return float(self.constants["theta_min"][0])
 
     def configure(self, h: float) -> None:
         """Fill :attr:`constants` for physics steps of ``h`` (s)."""
         par = self._params
-        c = self.constants[0]
-        hs = h / c.substeps
-        c.h = h
-        c.substep_h = hs
-        (c.phi_xx, c.phi_xv, c.phi_vx, c.phi_vv, c.gamma_x, c.gamma_v) = _spool_matrices(hs, par)
-        c.substep_over_capacity = hs / par.C_h
-        c.substep_over_inductance = hs / par.L_h
-        c.mode_numerator = par.beta * par.A * par.A * h * h
-        c.substep_beta = hs * par.beta
+        c = self.constants
+        hs = h / self.substeps
+        c["h"] = h
+        c["substep_h"] = hs
+        for name, value in zip(("phi_xx", "phi_xv", "phi_vx", "phi_vv", "gamma_x", "gamma_v"),
+                               _spool_matrices(hs, par)):
+            c[name] = value
+        c["substep_over_capacity"] = hs / par.C_h
+        c["substep_over_inductance"] = hs / par.L_h
+        c["mode_numerator"] = par.beta * par.A * par.A * h * h
+        c["substep_beta"] = hs * par.beta
         self._h = h
 
     @property
     def u(self) -> float:
         """Valve voltage (V), held over each step; the setter clips to ``+-u_max``."""
-        return float(self.state[0].u)
+        return float(self.state["u"][0])
 
     @u.setter
     def u(self, value: float) -> None:
@@ -345,7 +347,7 @@ class HydraulicCylinder:
     @property
     def pressure(self) -> float:
         """Committed cylinder pressure ``p_c`` (Pa)."""
-        return float(self.state[0].p_c)
+        return float(self.state["p_c"][0])
 
     def prepare(self, t: float, h: float, q: float, qd: float) -> StepForce:
         """Affine force over the step ``t .. t+h`` given the rod position ``q`` and velocity ``qd``."""
@@ -391,8 +393,8 @@ class HydraulicCylinder:
             raise ValueError(f"state must be 8 finite floats, got {state!r}")
         if min(s[0], s[1]) < self._params.p_cav:
             raise ValueError(f"state pressures must be >= p_cav = {self._params.p_cav} Pa")
-        st = self.state[0]
+        st = self.state
         for name, value in zip(COMMITTED, s):
-            setattr(st, name, value)
-        st.prepared = 0
+            st[name] = value
+        st["prepared"] = 0
         self.u = s[5]

@@ -170,13 +170,13 @@ def compensation_comparison(
 def _output(c, ff, fb, z, p_c):
     """Valve voltage of feedforward ``ff``, proportional part ``fb`` and integrator ``z`` at
     ``p_c``, and whether it saturated: ``(u, saturated)``."""
-    integral = c.k_i * z
+    integral = c["k_i"] * z
     supply_edge = ff + fb + integral >= 0.0
-    f = flow_factor(p_c, supply_edge, c.orifice, c.p_V, c.p_T, c.p_0)
-    f_min = c.f_min
+    f = flow_factor(p_c, supply_edge, c["orifice"], c["p_V"], c["p_T"], c["p_0"])
+    f_min = c["f_min"]
     f = f_min if f_min > f else f
-    u = ff / f + fb / (c.f_eq_supply if supply_edge else c.f_eq_tank) + integral
-    u_max = c.u_max
+    u = ff / f + fb / (c["f_eq_supply"] if supply_edge else c["f_eq_tank"]) + integral
+    u_max = c["u_max"]
     if u > u_max:
         return u_max, True
     if u < -u_max:
@@ -191,26 +191,26 @@ def position_controller_update(constants, state, w, x_r, p_c, use_w_dot, w_dot):
     low-passed where ``use_w_dot``, else the slope of the filtered reference over the sample."""
     c = constants[0]
     st = state[0]
-    a = c.a
-    w_f_old = st.w_f
+    a = c["a"]
+    w_f_old = st["w_f"]
     w_f = a * w_f_old + (1.0 - a) * w
-    st.w_f = w_f
+    st["w_f"] = w_f
     if use_w_dot:
-        v_f = a * st.v_f + (1.0 - a) * w_dot
+        v_f = a * st["v_f"] + (1.0 - a) * w_dot
     else:
-        v_f = (w_f - w_f_old) / c.dt
-    st.v_f = v_f
+        v_f = (w_f - w_f_old) / c["dt"]
+    st["v_f"] = v_f
     e = w_f - x_r
-    ff = c.k_f * v_f
-    fb = c.k_p * e
-    z = st.z
-    z_new = z + e * c.dt
+    ff = c["k_f"] * v_f
+    fb = c["k_p"] * e
+    z = st["z"]
+    z_new = z + e * c["dt"]
     u, saturated = _output(c, ff, fb, z_new, p_c)
     if saturated and e * u > 0.0:
         u, _ = _output(c, ff, fb, z, p_c)
     else:
-        st.z = z_new
-    st.u = u
+        st["z"] = z_new
+    st["u"] = u
     return u
 
 
@@ -228,39 +228,39 @@ class ActuatorPositionController:
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
         self.params = params
         self.dt = float(dt)
-        self.constants = np.zeros(1, CONSTANTS).view(np.recarray)
+        self.constants = np.zeros(1, CONSTANTS)
         """The kernel's constants (:data:`CONSTANTS`)."""
-        self.state = np.zeros(1, STATE).view(np.recarray)
+        self.state = np.zeros(1, STATE)
         """The controller's state (:data:`STATE`), advanced in place by the kernel."""
-        c = self.constants[0]
-        c.dt = self.dt
+        c = self.constants
+        c["dt"] = self.dt
         for name in ("k_f", "k_p", "k_i", "u_max", "p_V", "p_T", "p_0", "f_min"):
-            setattr(c, name, getattr(params, name))
-        c.orifice = params.compensation == "orifice"
-        c.f_eq_supply = 1.0
-        c.f_eq_tank = max(compensation_factor(params.p_c0, False, params), params.f_min)
+            c[name] = getattr(params, name)
+        c["orifice"] = params.compensation == "orifice"
+        c["f_eq_supply"] = 1.0
+        c["f_eq_tank"] = max(compensation_factor(params.p_c0, False, params), params.f_min)
         self.bandwidth_hz = params.bandwidth_hz
         self.reset()
 
     @property
     def bandwidth_hz(self) -> float:
         """Reference low-pass cutoff (Hz), settable in 1 .. 20."""
-        return float(self.state[0].bandwidth_hz)
+        return float(self.state["bandwidth_hz"][0])
 
     @bandwidth_hz.setter
     def bandwidth_hz(self, value: float) -> None:
         if not (math.isfinite(value) and 1.0 <= value <= 20.0):
             raise ValueError(f"bandwidth_hz must be in [1, 20] Hz, got {value!r}")
-        self.state[0].bandwidth_hz = float(value)
-        self.constants[0].a = math.exp(-2.0 * math.pi * float(value) * self.dt)
+        self.state["bandwidth_hz"] = float(value)
+        self.constants["a"] = math.exp(-2.0 * math.pi * float(value) * self.dt)
 
     def reset(self, w0: float = 0.0) -> None:
         """Filters at rest on ``w0``, integrator and output zero."""
-        st = self.state[0]
-        st.w_f = float(w0)
-        st.v_f = 0.0
-        st.z = 0.0
-        st.u = 0.0
+        st = self.state
+        st["w_f"] = float(w0)
+        st["v_f"] = 0.0
+        st["z"] = 0.0
+        st["u"] = 0.0
 
     def update(self, w: float, x_r: float, p_c: float, w_dot: float | None = None) -> float:
         """One sample: returns the valve voltage (V), within ``+-u_max``."""
@@ -281,8 +281,8 @@ class ActuatorPositionController:
         """Restore :meth:`get_state`."""
         w_f, v_f, z, u, bw = (float(v) for v in state)
         self.bandwidth_hz = bw
-        st = self.state[0]
-        st.w_f, st.v_f, st.z, st.u = w_f, v_f, z, u
+        st = self.state
+        st["w_f"], st["v_f"], st["z"], st["u"] = w_f, v_f, z, u
 
 
 class PController:

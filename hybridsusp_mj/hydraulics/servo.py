@@ -35,7 +35,7 @@ STATE = np.dtype([("x1", "f8"), ("x_r", "f8")])
 def servo_output(constants, state):
     """``(x_r, dx_r)`` now."""
     st = state[0]
-    return st.x_r, (st.x1 - st.x_r) / constants[0].T_d
+    return st["x_r"], (st["x1"] - st["x_r"]) / constants[0]["T_d"]
 
 
 @numba.njit(cache=True)
@@ -43,10 +43,10 @@ def servo_step(constants, state, x_ref):
     """Advance one sample with ``x_ref`` held; returns ``(x_r, dx_r)`` at its end."""
     c = constants[0]
     st = state[0]
-    x1 = st.x1
-    x2 = st.x_r
-    st.x1 = c.e_11 * x1 + c.e_12 * x2 + c.e_1ref * x_ref
-    st.x_r = c.e_21 * x1 + c.e_22 * x2 + c.e_2ref * x_ref
+    x1 = st["x1"]
+    x2 = st["x_r"]
+    st["x1"] = c["e_11"] * x1 + c["e_12"] * x2 + c["e_1ref"] * x_ref
+    st["x_r"] = c["e_21"] * x1 + c["e_22"] * x2 + c["e_2ref"] * x_ref
     return servo_output(constants, state)
 
 
@@ -60,18 +60,18 @@ class ClosedLoopActuatorModel:
 
     def __init__(self, bandwidth_hz: float = 5.0, T_d: float = 3e-3, x0: float = 0.0) -> None:
         check_positive("T_d", T_d)
-        self.constants = np.zeros(1, CONSTANTS).view(np.recarray)
+        self.constants = np.zeros(1, CONSTANTS)
         """The transition (:data:`CONSTANTS`) over the last sample time."""
-        self.state = np.zeros(1, STATE).view(np.recarray)
+        self.state = np.zeros(1, STATE)
         """``(x1, x_r)`` (:data:`STATE`), advanced in place by :func:`servo_step`."""
-        self.constants[0].T_d = T_d
+        self.constants["T_d"] = T_d
         self.bandwidth_hz = bandwidth_hz
         self.reset(x0)
 
     @property
     def T_d(self) -> float:
         """Lag time constant of the loop (s)."""
-        return float(self.constants[0].T_d)
+        return float(self.constants["T_d"][0])
 
     @property
     def bandwidth_hz(self) -> float:
@@ -83,7 +83,7 @@ class ClosedLoopActuatorModel:
         if not (math.isfinite(value) and 1.0 <= value <= 20.0):
             raise ValueError(f"bandwidth_hz must be in [1, 20] Hz, got {value!r}")
         self._fc = float(value)
-        self.constants[0].dt = math.nan
+        self.constants["dt"] = math.nan
 
     @property
     def omega_c(self) -> float:
@@ -108,10 +108,10 @@ class ClosedLoopActuatorModel:
         M[:2, :2] = A
         M[:2, 2] = B
         E = expm(M * dt)
-        c = self.constants[0]
-        c.e_11, c.e_12, c.e_1ref = E[0]
-        c.e_21, c.e_22, c.e_2ref = E[1]
-        c.dt = dt
+        c = self.constants
+        c["e_11"], c["e_12"], c["e_1ref"] = E[0]
+        c["e_21"], c["e_22"], c["e_2ref"] = E[1]
+        c["dt"] = dt
 
     def reset(self, x0: float = 0.0) -> None:
         """Rest at ``x_r = x0``."""
@@ -119,7 +119,7 @@ class ClosedLoopActuatorModel:
 
     def step(self, x_ref: float, dt: float) -> tuple[float, float]:
         """Advance by ``dt`` with ``x_ref`` held; returns ``(x_r, dx_r)`` at the end."""
-        if dt != self.constants[0].dt:
+        if dt != self.constants["dt"][0]:
             self.configure(dt)
         x_r, dx_r = servo_step(self.constants, self.state, float(x_ref))
         return float(x_r), float(dx_r)
@@ -136,6 +136,6 @@ class ClosedLoopActuatorModel:
     def set_state(self, state: tuple[float, float]) -> None:
         """Restore :meth:`get_state`."""
         x1, x2 = (float(v) for v in state)
-        st = self.state[0]
-        st.x1 = x1
-        st.x_r = x2
+        st = self.state
+        st["x1"] = x1
+        st["x_r"] = x2
