@@ -208,6 +208,25 @@ def test_coupled_matches_reference_on_validation_input():
     assert nrms(run["p_c"], ref.x[:, 2]) < 0.02
 
 
+def test_substeps_converge_to_reference_at_1ms():
+    # At h = 1 ms the oil-column mode is under-resolved; splitting the step brings the element
+    # closer to the stiff reference.
+    spring = bench_spring(PAR)
+    w = validation_reference(MID, hold=0.2)[:1001]
+    ctrl = PController(120.0)
+    x0 = equilibrium_state(MID, _load(spring, MID), PAR)
+    ref = simulate_reference(x0, 1.0, lambda t, x: ctrl.update(w[int(round(t / 1e-3))], x[0]),
+                             spring=spring, g_axis=G, control_period=1e-3)
+    errors = []
+    for substeps in (1, 4):
+        cyl = HydraulicCylinder.equilibrium(MID, _load(spring, MID), PAR, substeps=substeps)
+        run = simulate_coupled(_bench(1e-3, spring), cyl, MID, 1.0, lambda k, x, p: ctrl.update(w[k], x))
+        errors.append((nrms(run["x_r"], ref.x[:, 0]), nrms(run["p_c"], ref.x[:, 2])))
+    (x1, p1), (x4, p4) = errors
+    assert x1 < 0.005 and p1 < 0.02
+    assert x4 < 0.5 * x1 and p4 < 0.6 * p1
+
+
 def test_checkpoint_round_trip():
     spring = bench_spring(PAR)
     model = _bench(5e-4, spring)

@@ -21,6 +21,7 @@ from hybridsusp_mj.hydraulics.reference import equilibrium_state
 from hybridsusp_mj.hydraulics.valve import valve_flow_and_slopes
 
 __all__ = [
+    "COMMITTED",
     "CONSTANTS",
     "STATE",
     "HydraulicCylinder",
@@ -120,6 +121,8 @@ def cylinder_prepare(constants, state, q, qd):
     dx_v = st["dx_v"]
     u = st["u"]
     om2 = c["mode_numerator"] / (c["m_r"] * (V0 + A * (0.0 if 0.0 > q else q)))
+    # th: theta of the step; per substep ha = h_s beta / V is the cylinder's pressure per oil
+    # volume, w = gam / th the tube's (linearised with the valve's slope), den the q_c solve.
     th = tm + c["theta_span"] * om2 / (1.0 + om2)
     th1 = 1.0 - th
     s_pc = 0.0  # sensitivities of the states to qd_next
@@ -215,7 +218,8 @@ def cylinder_valve_flow(constants, state):
 def state_finite(state):
     """Whether the committed state is finite (its sum, in :data:`COMMITTED` order, is)."""
     st = state[0]
-    return math.isfinite(0.0 + st["p_c"] + st["p_v"] + st["q_c"] + st["x_v"] + st["dx_v"] + st["u"] + st["x_r"] + st["dx_r"])
+    total = 0.0 + st["p_c"] + st["p_v"] + st["q_c"] + st["x_v"] + st["dx_v"] + st["u"] + st["x_r"] + st["dx_r"]
+    return math.isfinite(total)
 
 
 def _spool_matrices(h: float, par: HydraulicParams) -> tuple[float, float, float, float, float, float]:

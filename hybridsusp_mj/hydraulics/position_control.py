@@ -226,8 +226,8 @@ class ActuatorPositionController:
     def __init__(self, params: ActuatorControlParams = ActuatorControlParams(), dt: float = 1e-3) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        self.params = params
-        self.dt = float(dt)
+        self._params = params
+        self._dt = float(dt)
         self.constants = np.zeros(1, CONSTANTS)
         """The kernel's constants (:data:`CONSTANTS`)."""
         self.state = np.zeros(1, STATE)
@@ -241,6 +241,16 @@ class ActuatorPositionController:
         c["f_eq_tank"] = max(compensation_factor(params.p_c0, False, params), params.f_min)
         self.bandwidth_hz = params.bandwidth_hz
         self.reset()
+
+    @property
+    def params(self) -> ActuatorControlParams:
+        """Gains and operating point."""
+        return self._params
+
+    @property
+    def dt(self) -> float:
+        """Sample time (s)."""
+        return self._dt
 
     @property
     def bandwidth_hz(self) -> float:

@@ -47,4 +47,5 @@ def valve_flow_and_slopes(x_v, p_v, k_sv, dp_lam, p_V, p_T):
 def valve_flow(x_v: float, p_v: float, params: HydraulicParams) -> float:
     """Flow out of the valve into the tube (m^3/s) at spool position ``x_v`` and valve-side
     pressure ``p_v`` (:func:`valve_flow_and_slopes` with the parameters of ``params``)."""
-    return float(valve_flow_and_slopes(float(x_v), float(p_v), params.k_sv, params.dp_lam, params.p_V, params.p_T)[0])
+    flow, _, _ = valve_flow_and_slopes(float(x_v), float(p_v), params.k_sv, params.dp_lam, params.p_V, params.p_T)
+    return float(flow)
