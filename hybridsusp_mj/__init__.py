@@ -11,3 +11,9 @@ try:
     __version__ = version("hybridsusp-mj")
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0+unknown"
+
+from hybridsusp_mj.kernel_cache import (
+    drop_stale_kernel_cache as _drop_stale_kernel_cache,
+)
+
+_drop_stale_kernel_cache()

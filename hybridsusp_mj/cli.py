@@ -293,7 +293,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.compare import DEFAULT_ROADS, comparison_table, run_comparison, write_comparison
+    from hybridsusp_mj.compare import (
+        DEFAULT_ROADS,
+        comparison_table,
+        run_comparison,
+        write_comparison,
+    )
 
     params = None
     if args.params:
@@ -319,9 +324,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.tuning import tune
-
     from hybridsusp_mj.executors import make_executor
+    from hybridsusp_mj.tuning import tune
 
     with make_executor(args.executor) as executor:
         result = tune(

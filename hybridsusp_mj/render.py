@@ -63,9 +63,9 @@ def render_video(
     """Run ``sim`` for ``duration`` s, rendering a frame every ``settings.frame_interval`` of
     simulated time, and write an MP4 to ``out``; returns the number of frames."""
     ensure_gl_backend()
+    import imageio_ffmpeg
     import mediapy
     import mujoco
-    import imageio_ffmpeg
 
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     model = sim.model
@@ -116,8 +116,8 @@ class LivePanel:
         import matplotlib
 
         matplotlib.use("Agg")
-        from matplotlib.figure import Figure
         from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         static = sim.rig.static.tire_force
         stroke = sim.rig.params.hydraulics.stroke

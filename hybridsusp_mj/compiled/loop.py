@@ -19,12 +19,10 @@ and, in ``info``, what the simulator needs to raise its error).
 from __future__ import annotations
 
 import math
-import sys
 
 import numba
 import numpy as np
 
-from hybridsusp_mj.compiled import drop_stale_kernel_cache
 from hybridsusp_mj.compiled.control import (
     KALMAN_BODY_VEL,
     KALMAN_WHEEL_VEL,
@@ -37,15 +35,22 @@ from hybridsusp_mj.compiled.damper import (
     damper_prepare,
     damper_set_command,
 )
-from hybridsusp_mj.compiled.hydraulics import (
+from hybridsusp_mj.compiled.mujoco_c import call_model_data
+from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.hydraulics.cylinder import CONSTANTS as CYLINDER_CONSTANTS
+from hybridsusp_mj.hydraulics.cylinder import STATE as CYLINDER_STATE
+from hybridsusp_mj.hydraulics.cylinder import (
     cylinder_commit,
     cylinder_prepare,
     cylinder_set_u,
     cylinder_valve_flow,
-    position_controller_update,
 )
-from hybridsusp_mj.compiled.mujoco_c import call_model_data
-from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.hydraulics.cylinder import state_finite as cylinder_state_finite
+from hybridsusp_mj.hydraulics.position_control import (
+    CONSTANTS as POSITION_CONTROL_CONSTANTS,
+)
+from hybridsusp_mj.hydraulics.position_control import STATE as POSITION_CONTROL_STATE
+from hybridsusp_mj.hydraulics.position_control import position_controller_update
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -182,9 +187,8 @@ def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
     if c.suspension:
         for k in range(6):
             total += ds[k]
-        if c.has_cylinder:
-            for k in range(8):
-                total += cs[k]
+        if c.has_cylinder and not cylinder_state_finite(cs):
+            return False
     if not math.isfinite(total):
         return False
     violation = closure_violation(site_xpos, connects, eq_active, c.lock, s.lock_violation)
@@ -203,7 +207,7 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, k
     wheel_travel = sensordata[c.adr_wheel_travel] - c.design_wheel_height
     actuator_pos = sensordata[c.adr_actuator_pos]
     strut_vel = sensordata[c.adr_strut_vel]
-    cylinder_pressure = cs[0] if c.has_cylinder else c.static_pressure
+    cylinder_pressure = cs[0]["p_c"] if c.has_cylinder else c.static_pressure
     # noise in NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos,
     # cylinder_pressure
     for j in range(noise_index.size):
@@ -276,7 +280,7 @@ def _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
         ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else c.actuator_operating_point
         x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
         s.actuator_reference = x_ref
-        u = position_controller_update(pcp, pcs, x_ref, y[4], y[5])
+        u = position_controller_update(pcp, pcs, x_ref, y[4], y[5], False, 0.0)
         s.valve_voltage = u
         if math.isnan(u):
             return BAD_VOLTAGE
@@ -320,8 +324,8 @@ def _record_suspension(c, s, sensordata, rows, row, dp, ds, cp, cs):
     rows[14, row] = active * sensordata[c.adr_strut_vel]
     if c.has_cylinder:
         q_v = cylinder_valve_flow(cp, cs)
-        rows[15, row] = cs[0]
-        rows[16, row] = cs[5]
+        rows[15, row] = cs[0]["p_c"]
+        rows[16, row] = cs[0]["u"]
         rows[17, row] = c.supply_pressure * py_max(q_v, 0.0)
         rows[18, row] = q_v
 
@@ -476,13 +480,16 @@ def entry_point(args: tuple):
     return advance.overloads[signature].entry_point
 
 
-NO_SUSPENSION = tuple(np.zeros(64) for _ in range(10))
-"""The kernel arrays of a simulator without a compiled suspension program (never read)."""
+def _unused(dtype: np.dtype) -> np.ndarray:
+    return np.zeros(1, dtype)
+
+
+NO_CYLINDER = (_unused(CYLINDER_CONSTANTS), _unused(CYLINDER_STATE))
+NO_POSITION_CONTROLLER = (_unused(POSITION_CONTROL_CONSTANTS), _unused(POSITION_CONTROL_STATE))
+NO_SUSPENSION = (np.zeros(64), np.zeros(64), *NO_CYLINDER, *NO_POSITION_CONTROLLER, np.zeros(64), np.zeros(64),
+                 np.zeros(64), np.zeros(64))
+"""The kernel arrays of a simulator without a compiled suspension program, of the types a
+suspension's have (so that the loop compiles once), never read."""
 NO_NOISE_INDEX = np.zeros(0, dtype=np.int64)
 NO_NOISE = np.zeros((1, 0))
 
-
-drop_stale_kernel_cache(
-    sys.modules[f.__module__].__file__
-    for f in (advance, controller_update, kalman_update, damper_prepare, cylinder_prepare, call_model_data, py_max)
-)

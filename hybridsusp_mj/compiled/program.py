@@ -22,13 +22,8 @@ from hybridsusp_mj.compiled.control import (
     unpack_kalman,
 )
 from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
-from hybridsusp_mj.compiled.hydraulics import (
-    pack_cylinder,
-    pack_position_controller,
-    unpack_cylinder,
-    unpack_position_controller,
-)
 from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.hydraulics import ActuatorPositionController, HydraulicCylinder
 
 __all__ = ["SuspensionProgram", "suspension_program"]
 
@@ -86,9 +81,6 @@ class SuspensionProgram:
         """The kernel's states back into the suspension's objects."""
         sus = self.suspension
         unpack_damper(sus.damper, self.damper[1])
-        if sus.cylinder is not None:
-            unpack_cylinder(sus.cylinder, self.cylinder[1])
-            unpack_position_controller(sus.position_controller, self.position_controller[1])
         if sus.estimator is not None:
             unpack_kalman(sus.estimator, self.kalman[1])
         if self.controller_kind >= 0:
@@ -174,15 +166,21 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
         "active_force_limit": settings.active_force_limit,
         "supply_pressure": sus.cylinder.params.p_V if sus.cylinder is not None else math.nan,
     }
-    cylinder = pack_cylinder(sus.cylinder, h) if sus.cylinder is not None else (_EMPTY, np.zeros(8))
-    if cylinder is None:
-        return f"a cylinder with {sus.cylinder.substeps} substeps has no kernel"
+    if sus.cylinder is not None and (type(sus.cylinder) is not HydraulicCylinder
+                                     or type(pc) is not ActuatorPositionController):
+        return "a subclass of the cylinder or its position controller (its kernels run compiled)"
+    if sus.cylinder is not None:
+        sus.cylinder.configure(h)
+        cylinder = (sus.cylinder.constants, sus.cylinder.state)
+        position_controller = (pc.constants, pc.state)
+    else:
+        cylinder, position_controller = loop.NO_CYLINDER, loop.NO_POSITION_CONTROLLER
     return SuspensionProgram(
         suspension=sus,
         config=config,
         damper=damper,
         cylinder=cylinder,
-        position_controller=pack_position_controller(pc) if pc is not None else (_EMPTY, _EMPTY),
+        position_controller=position_controller,
         kalman=kalman,
         controller_kind=kind,
         controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),

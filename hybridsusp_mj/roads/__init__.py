@@ -12,16 +12,6 @@ kinds by spec name, each with its grammar; the spec parser; ``road_spec_help()``
 """
 
 from hybridsusp_mj.roads.base import FadeIn, Road
-from hybridsusp_mj.roads.profiles import (
-    CosineBump,
-    Pothole,
-    Sine,
-    SineSweep,
-    Step,
-    StepSequence,
-    ZeroRoad,
-)
-from hybridsusp_mj.roads.spectral import BandLimitedWhiteNoise, road_psd
 from hybridsusp_mj.roads.iso8608 import (
     ISO8608_BAND,
     ISO8608_CLASSES,
@@ -32,7 +22,17 @@ from hybridsusp_mj.roads.iso8608 import (
     iso8608_psd,
 )
 from hybridsusp_mj.roads.measured import ProfileRoad
+from hybridsusp_mj.roads.profiles import (
+    CosineBump,
+    Pothole,
+    Sine,
+    SineSweep,
+    Step,
+    StepSequence,
+    ZeroRoad,
+)
 from hybridsusp_mj.roads.registry import ROAD_KINDS, parse_road_spec, road_spec_help
+from hybridsusp_mj.roads.spectral import BandLimitedWhiteNoise, road_psd
 
 __all__ = [
     "Road",
