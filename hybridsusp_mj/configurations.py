@@ -365,11 +365,14 @@ class Suspension:
             out["hydraulic_power"] = cylinder.params.p_V * max(q_v, 0.0)
             out["valve_flow"] = q_v
         elif self.servo is not None:
-            d = sim.data
-            n = d.nefc
-            force = float(d.efc_force[:n][d.efc_id[:n] == self._lock].sum()) if n else 0.0
-            out["servo_force"] = force
+            out.update(self.servo_signals())
         return out
+
+    def servo_signals(self) -> dict[str, float]:
+        """The eq. 14 servo's force (N): the actuator lock's constraint force of the last step."""
+        d = self._sim.data
+        n = d.nefc
+        return {"servo_force": float(d.efc_force[:n][d.efc_id[:n] == self._lock].sum()) if n else 0.0}
 
     def get_state(self) -> dict:
         state = {

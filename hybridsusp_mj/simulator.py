@@ -317,7 +317,8 @@ class Simulator(EnergyAccounting, HealthChecks):
             program.fill(c)
         own = set(map(id, program.elements)) if program is not None else set()
         python_elements = [slot for slot in self._element_slots if id(slot[0]) not in own]
-        extra_sources = self.signal_sources[1:] if program is not None else self.signal_sources
+        extra_sources = (self.signal_sources[1:] + program.python_sources if program is not None
+                         else self.signal_sources)
         c.python_tick = program is None and (sus is not None or self.control_tick is not None)
         c.python_step = bool(python_elements) or self.energy_ledger is not None
         c.python_row = bool(python_elements) or bool(extra_sources)

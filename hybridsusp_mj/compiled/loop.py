@@ -51,6 +51,9 @@ from hybridsusp_mj.hydraulics.position_control import (
 )
 from hybridsusp_mj.hydraulics.position_control import STATE as POSITION_CONTROL_STATE
 from hybridsusp_mj.hydraulics.position_control import position_controller_update
+from hybridsusp_mj.hydraulics.servo import CONSTANTS as SERVO_CONSTANTS
+from hybridsusp_mj.hydraulics.servo import STATE as SERVO_STATE
+from hybridsusp_mj.hydraulics.servo import servo_step
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -255,7 +258,7 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, k
 
 
 @numba.njit(cache=True)
-def _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
+def _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc, svs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
     # Commands' own checks, in its order
@@ -280,11 +283,15 @@ def _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
         ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else c.actuator_operating_point
         x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
         s.actuator_reference = x_ref
-        u = position_controller_update(pcp, pcs, x_ref, y[4], y[5], False, 0.0)
-        s.valve_voltage = u
-        if math.isnan(u):
-            return BAD_VOLTAGE
-        cylinder_set_u(cp, cs, u)
+        if c.has_cylinder:
+            u = position_controller_update(pcp, pcs, x_ref, y[4], y[5], False, 0.0)
+            s.valve_voltage = u
+            if math.isnan(u):
+                return BAD_VOLTAGE
+            cylinder_set_u(cp, cs, u)
+        else:  # the eq. 14 servo imposes its position through the actuator lock
+            x, _ = servo_step(svc, svs, x_ref)
+            eq_data[c.lock, 0] = x
     if c.fully_active:
         limit = c.active_force_limit
         force = commands[C_ACTIVE] if commands[C_ACTIVE_SET] != 0.0 and commands[C_ACTIVE] != 0.0 else 0.0
@@ -348,7 +355,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            dp, ds, cp, cs, pcp, pcs, kp, ks, ctp, cts):
+            dp, ds, cp, cs, pcp, pcs, svc, svs, kp, ks, ctp, cts):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -416,7 +423,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                         if code > 0:
                             info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
                         return BAD_COMMAND
-                    status = _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+                    status = _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc, svs)
                     if status != DONE:
                         return status
                 elif python_tick:
@@ -425,7 +432,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             phase = PH_TICK_DONE
         elif phase == PH_COMMANDS:
             # resumed: the Python controller's commands are in ``commands``
-            status = _apply(c, s, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+            status = _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc, svs)
             if status != DONE:
                 p.phase = PH_TICK_DONE
                 return status
@@ -486,8 +493,9 @@ def _unused(dtype: np.dtype) -> np.ndarray:
 
 NO_CYLINDER = (_unused(CYLINDER_CONSTANTS), _unused(CYLINDER_STATE))
 NO_POSITION_CONTROLLER = (_unused(POSITION_CONTROL_CONSTANTS), _unused(POSITION_CONTROL_STATE))
-NO_SUSPENSION = (np.zeros(64), np.zeros(64), *NO_CYLINDER, *NO_POSITION_CONTROLLER, np.zeros(64), np.zeros(64),
-                 np.zeros(64), np.zeros(64))
+NO_SERVO = (_unused(SERVO_CONSTANTS), _unused(SERVO_STATE))
+NO_SUSPENSION = (np.zeros(64), np.zeros(64), *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, np.zeros(64),
+                 np.zeros(64), np.zeros(64), np.zeros(64))
 """The kernel arrays of a simulator without a compiled suspension program, of the types a
 suspension's have (so that the loop compiles once), never read."""
 NO_NOISE_INDEX = np.zeros(0, dtype=np.int64)

@@ -41,6 +41,7 @@ class SuspensionProgram:
     damper: tuple[np.ndarray, np.ndarray]
     cylinder: tuple[np.ndarray, np.ndarray]
     position_controller: tuple[np.ndarray, np.ndarray]
+    servo: tuple[np.ndarray, np.ndarray]
     kalman: tuple[np.ndarray, np.ndarray]
     controller_kind: int
     controller: tuple[np.ndarray, np.ndarray]
@@ -59,7 +60,14 @@ class SuspensionProgram:
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
-        return (*self.damper, *self.cylinder, *self.position_controller, *self.kalman, *self.controller)
+        return (*self.damper, *self.cylinder, *self.position_controller, *self.servo, *self.kalman,
+                *self.controller)
+
+    @property
+    def python_sources(self) -> list:
+        """Signal sources of the suspension that are read in Python at each row (the servo's
+        force, from MuJoCo's constraint forces)."""
+        return [self.suspension.servo_signals] if self.suspension.servo is not None else []
 
     @property
     def python_controller(self):
@@ -125,8 +133,6 @@ class SuspensionProgram:
 
 def suspension_program(sus, sim) -> SuspensionProgram | str:
     """The suspension's kernel inputs on ``sim``, or why it has none (one line)."""
-    if sus.servo is not None:
-        return "the eq. 14 servo actuator mode has no kernel"
     if sus.damper.joint != "strut" or (sus.cylinder is not None and sus.cylinder.joint != "actuator"):
         return "force elements on other joints than the strut and the series actuator"
     h = sim.timestep
@@ -175,12 +181,18 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
         position_controller = (pc.constants, pc.state)
     else:
         cylinder, position_controller = loop.NO_CYLINDER, loop.NO_POSITION_CONTROLLER
+    servo = loop.NO_SERVO
+    if sus.servo is not None:
+        if sus.servo.constants["dt"][0] != sus.control_period:
+            sus.servo.configure(sus.control_period)
+        servo = (sus.servo.constants, sus.servo.state)
     return SuspensionProgram(
         suspension=sus,
         config=config,
         damper=damper,
         cylinder=cylinder,
         position_controller=position_controller,
+        servo=servo,
         kalman=kalman,
         controller_kind=kind,
         controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),
