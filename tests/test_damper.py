@@ -1,9 +1,13 @@
-"""Tests of the continuously variable damper: static map, inverse, table, lags, MuJoCo coupling."""
+"""Tests of the continuously variable damper against mathematics: the closed-form map, passivity,
+the inverse, the table, the lags' closed-form step responses, MuJoCo coupling."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import mujoco
@@ -22,7 +26,7 @@ from hybridsusp_mj.damper import (
     ParametricDamperMap,
     TabulatedDamperMap,
 )
-from hybridsusp_mj.forces import JointForceElement, StepForce
+from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.validate_damper import run_damper_validation
 
 PARAMETRIC = ParametricDamperMap()
@@ -30,6 +34,19 @@ SPEEDS = np.concatenate([np.geomspace(0.005, 0.2, 20, endpoint=False), np.linspa
 CURRENTS = np.linspace(0.0, 1.6, 17)
 TABLE = TabulatedDamperMap.sample(PARAMETRIC, SPEEDS, CURRENTS)
 MAPS = {"parametric": PARAMETRIC, "tabulated": TABLE}
+
+# Parametric maps away from the defaults: scaled and linear in current; strongly curved, with
+# zero high-speed slopes and another i_max.
+MAP_VARIANTS = {
+    "default": DamperMapParams(),
+    "scaled_linear": DamperMapParams(current_shape=0.0).scaled(37.0),
+    "curved": DamperMapParams(
+        i_max=2.3, current_shape=20.0,
+        rebound_hard=DigressiveCurve(c_low=40_000.0, c_high=0.0, v_knee=0.07),
+        rebound_soft=DigressiveCurve(c_low=1_000.0, c_high=0.0, v_knee=0.07),
+        compression_hard=DigressiveCurve(c_low=9_000.0, c_high=2_000.0, v_knee=2.0),
+        compression_soft=DigressiveCurve(c_low=8_999.0, c_high=2_000.0, v_knee=0.001)),
+}
 
 velocity = st.floats(-3.0, 3.0, allow_nan=False)
 current = st.floats(0.0, 1.6)
@@ -105,6 +122,73 @@ def test_assumed_operating_points() -> None:
     assert -PARAMETRIC.force(-0.5, 1.6, 0) == pytest.approx(400, rel=0.02)
 
 
+def _closed_form(p: DamperMapParams, v: np.ndarray, i_c: np.ndarray, i_r: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(F_ds, dF_ds/dv) written out from the documented formulas (DigressiveCurve and
+    DamperMapParams docstrings), with ``exp`` where the kernels use ``expm1``."""
+    def curve(c: DigressiveCurve, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        th = np.tanh(s / c.v_knee)
+        return (c.c_high * s + (c.c_low - c.c_high) * c.v_knee * th,
+                c.c_high + (c.c_low - c.c_high) * (1 - th**2))
+
+    def weight(i: np.ndarray) -> np.ndarray:
+        x = np.clip(i, 0.0, p.i_max) / p.i_max
+        k = p.current_shape
+        return 1 - x if k == 0 else (np.exp(-k * x) - np.exp(-k)) / (1 - np.exp(-k))
+
+    s = np.abs(v)
+    (mrh, srh), (mrs, srs) = curve(p.rebound_hard, s), curve(p.rebound_soft, s)
+    (mch, sch), (mcs, scs) = curve(p.compression_hard, s), curve(p.compression_soft, s)
+    w_r, w_c = weight(i_r), weight(i_c)
+    force = np.where(v > 0, mrs + w_r * (mrh - mrs), -(mcs + w_c * (mch - mcs)))
+    slope = np.where(v > 0, srs + w_r * (srh - srs), scs + w_c * (sch - scs))
+    return np.where(v == 0, 0.0, force), slope
+
+
+@pytest.mark.parametrize("variant", MAP_VARIANTS)
+def test_parametric_map_is_the_closed_form(variant: str) -> None:
+    """Force and slope equal the documented blend of the two digressive curves, for currents
+    inside and outside [0, i_max] (clipped), at 0 A and i_max exactly the curves themselves."""
+    p = MAP_VARIANTS[variant]
+    m = ParametricDamperMap(p)
+    rng = np.random.default_rng(1)
+    v = np.concatenate([rng.uniform(-3, 3, 4000), np.geomspace(1e-6, 10, 50), -np.geomspace(1e-6, 10, 50)])
+    i_c, i_r = rng.uniform(-0.5, p.i_max + 0.5, v.size), rng.uniform(-0.5, p.i_max + 0.5, v.size)
+    force, slope = _closed_form(p, v, i_c, i_r)
+    scale = np.abs(_closed_form(p, v, np.zeros_like(v), np.zeros_like(v))[0])
+    np.testing.assert_allclose(m.force(v, i_c, i_r), force, rtol=1e-12, atol=1e-12 * scale.max())
+    # the slope's terms are of the size c_low, so its rounding is too (where c_high = 0 it
+    # tends to 0 and a relative bound alone is meaningless)
+    c_low = max(p.rebound_hard.c_low, p.compression_hard.c_low)
+    np.testing.assert_allclose(m.dforce_dv(v, i_c, i_r), slope, rtol=1e-12, atol=1e-14 * c_low)
+    s = np.geomspace(1e-4, 5.0, 200)
+    np.testing.assert_allclose(m.force(s, 0.0, 0.0), p.rebound_hard.magnitude(s), rtol=1e-13)
+    np.testing.assert_allclose(m.force(s, 0.0, p.i_max), p.rebound_soft.magnitude(s), rtol=1e-13)
+    np.testing.assert_allclose(-m.force(-s, 0.0, 0.0), p.compression_hard.magnitude(s), rtol=1e-13)
+    np.testing.assert_allclose(-m.force(-s, p.i_max, 0.0), p.compression_soft.magnitude(s),
+                               rtol=1e-13)
+    np.testing.assert_allclose(m.dforce_dv(s, 0.0, 0.0), p.rebound_hard.slope(s), rtol=1e-13,
+                               atol=1e-14 * c_low)
+
+
+@pytest.mark.parametrize("name", MAPS)
+def test_edge_inputs(name: str) -> None:
+    """0 N (not -0 N) at v = +-0, NaN stays NaN, currents beyond the range act clipped, huge
+    and tiny speeds stay finite and passive; scalars give numpy scalars, shapes broadcast."""
+    m = MAPS[name]
+    assert math.copysign(1.0, m.force(-0.0, 0.3, 0.3)) == 1.0 and m.force(0.0, 0.3, 0.3) == 0.0
+    assert math.isnan(m.force(math.nan, 0.5, 0.5))
+    for v in (0.3, -0.3):
+        assert m.force(v, -5.0, -5.0) == m.force(v, 0.0, 0.0)
+        assert m.force(v, 1e6, 1e6) == m.force(v, m.i_max, m.i_max)
+    v = np.array([5e-324, 1e-300, 1e-12, 1e3, 1e9])
+    for sign in (1.0, -1.0):
+        f = m.force(sign * v, 0.0, 0.0)
+        assert np.all(np.isfinite(f)) and np.all(f * sign >= 0)
+    assert isinstance(m.force(0.1, 0.0, 0.0), np.float64)
+    assert m.force(np.zeros((3, 1)), np.zeros(4), 0.0).shape == (3, 4)
+
+
 def test_analytic_slope_matches_finite_difference() -> None:
     v = np.concatenate([np.linspace(-2, -0.01, 50), np.linspace(0.01, 2, 50)])
     for i in (0.0, 0.7, 1.6):
@@ -148,12 +232,15 @@ def test_bad_curve_and_dynamics_rejected() -> None:
 # --- inverse ----------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", MAPS)
+ROUND_TRIP_MAPS = {**MAPS, "scaled_linear": ParametricDamperMap(MAP_VARIANTS["scaled_linear"])}
+
+
+@pytest.mark.parametrize("name", ROUND_TRIP_MAPS)
 def test_inverse_round_trip(name: str) -> None:
     """The inverses are exact algebraic inverses (closed form; linear blend between nodes), so
     only rounding remains: a few ulp of the force times the conditioning
     ``|F_hard| / (|F_hard| - |F_soft|) < 10``; 1e-9 relative leaves ample room."""
-    m = MAPS[name]
+    m = ROUND_TRIP_MAPS[name]
     v, i = np.meshgrid(np.concatenate([-np.geomspace(2, 1e-3, 60), np.geomspace(1e-3, 2, 60)]),
                        np.linspace(0, 1.6, 41))
     f = m.force(v, i, i)
@@ -166,6 +253,9 @@ def test_inverse_round_trip(name: str) -> None:
     inactive = np.where(v > 0, cmd.i_c, cmd.i_r)
     np.testing.assert_allclose(active[np.abs(v) >= 0.01], i[np.abs(v) >= 0.01], atol=1e-6)
     assert np.all(inactive == 1.6)
+    one = m.inverse(float(f[3, 70]), float(v[3, 70]))
+    assert (one.i_c, one.i_r) == m.inverse_currents(float(f[3, 70]), float(v[3, 70]))
+    assert isinstance(one.i_c, float) and one.reason == "ok" and one.saturated is False
 
 
 @pytest.mark.parametrize("name", MAPS)
@@ -210,6 +300,24 @@ def test_table_reproduces_parametric() -> None:
     assert np.all(err <= 0.005 * np.maximum(hard, 1.0))
     assert np.all(np.abs(TABLE.dforce_dv(v, i, i) - PARAMETRIC.dforce_dv(v, i, i))
                   <= 0.05 * PARAMETRIC.dforce_dv(v, 0, 0))
+
+
+def test_table_is_linear_in_current_and_beyond_the_last_node() -> None:
+    """Between current nodes the force blends linearly; beyond the last speed node each curve
+    continues with its end slope (the documented extension), so the slope there is constant."""
+    c0, c1 = CURRENTS[3], CURRENTS[4]
+    for v in (0.37, -0.81):
+        f0, f1 = TABLE.force(v, c0, c0), TABLE.force(v, c1, c1)
+        for t in (0.25, 0.5, 0.9):
+            i = c0 + t * (c1 - c0)
+            assert TABLE.force(v, i, i) == pytest.approx(f0 + t * (f1 - f0), rel=1e-12)
+    s_end = SPEEDS[-1]
+    for i in (0.0, 0.65, 1.6):
+        end_slope = TABLE.dforce_dv(s_end + 0.5, i, i)
+        assert TABLE.dforce_dv(s_end + 3.0, i, i) == end_slope > 0
+        for dv in (0.1, 1.0):
+            assert TABLE.force(s_end + dv, i, i) == pytest.approx(
+                TABLE.force(s_end, i, i) + dv * end_slope, rel=1e-12)
 
 
 def test_csv_round_trip(tmp_path: Path) -> None:
@@ -289,28 +397,82 @@ def _drive(d: ContinuouslyVariableDamper, v: float, n: int) -> list[dict[str, fl
     return out
 
 
-def test_current_step_reaches_63_percent_at_T_el() -> None:
+def test_current_step_is_the_exact_first_order_response() -> None:
+    """``G_el``: after a command step the currents are ``i* (1 - exp(-t / T_el))`` at every
+    step, also across changes of the step size (the zero-order hold is exact)."""
     d = ContinuouslyVariableDamper(PARAMETRIC)
     d.set_command(5.0, 1.6)  # clipped to i_max
-    n = round(0.012 / H)
-    sig = _drive(d, 0.0, 2 * n)
-    assert sig[n - 1]["i_c"] == pytest.approx(1.6 * (1 - math.exp(-1)), rel=1e-12)
-    assert sig[2 * n - 1]["i_r"] == pytest.approx(1.6 * (1 - math.exp(-2)), rel=1e-12)
-    assert sig[0]["i_c_cmd"] == 1.6
+    assert d.get_state()[4:] == (1.6, 1.6)
+    t, times, currents = 0.0, [], []
+    for k in range(300):
+        h = (H, 2.5e-4, 1e-3)[(k // 50) % 3]
+        d.prepare(t, h, 0.0, 0.0)
+        d.commit(t, h, 0.0, 0.0)
+        t += h
+        times.append(t)
+        currents.append(d.get_state()[:2])
+    expected = 1.6 * -np.expm1(-np.array(times) / 0.012)
+    np.testing.assert_allclose(np.array(currents), np.stack([expected, expected], axis=1),
+                               rtol=1e-12)
 
 
-def test_force_lag_reaches_63_percent_at_T_mech() -> None:
+def test_force_lag_step_response() -> None:
+    """``G_m`` by implicit Euler: ``F_k = F_s (1 - (1 + a)^-k)`` exactly, which stays within
+    ``a / (2e)`` (its largest gap, at t = T_mech) of the continuous ``F_s (1 - exp(-t / T_mech))``
+    and crosses 63 % within one step after T_mech."""
     d = ContinuouslyVariableDamper(PARAMETRIC)  # 0 A: hardest
     f_s = float(PARAMETRIC.force(0.5, 0, 0))
-    sig = _drive(d, 0.5, 40)
+    sig = _drive(d, 0.5, 200)
     a = H / 0.008
-    for k in (1, 16, 40):  # implicit Euler, closed form
-        assert sig[k - 1]["F_d"] == pytest.approx(f_s * (1 - (1 + a) ** -k), rel=1e-12)
+    k = np.arange(1, 201)
     f = np.array([s["F_d"] for s in sig]) / f_s
+    np.testing.assert_allclose(f, 1 - (1 + a) ** -k, rtol=1e-12)
+    gap = np.abs(f - (1 - np.exp(-k * H / 0.008)))
+    assert gap.max() <= 1.05 * a / (2 * math.e)
+    assert gap.max() > 0.9 * a / (2 * math.e)  # and the bound is the actual gap
     n63 = int(np.argmax(f >= 1 - math.exp(-1))) + 1
-    assert 0.008 <= n63 * H <= 0.008 + H + 1e-12  # 63 % within one step after T_mech
-    assert sig[-1]["F_ds"] == pytest.approx(f_s)
-    assert sig[-1]["P_diss"] == pytest.approx(sig[-1]["F_d"] * 0.5)
+    assert 0.008 <= n63 * H <= 0.008 + H + 1e-12
+    assert sig[-1]["F_ds"] == pytest.approx(f_s, rel=1e-12)
+    assert sig[-1]["P_diss"] == sig[-1]["F_d"] * 0.5
+
+
+@pytest.mark.parametrize("name", MAPS)
+def test_step_force_is_the_passive_secant(name: str) -> None:
+    """Without the lag, the joint force over a step is ``-c v+`` with the secant
+    ``c = F_ds(v) / v >= 0``: through the static map at ``v+ = v`` and passive for every end
+    velocity ``v+``, also one that reverses within the step. The tangent line would not be: a
+    digressive curve's tangent has an intercept of the sign of ``v``."""
+    m = MAPS[name]
+    d = ContinuouslyVariableDamper(m, lag=False)
+    v_next = np.linspace(-2.0, 2.0, 81)
+    for v in np.concatenate([np.linspace(-2.0, 2.0, 41), [1e-6, -1e-6]]):
+        for i in (0.0, 0.7, 1.6):
+            d.set_state((i, i, 0.0, 0.0, i, i))
+            sf = d.prepare(0.0, H, 0.0, float(v))
+            assert sf.force == 0.0 and sf.damping >= 0.0
+            damper_force = sf.damping * v_next  # F_d = -(joint force) = -(force - damping v+)
+            assert np.all(damper_force * v_next >= 0.0)
+            if v != 0.0:
+                assert sf.damping * v == pytest.approx(float(m.force(v, i, i)), rel=1e-12)
+            else:
+                assert sf.damping == float(m.dforce_dv(0.0, i, i))
+    v = 0.5
+    tangent = float(m.dforce_dv(v, 0.0, 0.0))
+    intercept = float(m.force(v, 0.0, 0.0)) - tangent * v
+    assert intercept > 0.0  # so at v+ = -0.01 the tangent gives F_d > 0 while v+ < 0
+    assert (intercept + tangent * -0.01) * -0.01 < 0.0
+
+
+def test_set_command_clips_to_the_current_range() -> None:
+    m = ParametricDamperMap(MAP_VARIANTS["curved"])
+    d = ContinuouslyVariableDamper(m)
+    for i_c, i_r in ((-5.0, 1e6), (-0.0, 2.3), (1.1, math.nextafter(2.3, 3.0)), (2.29, 0.01)):
+        d.set_command(i_c, i_r)
+        assert d.get_state()[4:] == (min(max(i_c, 0.0), 2.3), min(max(i_r, 0.0), 2.3))
+    with pytest.raises(ValueError, match="finite"):
+        d.set_command(math.nan, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        d.set_command(0.0, math.inf)
 
 
 def test_static_damper_follows_map_at_once() -> None:
@@ -338,8 +500,19 @@ def test_element_protocol_state_and_step_force() -> None:
         other.set_state((1.0, 2.0))
     with pytest.raises(ValueError, match="finite"):
         d.set_command(float("nan"), 0.0)
-    with pytest.raises(ValueError, match="h must be"):
-        d.prepare(0.0, 0.0, 0.0, 0.1)
+    for bad in (math.nan, 0.0, -H, 2.0):
+        with pytest.raises(ValueError, match="h must be"):
+            d.prepare(0.0, bad, 0.0, 0.1)
+        with pytest.raises(ValueError, match="h must be"):
+            d.commit(0.0, bad, 0.0, 0.1)
+    d.prepare(0.0, H, 0.0, 0.1)  # the good step size still works after the failures
+    with pytest.raises(TypeError, match="no kernel law"):
+        ContinuouslyVariableDamper(object())
+    # the element's own arrays are what the compiled loop advances
+    law, table, params, state = d.kernel_arrays()
+    assert law is TABLE.law and table is TABLE.table and state is d.state
+    state[0]["force"] = 123.0
+    assert d.signals()["F_d"] == 123.0
 
 
 # --- MuJoCo coupling --------------------------------------------------------------------------
@@ -443,295 +616,34 @@ def test_validation_report(tmp_path: Path) -> None:
     json.dumps(r)
 
 
-# --- scalar fast path -------------------------------------------------------------------------
-
-SCALAR_MAPS = {**MAPS, "parametric_linear_weight":
-               ParametricDamperMap(DamperMapParams(current_shape=0.0))}
+# --- the same source without numba -------------------------------------------------------------
 
 
-def _seeded_samples(n: int = 3000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Random velocities (with exact zeros, table nodes and beyond the last node) and currents
-    (some outside [0, i_max], to exercise the clipping)."""
-    rng = np.random.default_rng(20240611)
-    v = rng.uniform(-3.0, 3.0, n)
-    v[:50] = 0.0
-    v[50:150] = rng.choice(np.concatenate([-SPEEDS, SPEEDS]), 100)
-    v[150:200] = rng.uniform(-1e-4, 1e-4, 50)
-    i_c, i_r = rng.uniform(-0.2, 1.8, n), rng.uniform(-0.2, 1.8, n)
-    i_c[200:260], i_r[260:320] = rng.choice(CURRENTS, 60), rng.choice(CURRENTS, 60)
-    return v, i_c, i_r
-
-
-@pytest.mark.parametrize("name", SCALAR_MAPS)
-def test_scalar_path_matches_array_path(name: str) -> None:
-    """The float path follows the array code operation by operation; only ``math`` vs numpy
-    rounding of tanh/expm1 in the last bit may differ (the tabulated map is bitwise equal)."""
-    m = SCALAR_MAPS[name]
-    v, i_c, i_r = _seeded_samples()
-    f_arr, s_arr = m.force(v, i_c, i_r), m.dforce_dv(v, i_c, i_r)
-    f_sc = np.array([m.force_scalar(*x) for x in zip(v.tolist(), i_c.tolist(), i_r.tolist())])
-    s_sc = np.array([m.dforce_dv_scalar(*x) for x in zip(v.tolist(), i_c.tolist(), i_r.tolist())])
-    np.testing.assert_allclose(f_sc, f_arr, rtol=1e-12, atol=0.0)
-    np.testing.assert_allclose(s_sc, s_arr, rtol=1e-12, atol=0.0)
-    assert np.all(f_sc[v == 0] == 0.0)
-    # the public API on scalars takes the fast path and still returns numpy scalars
-    f_pub = m.force(float(v[7]), float(i_c[7]), float(i_r[7]))
-    assert isinstance(f_pub, np.float64) and f_pub == f_sc[7]
-    assert m.dforce_dv(float(v[7]), float(i_c[7]), float(i_r[7])) == s_sc[7]
-    assert math.isnan(m.force_scalar(math.nan, 0.5, 0.5))
-    if name == "tabulated":
-        np.testing.assert_array_equal(f_sc, f_arr)
-        np.testing.assert_array_equal(s_sc, s_arr)
-
-
-@pytest.mark.parametrize("name", SCALAR_MAPS)
-def test_scalar_inverse_matches_array_inverse(name: str) -> None:
-    """Every reason occurs; currents agree to 1e-12 (relative, or of i_max near 0 A where the
-    relative error of a tiny current is meaningless), forces to 1e-12 relative."""
-    m = SCALAR_MAPS[name]
-    v, i_c, i_r = _seeded_samples()
-    rng = np.random.default_rng(7)
-    f = m.force(v, i_c, i_r) * rng.uniform(-0.3, 1.5, v.size)
-    f[:25] = 0.0  # at rest: "ok"; the other zero-velocity rows ask for force: "zero_velocity"
-    f[25:50] = rng.uniform(-500, 500, 25)
-    f[320:400] = m.force(v[320:400], 0.0, 0.0) * 3.0  # too hard
-    arr = m.inverse(f, v)
-    scal = [m.inverse(a, b) for a, b in zip(f.tolist(), v.tolist())]
-    assert {c.reason for c in scal} == {"ok", "wrong_sign", "too_hard", "too_soft",
-                                        "zero_velocity"}
-    assert [c.reason for c in scal] == arr.reason.tolist()
-    assert [bool(c.saturated) for c in scal] == arr.saturated.tolist()
-    for field in ("i_c", "i_r"):
-        np.testing.assert_allclose([getattr(c, field) for c in scal], getattr(arr, field),
-                                   rtol=1e-12, atol=1e-12 * m.i_max)
-    np.testing.assert_allclose([c.force_achievable for c in scal], arr.force_achievable,
-                               rtol=1e-12, atol=1e-9)
-    assert isinstance(scal[0].i_c, float) and isinstance(scal[0].reason, str)
-    with pytest.raises(ValueError, match="finite"):
-        m.inverse(math.inf, 0.1)
-
-
-@settings(max_examples=200, deadline=None)
-@given(v=velocity, i_c=st.floats(-1.0, 3.0), i_r=st.floats(-1.0, 3.0),
-       scale=st.floats(-0.5, 2.0))
-def test_scalar_path_matches_array_path_hypothesis(v: float, i_c: float, i_r: float,
-                                                   scale: float) -> None:
-    for m in SCALAR_MAPS.values():
-        f_arr = float(m.force(np.array([v]), np.array([i_c]), np.array([i_r]))[0])
-        assert m.force_scalar(v, i_c, i_r) == pytest.approx(f_arr, rel=1e-12, abs=0.0)
-        s_arr = float(m.dforce_dv(np.array([v]), np.array([i_c]), np.array([i_r]))[0])
-        assert m.dforce_dv_scalar(v, i_c, i_r) == pytest.approx(s_arr, rel=1e-12, abs=0.0)
-        f_des = scale * f_arr
-        a, s = m.inverse(np.array([f_des]), np.array([v])), m.inverse(f_des, v)
-        assert s.reason == a.reason[0] and s.saturated == a.saturated[0]
-        assert s.i_c == pytest.approx(a.i_c[0], rel=1e-12, abs=1e-12 * m.i_max)
-        assert s.i_r == pytest.approx(a.i_r[0], rel=1e-12, abs=1e-12 * m.i_max)
-
-
-class _ArrayOnlyMap:
-    """A DamperMap without the scalar methods: the element must fall back to numpy."""
-
-    def __init__(self, inner: DamperMap) -> None:
-        self.inner, self.i_max = inner, inner.i_max
-
-    def force(self, v, i_c, i_r):
-        return self.inner.force(np.asarray(v), np.asarray(i_c), np.asarray(i_r))
-
-    def dforce_dv(self, v, i_c, i_r):
-        return self.inner.dforce_dv(np.asarray(v), np.asarray(i_c), np.asarray(i_r))
-
-    def force_range(self, v):
-        return self.inner.force_range(v)
-
-    def inverse(self, force_des, v_est):
-        return self.inner.inverse(np.asarray(force_des), np.asarray(v_est))
-
-
-@pytest.mark.parametrize("name", MAPS)
-def test_element_fast_path_matches_array_map(name: str) -> None:
-    """The element on the scalar path steps like the same element on an array-only map."""
-    inner = MAPS[name]
-    fast, slow = ContinuouslyVariableDamper(inner), ContinuouslyVariableDamper(_ArrayOnlyMap(inner))
-    assert isinstance(slow.map, DamperMap)
-    rng = np.random.default_rng(3)
-    for k in range(400):
-        if k % 40 == 0:
-            cmd = rng.uniform(-0.2, 1.8, 2).tolist()
-            fast.set_command(*cmd)
-            slow.set_command(*cmd)
-        v = 0.0 if k % 97 == 0 else float(rng.uniform(-1.5, 1.5))
-        a, b = fast.prepare(k * H, H, 0.0, v), slow.prepare(k * H, H, 0.0, v)
-        assert a.force == pytest.approx(b.force, rel=1e-12, abs=1e-9)
-        assert a.damping == pytest.approx(b.damping, rel=1e-12)
-        fast.commit(k * H, H, 0.0, v)
-        slow.commit(k * H, H, 0.0, v)
-    for key, value in slow.signals().items():
-        assert fast.signals()[key] == pytest.approx(value, rel=1e-12, abs=1e-9), key
-    assert all(type(x) is float for x in fast.get_state())
-
-
-# --- hot-path caches: bit-identical to the uncached formulas -----------------------------------
-
-
-def _bits(x: float) -> bytes:
-    return np.float64(x).tobytes()
-
-
-@pytest.mark.parametrize("name", SCALAR_MAPS)
-def test_inverse_currents_equals_inverse_exactly(name: str) -> None:
-    """``inverse_currents`` is ``inverse()``'s (i_c, i_r), bit for bit, for every reason."""
-    m = SCALAR_MAPS[name]
-    v, i_c, i_r = _seeded_samples()
-    rng = np.random.default_rng(11)
-    f = m.force(v, i_c, i_r) * rng.uniform(-0.3, 1.5, v.size)
-    f[:25] = 0.0
-    f[25:50] = rng.uniform(-500, 500, 25)
-    f[320:400] = m.force(v[320:400], 0.0, 0.0) * 3.0
-    reasons = set()
-    for a, b in zip(f.tolist(), v.tolist()):
-        cmd = m.inverse(a, b)
-        reasons.add(cmd.reason)
-        fast = m.inverse_currents(a, b)
-        assert type(fast) is tuple and len(fast) == 2
-        assert type(fast[0]) is float and type(fast[1]) is float
-        assert (_bits(fast[0]), _bits(fast[1])) == (_bits(cmd.i_c), _bits(cmd.i_r))
-    assert reasons == {"ok", "wrong_sign", "too_hard", "too_soft", "zero_velocity"}
-    # numpy / int scalars convert like inverse(); arrays give inverse()'s arrays
-    assert m.inverse_currents(np.float64(f[400]), np.float64(v[400])) == m.inverse_currents(
-        float(f[400]), float(v[400]))
-    assert m.inverse_currents(0, 0) == (m.i_max, m.i_max)
-    ic, ir = m.inverse_currents(f, v)
-    arr = m.inverse(f, v)
-    np.testing.assert_array_equal(ic, arr.i_c)
-    np.testing.assert_array_equal(ir, arr.i_r)
-    with pytest.raises(ValueError, match="finite"):
-        m.inverse_currents(math.nan, 0.1)
-    with pytest.raises(ValueError, match="finite"):
-        m.inverse_currents(100.0, math.inf)
-
-
-@pytest.mark.parametrize("name", SCALAR_MAPS)
-def test_fast_command_and_step_force_are_ordinary_instances(name: str) -> None:
-    m = SCALAR_MAPS[name]
-    cmd = m.inverse(800.0, 0.13)
-    assert type(cmd) is DamperCommand
-    assert cmd == DamperCommand(i_c=cmd.i_c, i_r=cmd.i_r, force_achievable=cmd.force_achievable,
-                                saturated=cmd.saturated, reason=cmd.reason)
-    with pytest.raises(AttributeError):
-        cmd.i_c = 0.0  # still frozen
-    d = ContinuouslyVariableDamper(m)
-    sf = d.prepare(0.0, H, 0.0, 0.2)
-    assert type(sf) is StepForce and sf == StepForce(force=sf.force, damping=sf.damping)
-    assert hash(sf) == hash(StepForce(force=sf.force, damping=sf.damping))
-    with pytest.raises(AttributeError):
-        sf.force = 1.0
-
-
-def test_fused_parametric_scalar_path_equals_unfused() -> None:
-    """The fused ``force_scalar`` / ``dforce_dv_scalar`` (with the weight memo) give exactly
-    the generic per-direction composition, and a new ``params`` drops the memo."""
-    for m in (PARAMETRIC, SCALAR_MAPS["parametric_linear_weight"]):
-        v, i_c, i_r = _seeded_samples()
-        for a, b, c in zip(v.tolist(), i_c.tolist(), i_r.tolist()):
-            for _ in range(2):  # second time through the memo
-                ref = m._signed1(a, m._clip1(b), m._clip1(c))
-                assert _bits(m.force_scalar(a, b, c)) == _bits(ref)
-                cc, rr = m._clip1(b), m._clip1(c)
-                if a > 0:
-                    s_ref = m._magnitude_slope1(True, a, rr)
-                elif a < 0:
-                    s_ref = m._magnitude_slope1(False, -a, cc)
-                else:
-                    s_ref = max(m._magnitude_slope1(True, 0.0, rr),
-                                m._magnitude_slope1(False, 0.0, cc))
-                assert _bits(m.dforce_dv_scalar(a, b, c)) == _bits(s_ref)
-    m = ParametricDamperMap()
-    before = m.force_scalar(0.3, 0.5, 0.5)
-    m.params = DamperMapParams().scaled(2.0)
-    assert m.force_scalar(0.3, 0.5, 0.5) == ParametricDamperMap(
-        DamperMapParams().scaled(2.0)).force_scalar(0.3, 0.5, 0.5) != before
-
-
-class _ReferenceElement:
-    """The element's step written out without any cache (the formulas of the class docstring,
-    every constant recomputed, the map's generic unfused scalar path)."""
-
-    def __init__(self, m, dynamics: DamperDynamicsParams, lag: bool) -> None:
-        self.m, self.dyn, self.lag = m, dynamics, lag
-        self.i_c = self.i_r = self.cmd_c = self.cmd_r = self.f = self.v = 0.0
-
-    def _force(self, v: float, i_c: float, i_r: float) -> float:
-        m = self.m
-        return m._signed1(v, m._clip1(i_c), m._clip1(i_r))
-
-    def _currents(self, h: float) -> tuple[float, float]:
-        e = math.exp(-h / self.dyn.T_el)
-        c, r = self.cmd_c, self.cmd_r
-        return c + (self.i_c - c) * e, r + (self.i_r - r) * e
-
-    def prepare(self, h: float, qd: float) -> tuple[float, float]:
-        i_c, i_r = self._currents(h)
-        c = self._force(qd, i_c, i_r) / qd if qd != 0.0 else self.m.dforce_dv_scalar(qd, i_c, i_r)
-        if not self.lag:
-            return 0.0, c
-        a = h / self.dyn.T_mech
-        return -self.f / (1.0 + a), a * c / (1.0 + a)
-
-    def commit(self, h: float, qd: float) -> None:
-        self.i_c, self.i_r = i_c, i_r = self._currents(h)
-        f_s = self._force(qd, i_c, i_r)
-        if self.lag:
-            a = h / self.dyn.T_mech
-            self.f = (self.f + a * f_s) / (1.0 + a)
-        else:
-            self.f = f_s
-        self.v = qd
-
-
-@pytest.mark.parametrize("lag", [True, False])
-@pytest.mark.parametrize("name", SCALAR_MAPS)
-def test_element_caches_are_bit_identical(name: str, lag: bool) -> None:
-    """Cached step constants and weights change no bit: changing and held commands (currents
-    settling exactly), zero velocity, sign changes within a step, a change of ``h`` and of
-    ``dynamics`` mid-run."""
-    m = SCALAR_MAPS[name]
-    dyn = DamperDynamicsParams()
-    d, ref = ContinuouslyVariableDamper(m, dyn, lag=lag), _ReferenceElement(m, dyn, lag)
-    rng = np.random.default_rng(5)
-    for k in range(6000):
-        if k % 2 == 0:
-            held = (k // 1000) % 2 or k >= 3500  # the last 2500 steps settle
-            cmd = [0.6, 0.6] if held else rng.uniform(-0.2, 1.8, 2).tolist()
-            d.set_command(*cmd)
-            ref.cmd_c, ref.cmd_r = (min(max(x, 0.0), m.i_max) for x in cmd)
-        h = (H, 2.5e-4, 1e-3)[(k // 700) % 3]
-        if k == 3000:
-            d.dynamics = ref.dyn = DamperDynamicsParams(T_el=0.02, T_mech=0.005)
-        v = 0.0 if k % 97 == 0 else float(rng.uniform(-1.5, 1.5))
-        sf = d.prepare(k * H, h, 0.0, v)
-        f, damping = ref.prepare(h, v)
-        assert (_bits(sf.force), _bits(sf.damping)) == (_bits(f), _bits(damping))
-        v2 = -v if k % 11 == 0 else v + float(rng.uniform(-0.01, 0.01))
-        d.commit(k * H, h, 0.0, v2)
-        ref.commit(h, v2)
-        state = (ref.i_c, ref.i_r, ref.f, ref.v, ref.cmd_c, ref.cmd_r)
-        assert [_bits(x) for x in d.get_state()] == [_bits(x) for x in state]
-    # A held command: the currents reach a fixed point (the command or an ulp from it, where
-    # ``c + (i - c) e`` rounds back to ``i``), so the weight memo also hits across steps.
-    before = d.get_state()[:2]
-    d.prepare(0.0, h, 0.0, 0.1)
-    d.commit(0.0, h, 0.0, 0.1)
-    assert d.get_state()[:2] == before
-    assert before == pytest.approx((0.6, 0.6), abs=1e-12)
-
-
-def test_cached_step_size_still_validated() -> None:
-    d = ContinuouslyVariableDamper(PARAMETRIC)
-    d.prepare(0.0, H, 0.0, 0.1)
-    d.commit(0.0, H, 0.0, 0.1)
-    for bad in (math.nan, 0.0, -H, 2.0):
-        with pytest.raises(ValueError, match="h must be"):
-            d.prepare(0.0, bad, 0.0, 0.1)
-        with pytest.raises(ValueError, match="h must be"):
-            d.commit(0.0, bad, 0.0, 0.1)
-    d.prepare(0.0, H, 0.0, 0.1)  # the good step size still works after the failures
+def test_kernels_run_as_plain_python() -> None:
+    """``NUMBA_DISABLE_JIT=1`` runs the kernels' source as Python: the closed-form values and
+    the lag's closed-form step response hold there too."""
+    script = """
+import math
+import numpy as np
+from hybridsusp_mj.damper import ContinuouslyVariableDamper, ParametricDamperMap, TabulatedDamperMap
+from hybridsusp_mj.damper.law import map_force
+assert map_force.__class__.__name__ == "function"  # not a numba dispatcher
+m = ParametricDamperMap()
+p = m.params
+s = 0.3
+hard, soft = p.rebound_hard.magnitude(s), p.rebound_soft.magnitude(s)
+w = (math.exp(-0.5) - math.exp(-1.0)) / (1 - math.exp(-1.0))
+assert abs(m.force(s, 0.0, 0.8) - (soft + w * (hard - soft))) < 1e-9
+t = TabulatedDamperMap.sample(m, [0.1, 0.3, 1.0], [0.0, 0.8, 1.6])
+assert abs(t.force(-0.3, 0.8, 0.0) - m.force(-0.3, 0.8, 0.0)) < 1e-9
+cmd = m.inverse(m.force(0.2, 0.0, 0.4), 0.2)
+assert cmd.reason == "ok" and abs(cmd.i_r - 0.4) < 1e-9
+d = ContinuouslyVariableDamper(m)
+d.set_command(1.6, 1.6)
+for _ in range(24):
+    d.prepare(0.0, 5e-4, 0.0, 0.0)
+    d.commit(0.0, 5e-4, 0.0, 0.0)
+assert abs(d.get_state()[0] - 1.6 * (1 - math.exp(-1.0))) < 1e-12
+"""
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    subprocess.run([sys.executable, "-c", script], check=True, env=env, timeout=120)

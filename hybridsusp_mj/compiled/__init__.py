@@ -28,14 +28,15 @@ def _drop_stale_kernel_cache() -> None:
     """Delete numba's on-disk cache of these kernels when any module of this package changed.
 
     numba keys a cached function on its own file only, but :func:`loop.advance` inlines the
-    kernels of the sibling modules: after an edit of ``damper.py`` it would load machine code
-    with the old damper in it. A digest of all the package's sources, kept beside the cache,
-    invalidates the whole cache together. (Only the in-tree cache; a read-only install caches
-    elsewhere and its sources do not change.)
+    kernels of the sibling modules and of :mod:`hybridsusp_mj.damper.law`: after an edit of
+    ``law.py`` it would load machine code with the old damper in it. A digest of all these
+    sources, kept beside the cache, invalidates the whole cache together. (Only the in-tree
+    cache; a read-only install caches elsewhere and its sources do not change.)
     """
     folder = _Path(__file__).parent
     cache = folder / "__pycache__"
-    digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sorted(folder.glob("*.py")))).hexdigest()
+    sources = sorted(folder.glob("*.py")) + sorted((folder.parent / "damper").glob("*.py"))
+    digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
     stamp = cache / "kernels.sha256"
     try:
         if stamp.exists() and stamp.read_text() == digest:

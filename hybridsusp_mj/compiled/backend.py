@@ -7,12 +7,11 @@ state), the same trajectory to the bit. After every kernel call the Python objec
 states back, so checkpoints, ``signals()`` and a later Python-backend run carry on unchanged.
 
 What runs compiled: a :class:`~hybridsusp_mj.configurations.Suspension` attached to the
-simulator as its controller, elements and signal source, with the parametric damper map, the
+simulator as its controller, elements and signal source, with either damper map, the
 hydraulic series actuator (or none), either velocity estimator, on a vectorised
 :class:`~hybridsusp_mj.roads.Road`, without the energy ledger. Built-in controllers run inside
 the kernel; any other controller is called from Python once per control tick. The eq. 14
-servo mode, tabulated damper maps, energy ledgers and extra signal sources stay on the Python
-backend.
+servo mode, energy ledgers and extra signal sources stay on the Python backend.
 """
 
 from __future__ import annotations
@@ -30,7 +29,6 @@ from hybridsusp_mj.compiled.control import (
     unpack_controller,
     unpack_kalman,
 )
-from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
 from hybridsusp_mj.compiled.hydraulics import (
     pack_cylinder,
     pack_position_controller,
@@ -39,6 +37,7 @@ from hybridsusp_mj.compiled.hydraulics import (
 )
 from hybridsusp_mj.compiled.mujoco_c import step_functions
 from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.damper import ContinuouslyVariableDamper
 from hybridsusp_mj.rig import GRAVITY
 
 __all__ = ["CYLINDER_SIGNALS", "SIGNALS", "CompiledRun", "plan"]
@@ -69,7 +68,9 @@ class CompiledRun:
     """(equality id, site 1, site 2) of the loop-closure connects."""
     warnings0: np.ndarray
     """(MuJoCo warning index, count when the simulator was built) of the instability warnings."""
-    damper: tuple[np.ndarray, np.ndarray]
+    damper: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    """The damper's and its map's own arrays (``ContinuouslyVariableDamper.kernel_arrays``),
+    advanced in place."""
     cylinder: tuple[np.ndarray, np.ndarray]
     position_controller: tuple[np.ndarray, np.ndarray]
     kalman: tuple[np.ndarray, np.ndarray]
@@ -100,7 +101,6 @@ class CompiledRun:
     def _store(self, progress: np.ndarray) -> None:
         """The kernel's states back into the Python objects."""
         sim, sus = self.sim, self.suspension
-        unpack_damper(sus.damper, self.damper[1])
         if sus.cylinder is not None:
             unpack_cylinder(sus.cylinder, self.cylinder[1])
             unpack_position_controller(sus.position_controller, self.position_controller[1])
@@ -317,9 +317,8 @@ def plan(sim) -> CompiledRun | str:
     if sus.damper.joint != "strut" or (sus.cylinder is not None and sus.cylinder.joint != "actuator"):
         return "force elements on other joints than the strut and the series actuator"
     h = sim._h
-    damper = pack_damper(sus.damper, h)
-    if damper is None:
-        return f"the damper map ({type(sus.damper.map).__name__}) has no kernel"
+    if type(sus.damper) is not ContinuouslyVariableDamper:
+        return f"a {type(sus.damper).__name__} (only ContinuouslyVariableDamper runs compiled)"
     m = sim.model
     connects, lock_qadr = [], -1
     for i in range(m.neq):
@@ -384,7 +383,7 @@ def plan(sim) -> CompiledRun | str:
         tick=np.zeros(loop.T_SIZE),
         connects=np.array(connects, dtype=np.int64).reshape(-1, 3),
         warnings0=np.array(list(zip(_INSTABILITY_WARNINGS, sim._warnings0)), dtype=np.int32),
-        damper=damper,
+        damper=sus.damper.kernel_arrays(),
         cylinder=cylinder,
         position_controller=pack_position_controller(pc) if pc is not None else (_EMPTY, _EMPTY),
         kalman=kalman,

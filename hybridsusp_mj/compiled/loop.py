@@ -26,12 +26,6 @@ from hybridsusp_mj.compiled.control import (
     controller_update,
     kalman_update,
 )
-from hybridsusp_mj.compiled.damper import (
-    damper_commit,
-    damper_inverse_currents,
-    damper_prepare,
-    damper_set_command,
-)
 from hybridsusp_mj.compiled.hydraulics import (
     cylinder_commit,
     cylinder_prepare,
@@ -41,6 +35,13 @@ from hybridsusp_mj.compiled.hydraulics import (
 )
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.damper.law import (
+    damper_commit,
+    damper_prepare,
+    damper_set_command,
+    inverse_currents,
+    state_finite,
+)
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -122,8 +123,8 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
         total += qvel[k]
     for k in range(qacc.size):
         total += qacc[k]
-    for k in range(6):
-        total += ds[k]
+    if not state_finite(ds):
+        return False
     if icfg[I_HAS_CYLINDER]:
         for k in range(8):
             total += cs[k]
@@ -194,14 +195,14 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
     y[3] = strut_vel
     y[4] = actuator_pos
     y[5] = cylinder_pressure
-    y[6] = ds[0]
-    y[7] = ds[1]
+    y[6] = ds[0]["current_c"]
+    y[7] = ds[0]["current_r"]
     y[8] = body_vel
     y[9] = wheel_vel
 
 
 @numba.njit(cache=True)
-def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
+def _apply(icfg, fcfg, tick, ctrl, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
     # Commands' own checks, in its order
@@ -218,10 +219,10 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
                 info[1] = i_c
                 info[2] = i_r
                 return BAD_COMMAND
-            damper_set_command(dp, ds, i_c, i_r)
+            damper_set_command(damper_law, ds, i_c, i_r)
         elif commands[C_FORCE_SET] != 0.0:
-            i_c, i_r = damper_inverse_currents(dp, commands[C_FORCE], y[3])
-            damper_set_command(dp, ds, i_c, i_r)
+            i_c, i_r = inverse_currents(damper_law, damper_table, commands[C_FORCE], y[3])
+            damper_set_command(damper_law, ds, i_c, i_r)
     if icfg[I_ACTUATOR_CONTROLLED]:
         ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else fcfg[F_X0]
         x_ref = py_min(py_max(ref, 0.0), fcfg[F_STROKE])
@@ -242,7 +243,7 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
 
 
 @numba.njit(cache=True)
-def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
+def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, ds, cp, cs):
     """One row: ``Simulator.sensor_measurements()`` then ``Suspension.signals()``."""
     g = fcfg[F_GRAVITY]
     rows[0, row] = sensordata[icfg[I_S_BODY_ACC]] - g
@@ -254,10 +255,11 @@ def _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs):
     rows[5, row] = strut_vel
     rows[6, row] = sensordata[icfg[I_S_TIRE]]
     rows[7, row] = qpos[icfg[I_RAM_Q]]
-    f_d, v = ds[2], ds[3]
+    damper = ds[0]
+    f_d, v = damper["force"], damper["velocity"]
     rows[8, row] = f_d
-    rows[9, row] = ds[0]
-    rows[10, row] = ds[1]
+    rows[9, row] = damper["current_c"]
+    rows[10, row] = damper["current_r"]
     rows[11, row] = f_d * v
     rows[12, row] = tick[T_X_REF]
     active = tick[T_ACTIVE]
@@ -276,7 +278,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            dp, ds, cp, cs, pcp, pcs, kp, ks, ctp, cts):
+            damper_law, damper_table, dp, ds, cp, cs, pcp, pcs, kp, ks, ctp, cts):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -302,7 +304,8 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
         if progress[P_PHASE] == 1:
             # resumed: the Python controller's commands are in ``commands``
             progress[P_PHASE] = 0
-            status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+            status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, damper_law, damper_table, ds,
+                            cp, cs, pcp, pcs)
             if status != DONE:
                 return status
         else:
@@ -316,7 +319,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                     if icfg[I_RECORD]:
                         row = progress[P_ROW]
                         times[row] = tick[T_TIME]
-                        _record(icfg, fcfg, tick, sensordata, qpos, rows, row, dp, ds, cp, cs)
+                        _record(icfg, fcfg, tick, sensordata, qpos, rows, row, ds, cp, cs)
                         progress[P_ROW] = row + 1
             call_model_data(step1, m, d)
             # the lock's efc_pos of this mj_step1 (a joint equality on one joint)
@@ -334,11 +337,12 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                     if code > 0:
                         info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
                     return BAD_COMMAND
-                status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
+                status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, damper_law, damper_table, ds,
+                                cp, cs, pcp, pcs)
                 if status != DONE:
                     return status
         # elements, in the simulator's order: the damper on the strut, the cylinder
-        f, damping = damper_prepare(dp, ds, h, qvel[strut_v])
+        f, damping = damper_prepare(damper_law, damper_table, dp, ds, h, qvel[strut_v])
         if not (math.isfinite(f) and math.isfinite(damping)):
             info[0], info[1], info[2] = 0, f, damping
             return BAD_FORCE
@@ -352,7 +356,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             ctrl[cylinder_act] = f
             biasprm[cylinder_act, 2] = -damping
         call_model_data(step2, m, d)
-        damper_commit(dp, ds, h, qvel[strut_v])
+        damper_commit(damper_law, damper_table, dp, ds, h, qvel[strut_v])
         if has_cylinder:
             cylinder_commit(cp, cs, qpos[act_q], qvel[act_v])
         n += 1
