@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from hybridsusp_mj.damper import ParametricDamperMap, TabulatedDamperMap
 from hybridsusp_mj.scenario import Scenario
 from hybridsusp_mj.simulator import NpyChunkSink, SimulationDiverged
 
@@ -84,6 +85,21 @@ def test_a_python_controller_is_called_from_the_compiled_loop(controller):
     scenario = Scenario(scene="hybrid", road="iso:C:2", configuration=configuration, controller=controller)
     _, _, a, b = _both(scenario, 1.0)
     _assert_same(a, b)
+
+
+def test_a_tabulated_damper_map_runs_compiled_bit_identical():
+    table = TabulatedDamperMap.sample(ParametricDamperMap(), np.geomspace(0.005, 1.5, 30), np.linspace(0.0, 1.6, 9))
+    scenario = Scenario(scene="hybrid", road="iso:D:3:seed=4", configuration="semi_active")
+    parametric = scenario.make_simulator(backend="compiled").run(1.0)
+    python = scenario.make_simulator(backend="python")
+    compiled = scenario.make_simulator(backend="compiled")
+    for sim in (python, compiled):
+        sim.controller.damper.map = table
+    assert not isinstance(compiled.compiled_plan(), str)
+    a, b = python.run(1.0), compiled.run(1.0)
+    _assert_same(a, b)
+    _assert_same_states(python, compiled)
+    assert not np.array_equal(a["damper_force"], parametric["damper_force"])  # the table acted
 
 
 def test_resumed_and_split_compiled_runs_repeat_the_python_run():

@@ -255,7 +255,8 @@ def test_inverse_round_trip(name: str) -> None:
     assert np.all(inactive == 1.6)
     one = m.inverse(float(f[3, 70]), float(v[3, 70]))
     assert (one.i_c, one.i_r) == m.inverse_currents(float(f[3, 70]), float(v[3, 70]))
-    assert isinstance(one.i_c, float) and one.reason == "ok" and one.saturated is False
+    assert isinstance(one, DamperCommand) and isinstance(one.i_c, float)
+    assert one.reason == "ok" and one.saturated is False
 
 
 @pytest.mark.parametrize("name", MAPS)
@@ -510,7 +511,7 @@ def test_element_protocol_state_and_step_force() -> None:
         ContinuouslyVariableDamper(object())
     # the element's own arrays are what the compiled loop advances
     law, table, params, state = d.kernel_arrays()
-    assert law is TABLE.law and table is TABLE.table and state is d.state
+    assert law is TABLE.law and table is TABLE.table and params is d.params and state is d.state
     state[0]["force"] = 123.0
     assert d.signals()["F_d"] == 123.0
 

@@ -286,16 +286,6 @@ def _slope(law, table, rebound, speed, i):
     return s_soft + _weight(law, i) * (_curve_slope(direction["hard"], speed) - s_soft)
 
 
-@numba.njit(cache=True)
-def _current_for(law, table, rebound, speed, m):
-    """The active valve's current giving the magnitude ``m`` (within the feasible range)."""
-    direction = law["rebound"] if rebound else law["compression"]
-    if law["tabulated"]:
-        return _table_current_for(table, direction, speed, m)
-    m_soft = _curve_magnitude(direction["soft"], speed)
-    return _weight_inverse(law, (m - m_soft) / (_curve_magnitude(direction["hard"], speed) - m_soft))
-
-
 # --- the map -----------------------------------------------------------------------------------
 
 
@@ -328,7 +318,9 @@ def map_slope(law, table, v, i_c, i_r):
 def inverse_command(law, table, force_des, v_est):
     """``(i_c, i_r, force_achievable, reason)`` for the force ``force_des`` at ``v_est``.
 
-    ``reason`` indexes :data:`REASONS`; the inactive valve is set soft (``i_max``)."""
+    ``reason`` indexes :data:`REASONS`; the inactive valve is set soft (``i_max``). Within the
+    feasible band the active current is the exact inverse of the map (the weight's closed form,
+    the table's linear blend), and ``force_achievable`` is the map's force at it."""
     if not (math.isfinite(force_des) and math.isfinite(v_est)):
         raise ValueError("force_des and v_est must be finite")
     m = law[0]
@@ -337,19 +329,28 @@ def inverse_command(law, table, force_des, v_est):
         return i_max, i_max, 0.0, (OK if force_des == 0.0 else ZERO_VELOCITY)
     rebound = v_est > 0.0
     speed = v_est if rebound else -v_est
+    direction = m["rebound"] if rebound else m["compression"]
+    tabulated = m["tabulated"]
+    if tabulated:
+        soft = _table_magnitude(table, direction, speed, i_max)
+        hard = _table_magnitude(table, direction, speed, 0.0)
+    else:  # the weight is exactly 1 at 0 A and 0 at i_max: _magnitude's two ends
+        soft = _curve_magnitude(direction["soft"], speed)
+        spread = _curve_magnitude(direction["hard"], speed) - soft
+        hard = soft + spread
     magnitude = abs(force_des)
-    soft = _magnitude(m, table, rebound, speed, i_max)
     if force_des * v_est < 0.0:
         active, achieved, reason = i_max, soft, WRONG_SIGN
+    elif magnitude > hard:
+        active, achieved, reason = 0.0, hard, TOO_HARD
+    elif magnitude < soft:
+        active, achieved, reason = i_max, soft, TOO_SOFT
+    elif tabulated:
+        active = _table_current_for(table, direction, speed, magnitude)
+        achieved, reason = _table_magnitude(table, direction, speed, active), OK
     else:
-        hard = _magnitude(m, table, rebound, speed, 0.0)
-        if magnitude > hard:
-            active, achieved, reason = 0.0, hard, TOO_HARD
-        elif magnitude < soft:
-            active, achieved, reason = i_max, soft, TOO_SOFT
-        else:
-            active = _current_for(m, table, rebound, speed, magnitude)
-            achieved, reason = _magnitude(m, table, rebound, speed, active), OK
+        active = _weight_inverse(m, (magnitude - soft) / spread)
+        achieved, reason = soft + _weight(m, active) * spread, OK
     if rebound:
         return i_max, active, achieved, reason
     return active, i_max, -achieved, reason
