@@ -232,10 +232,16 @@ def _curve_slope(curve, speed):
 
 
 @numba.njit(cache=True)
+def _clip(law, i):
+    """``i`` clipped to [0, i_max] (NaN passes through)."""
+    i_max = law["i_max"]
+    return 0.0 if i < 0.0 else (i_max if i > i_max else i)
+
+
+@numba.njit(cache=True)
 def _weight(law, i):
     """Current weight ``w(i)``: 1 at 0 A (hard), 0 at ``i_max`` (soft); ``i`` is clipped."""
-    i_max = law["i_max"]
-    x = (0.0 if i < 0.0 else (i_max if i > i_max else i)) / i_max
+    x = _clip(law, i) / law["i_max"]
     k = law["current_shape"]
     if k == 0.0:
         return 1.0 - x
@@ -257,13 +263,6 @@ def _weight_inverse(law, w):
 
 
 # --- either map, per direction --------------------------------------------------------------
-
-
-@numba.njit(cache=True)
-def _clip(law, i):
-    """``i`` clipped to [0, i_max] (NaN passes through)."""
-    i_max = law["i_max"]
-    return 0.0 if i < 0.0 else (i_max if i > i_max else i)
 
 
 @numba.njit(cache=True)
