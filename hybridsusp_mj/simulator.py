@@ -338,8 +338,7 @@ class Simulator(EnergyAccounting, HealthChecks):
         if self.energy_ledger is not None:
             parts.append("the energy ledger")
         sources = [s for s in extra_sources if s != self.ledger_signals]
-        if sources:
-            parts.append(f"{len(sources)} signal source(s)")
+        parts += [f"the signal source {getattr(s, '__qualname__', type(s).__name__)}" for s in sources]
         return parts
 
     # -- stepping ----------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hybridsusp_mj.control import Commands
+from hybridsusp_mj.damper import ParametricDamperMap, TabulatedDamperMap
 from hybridsusp_mj.scenario import Scenario
 from hybridsusp_mj.simulator import NpyChunkSink, SimulationDiverged
 
@@ -56,9 +57,22 @@ def test_every_configuration_runs_inside_the_kernel(configuration, estimator):
     assert all(np.isfinite(v).all() for v in recording.signals.values())
 
 
+def test_a_tabulated_damper_map_runs_inside_the_kernel_close_to_the_map_it_samples():
+    table = TabulatedDamperMap.sample(ParametricDamperMap(), np.geomspace(0.005, 1.5, 30), np.linspace(0.0, 1.6, 9))
+    scenario = Scenario(scene="hybrid", road="iso:D:3:seed=4", configuration="semi_active")
+    parametric = scenario.make_simulator().run(1.0)
+    sim = scenario.make_simulator()
+    sim.suspension.damper.map = table
+    assert sim.python_parts() == []
+    tabulated = sim.run(1.0)
+    assert not np.array_equal(tabulated["damper_force"], parametric["damper_force"])  # the table acted
+    rms = float(np.sqrt(np.mean(parametric["damper_force"] ** 2)))
+    assert np.sqrt(np.mean((tabulated["damper_force"] - parametric["damper_force"]) ** 2)) < 0.02 * rms
+
+
 def test_what_runs_in_python_is_said():
     servo = Scenario(configuration="hybrid", actuator_mode="servo").make_simulator()
-    assert any("servo" in part for part in servo.python_parts())
+    assert servo.python_parts() == ["the signal source Suspension.servo_signals"]  # its constraint force
     ledger = Scenario(configuration="hybrid").make_simulator()
     ledger.start_energy_ledger()
     assert "the energy ledger" in ledger.python_parts()

@@ -29,14 +29,18 @@ from hybridsusp_mj.compiled.control import (
     controller_update,
     kalman_update,
 )
-from hybridsusp_mj.compiled.damper import (
-    damper_commit,
-    damper_inverse_currents,
-    damper_prepare,
-    damper_set_command,
-)
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.damper.law import ELEMENT as DAMPER_ELEMENT
+from hybridsusp_mj.damper.law import MAP as DAMPER_MAP
+from hybridsusp_mj.damper.law import STATE as DAMPER_STATE
+from hybridsusp_mj.damper.law import (
+    damper_commit,
+    damper_prepare,
+    damper_set_command,
+    inverse_currents,
+)
+from hybridsusp_mj.damper.law import state_finite as damper_state_finite
 from hybridsusp_mj.hydraulics.cylinder import CONSTANTS as CYLINDER_CONSTANTS
 from hybridsusp_mj.hydraulics.cylinder import STATE as CYLINDER_STATE
 from hybridsusp_mj.hydraulics.cylinder import (
@@ -188,8 +192,8 @@ def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
     for k in range(qacc.size):
         total += qacc[k]
     if c.suspension:
-        for k in range(6):
-            total += ds[k]
+        if not damper_state_finite(ds):
+            return False
         if c.has_cylinder and not cylinder_state_finite(cs):
             return False
     if not math.isfinite(total):
@@ -251,14 +255,14 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, k
     y[3] = strut_vel
     y[4] = actuator_pos
     y[5] = cylinder_pressure
-    y[6] = ds[0]
-    y[7] = ds[1]
+    y[6] = ds[0]["current_c"]
+    y[7] = ds[0]["current_r"]
     y[8] = body_vel
     y[9] = wheel_vel
 
 
 @numba.njit(cache=True)
-def _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc, svs):
+def _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs, svc, svs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
     # Commands' own checks, in its order
@@ -275,10 +279,10 @@ def _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc
                 info[1] = i_c
                 info[2] = i_r
                 return BAD_COMMAND
-            damper_set_command(dp, ds, i_c, i_r)
+            damper_set_command(damper_law, ds, i_c, i_r)
         elif commands[C_FORCE_SET] != 0.0:
-            i_c, i_r = damper_inverse_currents(dp, commands[C_FORCE], y[3])
-            damper_set_command(dp, ds, i_c, i_r)
+            i_c, i_r = inverse_currents(damper_law, damper_table, commands[C_FORCE], y[3])
+            damper_set_command(damper_law, ds, i_c, i_r)
     if c.actuator_controlled:
         ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else c.actuator_operating_point
         x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
@@ -317,13 +321,14 @@ def _record_sensors(c, sensordata, qpos, rows, row):
 
 
 @numba.njit(cache=True)
-def _record_suspension(c, s, sensordata, rows, row, dp, ds, cp, cs):
+def _record_suspension(c, s, sensordata, rows, row, ds, cp, cs):
     """The Suspension's part of a row (:data:`SUSPENSION_SIGNALS`, then
     :data:`CYLINDER_SIGNALS` with a cylinder), after the sensors."""
-    f_d, v = ds[2], ds[3]
+    damper = ds[0]
+    f_d, v = damper["force"], damper["velocity"]
     rows[8, row] = f_d
-    rows[9, row] = ds[0]
-    rows[10, row] = ds[1]
+    rows[9, row] = damper["current_c"]
+    rows[10, row] = damper["current_r"]
     rows[11, row] = f_d * v
     rows[12, row] = s.actuator_reference
     active = s.active_force
@@ -355,7 +360,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            dp, ds, cp, cs, pcp, pcs, svc, svs, kp, ks, ctp, cts):
+            damper_law, damper_table, dp, ds, cp, cs, pcp, pcs, svc, svs, kp, ks, ctp, cts):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -398,7 +403,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                         times[row] = s.time
                         _record_sensors(c, sensordata, qpos, rows, row)
                         if suspension:
-                            _record_suspension(c, s, sensordata, rows, row, dp, ds, cp, cs)
+                            _record_suspension(c, s, sensordata, rows, row, ds, cp, cs)
                         if not python_row:
                             p.row = row + 1
                     if python_row:  # Python fills the rest of the row (and counts it)
@@ -423,7 +428,8 @@ def advance(n_steps, config, state, progress, y, commands, info,
                         if code > 0:
                             info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
                         return BAD_COMMAND
-                    status = _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc, svs)
+                    status = _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
+                                    svc, svs)
                     if status != DONE:
                         return status
                 elif python_tick:
@@ -432,7 +438,8 @@ def advance(n_steps, config, state, progress, y, commands, info,
             phase = PH_TICK_DONE
         elif phase == PH_COMMANDS:
             # resumed: the Python controller's commands are in ``commands``
-            status = _apply(c, s, ctrl, eq_data, y, commands, info, dp, ds, cp, cs, pcp, pcs, svc, svs)
+            status = _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
+                                    svc, svs)
             if status != DONE:
                 p.phase = PH_TICK_DONE
                 return status
@@ -440,7 +447,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
         if phase == PH_TICK_DONE:
             if suspension:
                 # the Suspension's elements, in its order: the damper on the strut, the cylinder
-                f, damping = damper_prepare(dp, ds, h, qvel[strut_v])
+                f, damping = damper_prepare(damper_law, damper_table, dp, ds, h, qvel[strut_v])
                 if not _actuate(ctrl, biasprm, damper_act, f, damping, info, 0):
                     return BAD_FORCE
                 if has_cylinder:
@@ -452,7 +459,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                 return NEED_FORCES
         call_model_data(step2, m, d)
         if suspension:
-            damper_commit(dp, ds, h, qvel[strut_v])
+            damper_commit(damper_law, damper_table, dp, ds, h, qvel[strut_v])
             if has_cylinder:
                 cylinder_commit(cp, cs, qpos[act_q], qvel[act_v])
         n += 1
@@ -494,7 +501,8 @@ def _unused(dtype: np.dtype) -> np.ndarray:
 NO_CYLINDER = (_unused(CYLINDER_CONSTANTS), _unused(CYLINDER_STATE))
 NO_POSITION_CONTROLLER = (_unused(POSITION_CONTROL_CONSTANTS), _unused(POSITION_CONTROL_STATE))
 NO_SERVO = (_unused(SERVO_CONSTANTS), _unused(SERVO_STATE))
-NO_SUSPENSION = (np.zeros(64), np.zeros(64), *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, np.zeros(64),
+NO_DAMPER = (_unused(DAMPER_MAP), np.zeros(0), _unused(DAMPER_ELEMENT), _unused(DAMPER_STATE))
+NO_SUSPENSION = (*NO_DAMPER, *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, np.zeros(64),
                  np.zeros(64), np.zeros(64), np.zeros(64))
 """The kernel arrays of a simulator without a compiled suspension program, of the types a
 suspension's have (so that the loop compiles once), never read."""

@@ -21,8 +21,8 @@ from hybridsusp_mj.compiled.control import (
     unpack_controller,
     unpack_kalman,
 )
-from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
 from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.damper import ContinuouslyVariableDamper
 from hybridsusp_mj.hydraulics import ActuatorPositionController, HydraulicCylinder
 
 __all__ = ["SuspensionProgram", "suspension_program"]
@@ -38,7 +38,8 @@ class SuspensionProgram:
     suspension: object
     config: dict[str, float]
     """The suspension's fields of the loop's configuration (:data:`loop.CONFIG`)."""
-    damper: tuple[np.ndarray, np.ndarray]
+    damper: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    """The damper's and its map's own arrays (``ContinuouslyVariableDamper.kernel_arrays``)."""
     cylinder: tuple[np.ndarray, np.ndarray]
     position_controller: tuple[np.ndarray, np.ndarray]
     servo: tuple[np.ndarray, np.ndarray]
@@ -88,7 +89,6 @@ class SuspensionProgram:
     def store(self, st: np.record) -> None:
         """The kernel's states back into the suspension's objects."""
         sus = self.suspension
-        unpack_damper(sus.damper, self.damper[1])
         if sus.estimator is not None:
             unpack_kalman(sus.estimator, self.kalman[1])
         if self.controller_kind >= 0:
@@ -136,9 +136,8 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
     if sus.damper.joint != "strut" or (sus.cylinder is not None and sus.cylinder.joint != "actuator"):
         return "force elements on other joints than the strut and the series actuator"
     h = sim.timestep
-    damper = pack_damper(sus.damper, h)
-    if damper is None:
-        return f"the damper map ({type(sus.damper.map).__name__}) has no kernel"
+    if type(sus.damper) is not ContinuouslyVariableDamper:
+        return f"a {type(sus.damper).__name__} (the ContinuouslyVariableDamper's kernels run compiled)"
     settings = sus.settings
     pc = sus.position_controller
     estimator = sus.estimator
@@ -189,7 +188,7 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
     return SuspensionProgram(
         suspension=sus,
         config=config,
-        damper=damper,
+        damper=sus.damper.kernel_arrays(),
         cylinder=cylinder,
         position_controller=position_controller,
         servo=servo,
