@@ -43,7 +43,7 @@ import numpy as np
 from hybridsusp_mj.actuator_control import ActuatorControlParams, ActuatorPositionController
 from hybridsusp_mj.control import Commands, Controller, Measurements, RigDescription, load_controller
 from hybridsusp_mj.damper import ContinuouslyVariableDamper, DamperMapParams, ParametricDamperMap
-from hybridsusp_mj.estimation import DEFAULT_DAMPING, KalmanEstimator
+from hybridsusp_mj.estimation import DEFAULT_DAMPING, KalmanEstimator, LeakyIntegrator
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicCylinder
 from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
 from hybridsusp_mj.rig import Rig
@@ -183,7 +183,7 @@ class Suspension:
             self.controller = name
         self.description = self._describe()
         self.controller.reset(self.description)
-        self._est = [0.0, 0.0]
+        self.integrator = LeakyIntegrator(ESTIMATOR_CUTOFF_HZ, control_period)
         self.estimator: KalmanEstimator | None = None
         if settings.estimator == "kalman":
             self.estimator = KalmanEstimator(
@@ -193,7 +193,6 @@ class Suspension:
         self._noise = [(k, float(noise[k])) for k in NOISY_SIGNALS if noise.get(k, 0.0) > 0]
         self._noise_sigma = np.array([sigma for _, sigma in self._noise])
         self._rng = np.random.Generator(np.random.PCG64(settings.noise_seed))
-        self._a_est = math.exp(-2 * math.pi * ESTIMATOR_CUTOFF_HZ * control_period)
         self._active = 0.0
         self._a_active = math.exp(-2 * math.pi * settings.active_bandwidth_hz * control_period)
         self._command = Commands()
@@ -255,11 +254,7 @@ class Suspension:
             for k, e in zip(self._noise_index, draws.tolist()):
                 v[k] = v[k] + e
             body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure = v
-        a = self._a_est
-        dt = self.control_period
-        est = self._est
-        est[0] = a * est[0] + dt * body_acc
-        est[1] = a * est[1] + dt * wheel_acc
+        self.integrator.update(body_acc, wheel_acc)
         estimator = self.estimator
         if estimator is not None:
             u = (self._active, actuator_pos - self._x0 if self.settings.actuator_controlled else 0.0)
@@ -268,10 +263,9 @@ class Suspension:
             body_vel = float(sim.sensor("body_vel")[2])
             wheel_vel = float(sim.sensor("wheel_vel")[2])
         elif estimator is not None:
-            x = estimator.x
-            body_vel, wheel_vel = float(x[1]), float(x[3])  # KalmanEstimator.body_vel, .wheel_vel
+            body_vel, wheel_vel = estimator.body_vel, estimator.wheel_vel
         else:
-            body_vel, wheel_vel = est
+            body_vel, wheel_vel = self.integrator.body_vel, self.integrator.wheel_vel
         damper = self.damper.get_state()  # (i_c, i_r, F_d, v, ...): no map evaluation
         return Measurements(body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure,
                             (damper[0], damper[1]), body_vel, wheel_vel)
@@ -281,7 +275,7 @@ class Suspension:
         the selected estimator; with the Kalman filter also the suspension stroke
         ``z_s - z_u``, the dynamic tire deflection ``z_u - z_r`` and the dynamic wheel load."""
         if self.estimator is None:
-            return {"body_vel": self._est[0], "wheel_vel": self._est[1]}
+            return {"body_vel": self.integrator.body_vel, "wheel_vel": self.integrator.wheel_vel}
         e = self.estimator
         return {
             "body_vel": e.body_vel,
@@ -354,7 +348,7 @@ class Suspension:
     def get_state(self) -> dict:
         state = {
             "damper": self.damper.get_state(),
-            "estimator": tuple(self._est),
+            "estimator": self.integrator.get_state(),
             "kalman": self.estimator.get_state() if self.estimator is not None else None,
             "noise_rng": copy.deepcopy(self._rng.bit_generator.state),
             "active": self._active,
@@ -380,7 +374,7 @@ class Suspension:
     def set_state(self, state: dict) -> None:
         """Restore :meth:`get_state` (suspension built the same way: configuration, controller)."""
         self.damper.set_state(state["damper"])
-        self._est = [float(v) for v in state["estimator"]]
+        self.integrator.set_state(state["estimator"])
         if (state.get("kalman") is not None) != (self.estimator is not None):
             raise ValueError("suspension state is from a different velocity estimator")
         if self.estimator is not None:

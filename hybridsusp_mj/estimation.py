@@ -46,10 +46,19 @@ Measurement noise: the sensor standard deviations ``R = diag(sigma^2)``;
 :data:`NOMINAL_SENSOR_NOISE` when a rig's sensors are noise-free (the filter needs ``R > 0``).
 
 The gain is the steady-state Kalman gain ``K = P C^T (C P C^T + R)^-1`` with ``P`` the a-priori
-covariance from ``scipy.linalg.solve_discrete_are`` (computed once per filter). Each tick::
+covariance of the discrete algebraic Riccati equation (:func:`design_kalman`, a pure function of
+the model, the control period and the noise intensities). Each tick (:func:`kalman_update`)::
 
     x_pred = A_d x + B_d u_prev          (u_prev: the input that acted over the last period)
     x      = x_pred + K (y - C x_pred - D u)
+
+as one product ``x = F z`` of the ``6 x 13`` matrix ``F = [(I - K C) A_d, (I - K C) B_d, K, -K D]``
+with ``z = [x, u_prev, y, u]``, summed left to right. The estimator's state is a record
+(:data:`KALMAN_STATE`) that the compiled run loop advances in place.
+
+The leaky integrator (:class:`LeakyIntegrator`, :func:`leaky_integrator_update`) is the simple
+alternative: each accelerometer integrated through a first-order high-pass,
+``v <- exp(-2 pi f_c T) v + T a``.
 
 Default linear damping (:data:`DEFAULT_DAMPING`, 4.3 kN s/m at the wheel): the passive damper at
 0.6 A linearised as the mean of its rebound and compression slopes at small speed
@@ -61,18 +70,28 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.linalg import expm, solve_discrete_are
 
 from hybridsusp_mj.control import RigDescription
+from hybridsusp_mj.records import new_record
 
 __all__ = [
     "DEFAULT_DAMPING",
     "ROAD_VELOCITY_INTENSITY_C20",
     "NOMINAL_SENSOR_NOISE",
+    "KALMAN_STATE",
+    "LEAKY_INTEGRATOR_PARAMS",
+    "LEAKY_INTEGRATOR_STATE",
     "road_velocity_intensity",
     "QuarterCarModel",
+    "KalmanDesign",
+    "design_kalman",
+    "kalman_update",
     "KalmanEstimator",
+    "leaky_integrator_update",
+    "LeakyIntegrator",
 ]
 
 DEFAULT_DAMPING = 4300.0
@@ -147,8 +166,11 @@ class QuarterCarModel:
         return cls(a, b, g, cm, d)
 
 
-def _zoh(a: np.ndarray, b: np.ndarray, gqg: np.ndarray, dt: float):
-    """Exact ZOH ``(A_d, B_d)`` and Van Loan's discrete process noise ``Q_d``."""
+def discretise(model: QuarterCarModel, dt: float, process_intensity: np.ndarray):
+    """Exact zero-order hold ``(A_d, B_d)`` of ``model`` at ``dt`` and Van Loan's discrete process
+    noise ``Q_d`` for the white noise ``w`` of intensity ``diag(process_intensity)``."""
+    a, b = model.A, model.B
+    gqg = model.G @ np.diag(process_intensity) @ model.G.T
     n, m = b.shape
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = a
@@ -164,14 +186,102 @@ def _zoh(a: np.ndarray, b: np.ndarray, gqg: np.ndarray, dt: float):
     return ad, bd, 0.5 * (qd + qd.T)
 
 
+@dataclass(frozen=True)
+class KalmanDesign:
+    """The steady-state discrete filter of a :class:`QuarterCarModel` (module docstring)."""
+
+    model: QuarterCarModel
+    dt: float
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Qd: np.ndarray
+    R: np.ndarray
+    K: np.ndarray
+    """Steady-state Kalman gain (a-posteriori form)."""
+    P: np.ndarray
+    """A-priori error covariance, the DARE's solution."""
+
+    @property
+    def transition(self) -> np.ndarray:
+        """``F`` of ``x = F [x, u_prev, y, u]``: one tick of the filter as one product."""
+        ikc = np.eye(self.K.shape[0]) - self.K @ self.model.C
+        return np.hstack([ikc @ self.Ad, ikc @ self.Bd, self.K, -self.K @ self.model.D])
+
+    @property
+    def error_dynamics(self) -> np.ndarray:
+        """``(I - K C) A_d``: the a-posteriori estimation error's transition matrix."""
+        return (np.eye(self.K.shape[0]) - self.K @ self.model.C) @ self.Ad
+
+    @property
+    def posterior_covariance(self) -> np.ndarray:
+        """A-posteriori error covariance ``(I - K C) P`` in steady state."""
+        return (np.eye(self.K.shape[0]) - self.K @ self.model.C) @ self.P
+
+
+def design_kalman(model: QuarterCarModel, dt: float, process_intensity, sensor_sigma) -> KalmanDesign:
+    """Steady-state Kalman filter of ``model`` sampled at ``dt``: process noise intensities
+    ``(road velocity, body force rate, wheel force rate)``, sensor standard deviations
+    ``(body_acc, wheel_acc, wheel_travel)``."""
+    ad, bd, qd = discretise(model, dt, np.asarray(process_intensity, dtype=float))
+    r = np.diag(np.asarray(sensor_sigma, dtype=float) ** 2)
+    c = model.C
+    p = solve_discrete_are(ad.T, c.T, qd, r)
+    k = p @ c.T @ np.linalg.inv(c @ p @ c.T + r)
+    return KalmanDesign(model, dt, ad, bd, qd, r, k, p)
+
+
+KALMAN_STATE = np.dtype([
+    ("stroke", "f8"), ("body_vel", "f8"), ("tire_deflection", "f8"), ("wheel_vel", "f8"),
+    ("body_force", "f8"), ("wheel_force", "f8"),
+    ("last_active_force", "f8"), ("last_actuator_displacement", "f8"),
+], align=True)
+"""The Kalman estimator's state: the estimate ``x`` (module docstring) and the input ``u_prev``
+that acted over the last control period."""
+
+
+@numba.njit(cache=True)
+def _row_product(matrix, row, z):
+    """``matrix[row] @ z``, summed left to right."""
+    total = 0.0
+    for k in range(len(z)):
+        total += matrix[row, k] * z[k]
+    return total
+
+
+@numba.njit(cache=True)
+def kalman_update(transition, state, body_acc, wheel_acc, wheel_travel, active_force, actuator_displacement):
+    """One filter tick on ``state`` (a :data:`KALMAN_STATE` record, in place): the measurements
+    ``y`` and the inputs ``u`` acting now (module docstring); ``transition`` is
+    :attr:`KalmanDesign.transition`."""
+    st = state[0]
+    z = (st.stroke, st.body_vel, st.tire_deflection, st.wheel_vel, st.body_force, st.wheel_force,
+         st.last_active_force, st.last_actuator_displacement,
+         body_acc, wheel_acc, wheel_travel, active_force, actuator_displacement)
+    stroke = _row_product(transition, 0, z)
+    body_vel = _row_product(transition, 1, z)
+    tire_deflection = _row_product(transition, 2, z)
+    wheel_vel = _row_product(transition, 3, z)
+    body_force = _row_product(transition, 4, z)
+    wheel_force = _row_product(transition, 5, z)
+    st.stroke = stroke
+    st.body_vel = body_vel
+    st.tire_deflection = tire_deflection
+    st.wheel_vel = wheel_vel
+    st.body_force = body_force
+    st.wheel_force = wheel_force
+    st.last_active_force = active_force
+    st.last_actuator_displacement = actuator_displacement
+
+
 class KalmanEstimator:
     """Steady-state discrete Kalman filter of the quarter car (module docstring).
 
     ``update(y, u)`` with ``y = (body_acc, wheel_acc, wheel_travel)`` and
-    ``u = (F_a, x_r - x_r0)`` (the inputs acting now) returns the a-posteriori state; the
-    properties give the estimates in the rig's terms. ``sensor_noise`` (std devs by signal name)
-    raises the assumed measurement noise above :data:`NOMINAL_SENSOR_NOISE`. ``K``, ``P``
-    (a-priori covariance), ``Ad``, ``Bd``, ``Qd``, ``R`` are kept as attributes.
+    ``u = (F_a, x_r - x_r0)`` (the inputs acting now) advances :attr:`state` (a
+    :data:`KALMAN_STATE` record) through :func:`kalman_update` with :attr:`transition`;
+    the properties give the estimates in the rig's terms. ``sensor_noise`` (std devs by signal
+    name) raises the assumed measurement noise above :data:`NOMINAL_SENSOR_NOISE`. The design's
+    ``K``, ``P`` (a-priori covariance), ``Ad``, ``Bd``, ``Qd``, ``R`` are kept as attributes.
     """
 
     def __init__(
@@ -196,81 +306,115 @@ class KalmanEstimator:
         self.rig = rig
         self.dt = dt
         self.model = QuarterCarModel.from_rig(rig, damping, force_time_constant)
-        self.n = self.model.A.shape[0]
         noise = dict(NOMINAL_SENSOR_NOISE)
         for key, sigma in (sensor_noise or {}).items():
             if key in noise and sigma > 0:
                 noise[key] = max(float(sigma), noise[key])
         self.sensor_sigma = noise
-        mdl = self.model
-        qu = force_noise_intensity if wheel_force_noise_intensity is None else wheel_force_noise_intensity
-        qc = np.diag([road_intensity, force_noise_intensity, qu])
-        self.Ad, self.Bd, self.Qd = _zoh(mdl.A, mdl.B, mdl.G @ qc @ mdl.G.T, dt)
-        self.R = np.diag([noise["body_acc"] ** 2, noise["wheel_acc"] ** 2, noise["wheel_travel"] ** 2])
-        c = mdl.C
-        p = solve_discrete_are(self.Ad.T, c.T, self.Qd, self.R)
-        self.P = p
-        self.K = p @ c.T @ np.linalg.inv(c @ p @ c.T + self.R)
-        ikc = np.eye(self.n) - self.K @ c
-        # x_k = (I - K C) A_d x + (I - K C) B_d u_prev + K y - K D u: one matrix product a tick.
-        self._F = np.hstack([ikc @ self.Ad, ikc @ self.Bd, self.K, -self.K @ mdl.D])
-        self.reset()
+        wheel_noise = force_noise_intensity if wheel_force_noise_intensity is None else wheel_force_noise_intensity
+        self.design = design_kalman(
+            self.model, dt, (road_intensity, force_noise_intensity, wheel_noise),
+            (noise["body_acc"], noise["wheel_acc"], noise["wheel_travel"]),
+        )
+        d = self.design
+        self.Ad, self.Bd, self.Qd, self.R, self.K, self.P = d.Ad, d.Bd, d.Qd, d.R, d.K, d.P
+        self.transition = np.ascontiguousarray(d.transition)
+        self.state = new_record(KALMAN_STATE)
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
-        self.x = np.zeros(self.n)
-        self._u_prev = [0.0, 0.0]  # floats: the last input, as update() received it
+        self.state[0] = 0.0
 
     def get_state(self) -> tuple[float, ...]:
         """The state estimate and the last input (floats), for checkpoints."""
-        return tuple(self.x.tolist()) + tuple(float(v) for v in self._u_prev)
+        return self.state.item()
 
     def set_state(self, state) -> None:
-        state = [float(v) for v in state]
-        if len(state) != self.n + 2:
-            raise ValueError(f"Kalman estimator state has {self.n + 2} values, got {len(state)}")
-        self.x = np.array(state[: self.n])
-        self._u_prev = state[self.n :]
+        values = tuple(float(v) for v in state)
+        if len(values) != len(KALMAN_STATE.names):
+            raise ValueError(f"Kalman estimator state has {len(KALMAN_STATE.names)} values, got {len(values)}")
+        self.state[0] = values
 
     # -- filter ------------------------------------------------------------------------------
     @property
     def error_dynamics(self) -> np.ndarray:
         """``(I - K C) A_d``: the a-posteriori estimation error's transition matrix."""
-        return (np.eye(self.n) - self.K @ self.model.C) @ self.Ad
+        return self.design.error_dynamics
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state estimate ``[z_s - z_u, v_s, z_u - z_r, v_u, f_s, f_u]`` (a copy)."""
+        return np.array(self.state.item()[:6])
 
     def update(self, y, u=(0.0, 0.0)) -> np.ndarray:
-        # z = [x, u_prev, y, u] as one float array converted from a list (instead of three
-        # arrays and a concatenation): the same values, so the same product.
-        z = self.x.tolist()
-        z += self._u_prev
-        z.extend(y)
-        n = len(z)
-        z.extend(u)
-        if n != self.n + 5 or len(z) != n + 2:
-            raise ValueError(f"Kalman estimator update needs 3 measurements and 2 inputs, got {n - self.n - 2} and {len(z) - n}")
-        self.x = self._F @ np.array(z, dtype=float)
-        self._u_prev = z[n:]
+        if len(y) != 3 or len(u) != 2:
+            raise ValueError(f"Kalman estimator update needs 3 measurements and 2 inputs, got {len(y)} and {len(u)}")
+        body_acc, wheel_acc, wheel_travel = (float(v) for v in y)
+        active_force, actuator_displacement = (float(v) for v in u)
+        kalman_update(self.transition, self.state, body_acc, wheel_acc, wheel_travel, active_force,
+                      actuator_displacement)
         return self.x
 
     @property
     def body_vel(self) -> float:
-        return float(self.x[1])
+        return float(self.state["body_vel"][0])
 
     @property
     def wheel_vel(self) -> float:
-        return float(self.x[3])
+        return float(self.state["wheel_vel"][0])
 
     @property
     def deflection(self) -> float:
         """Suspension stroke ``z_s - z_u`` (m, > 0 in rebound; minus the wheel travel)."""
-        return float(self.x[0])
+        return float(self.state["stroke"][0])
 
     @property
     def tire_deflection(self) -> float:
         """Dynamic tire deflection ``z_u - z_r`` (m, < 0 compresses the tire)."""
-        return float(self.x[2])
+        return float(self.state["tire_deflection"][0])
 
     @property
     def dynamic_tire_force(self) -> float:
         """Dynamic wheel load ``-k_t (z_u - z_r)`` (N, > 0 presses the tire)."""
-        return -self.rig.tire_stiffness * float(self.x[2])
+        return -self.rig.tire_stiffness * float(self.state["tire_deflection"][0])
+
+
+LEAKY_INTEGRATOR_PARAMS = np.dtype([("decay", "f8"), ("dt", "f8")], align=True)
+"""``decay = exp(-2 pi f_c T)`` per tick and the tick ``dt = T`` (s)."""
+LEAKY_INTEGRATOR_STATE = np.dtype([("body_vel", "f8"), ("wheel_vel", "f8")], align=True)
+
+
+@numba.njit(cache=True)
+def leaky_integrator_update(params, state, body_acc, wheel_acc):
+    """One tick of the leaky integrators on ``state`` (in place): ``v <- decay v + dt a``."""
+    p = params[0]
+    st = state[0]
+    st.body_vel = p.decay * st.body_vel + p.dt * body_acc
+    st.wheel_vel = p.decay * st.wheel_vel + p.dt * wheel_acc
+
+
+class LeakyIntegrator:
+    """Body and wheel velocity from their accelerometers through a first-order high-pass at
+    ``cutoff_hz`` (a leaky integrator), sampled every ``dt`` seconds."""
+
+    def __init__(self, cutoff_hz: float, dt: float) -> None:
+        self.params = new_record(LEAKY_INTEGRATOR_PARAMS, (math.exp(-2 * math.pi * cutoff_hz * dt), dt))
+        self.state = new_record(LEAKY_INTEGRATOR_STATE)
+
+    def update(self, body_acc: float, wheel_acc: float) -> None:
+        leaky_integrator_update(self.params, self.state, float(body_acc), float(wheel_acc))
+
+    def get_state(self) -> tuple[float, float]:
+        return self.state.item()
+
+    def set_state(self, state) -> None:
+        body_vel, wheel_vel = (float(v) for v in state)
+        self.state[0] = (body_vel, wheel_vel)
+
+    @property
+    def body_vel(self) -> float:
+        return float(self.state["body_vel"][0])
+
+    @property
+    def wheel_vel(self) -> float:
+        return float(self.state["wheel_vel"][0])

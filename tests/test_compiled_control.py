@@ -9,7 +9,6 @@ approximate: the Kalman kernel reproduces the summation order of NumPy's BLAS pr
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import struct
 
@@ -31,10 +30,6 @@ from hybridsusp_mj.compiled.control import (
     ERR_ACTIVE_FORCE,
     ERR_ACTUATOR_REFERENCE,
     ERR_DAMPER_FORCE,
-    KALMAN_BODY_VEL,
-    KALMAN_N_PARAMS,
-    KALMAN_N_STATE,
-    KALMAN_WHEEL_VEL,
     N_COMMANDS,
     N_MEASUREMENTS,
     Y_BODY_VEL,
@@ -44,16 +39,12 @@ from hybridsusp_mj.compiled.control import (
     command_error,
     commands_from_out,
     controller_update,
-    kalman_update,
     measurements_array,
     pack_controller,
-    pack_kalman,
     unpack_controller,
-    unpack_kalman,
 )
-from hybridsusp_mj.configurations import Suspension, SuspensionSettings
+from hybridsusp_mj.configurations import Suspension
 from hybridsusp_mj.control import Commands, Measurements
-from hybridsusp_mj.estimation import KalmanEstimator
 
 NOISE = {"body_acc": 0.05, "wheel_acc": 0.5, "wheel_travel": 5e-4}
 
@@ -76,116 +67,6 @@ def other_description(description):
         transmission_ratio=0.8713, static_wheel_load=3812.75, actuator_operating_point=0.031,
         actuator_stroke=0.0701, travel_limits=(-0.0612, 0.0533), control_period=0.0005,
     )
-
-
-# ================================================================================================
-# Kalman filter
-# ================================================================================================
-def kalman_inputs(n: int, seed: int):
-    """Measurements and inputs of a long run: band-limited signals of realistic size, with
-    bursts far beyond it, exact zeros and negative zeros."""
-    rng = np.random.default_rng(seed)
-    scale_y = np.array([3.0, 40.0, 0.03])
-    scale_u = np.array([1500.0, 0.01])
-    y = np.cumsum(rng.standard_normal((n, 3)), axis=0) / np.sqrt(np.arange(1, n + 1))[:, None] * scale_y
-    y += rng.standard_normal((n, 3)) * scale_y * 0.1
-    u = np.sin(np.arange(n)[:, None] * [0.01, 0.003]) * scale_u + rng.standard_normal((n, 2)) * scale_u * 0.05
-    burst = rng.random(n) < 0.01
-    y[burst] *= 50.0
-    u[burst] *= 20.0
-    y[rng.random(n) < 0.002] = 0.0
-    u[rng.random(n) < 0.002] = -0.0
-    return y.tolist(), u.tolist()
-
-
-@pytest.mark.parametrize("which", ["default", "noisy", "other_rig"])
-def test_kalman_kernel_is_bit_identical_over_a_long_run(which, description, other_description):
-    if which == "default":
-        est = KalmanEstimator(description)
-    elif which == "noisy":
-        est = KalmanEstimator(description, damping=2500.0, sensor_noise=NOISE, force_noise_intensity=3e5)
-    else:
-        est = KalmanEstimator(other_description, road_intensity=4e-3, wheel_force_noise_intensity=2e6)
-    packed = pack_kalman(est)
-    assert packed is not None, "the kernel does not reproduce this NumPy's BLAS summation order"
-    params, state = packed
-    assert params.shape == (KALMAN_N_PARAMS,) and state.shape == (KALMAN_N_STATE,)
-    ys, us = kalman_inputs(20000, seed={"default": 1, "noisy": 2, "other_rig": 3}[which])
-    for k, (y, u) in enumerate(zip(ys, us)):
-        x = est.update(y, u)
-        kalman_update(params, state, y[0], y[1], y[2], u[0], u[1])
-        expected = np.array(est.get_state())
-        if expected.tobytes() != state.tobytes():
-            raise AssertionError(f"tick {k}: kernel {state.tolist()} != class {expected.tolist()}")
-        assert x[1] == state[KALMAN_BODY_VEL] and x[3] == state[KALMAN_WHEEL_VEL]
-    assert est.body_vel == state[KALMAN_BODY_VEL] and est.wheel_vel == state[KALMAN_WHEEL_VEL]
-    assert np.abs(state[:6]).max() > 0.0
-
-
-def test_kalman_pack_unpack_round_trip(description):
-    est = KalmanEstimator(description)
-    ys, us = kalman_inputs(300, seed=7)
-    for y, u in zip(ys[:100], us[:100]):
-        est.update(y, u)
-    params, state = pack_kalman(est)
-    assert state.tolist() == list(est.get_state())
-    assert params.tolist() == est._F.reshape(-1).tolist()
-    twin = KalmanEstimator(description)
-    twin.set_state(est.get_state())
-    for y, u in zip(ys[100:200], us[100:200]):
-        twin.update(y, u)
-        kalman_update(params, state, *y, *u)
-    unpack_kalman(est, state)
-    assert est.get_state() == twin.get_state()
-    assert est.x.tobytes() == twin.x.tobytes() and est._u_prev == twin._u_prev
-    assert all(type(v) is float for v in est._u_prev)
-    # The unpacked estimator goes on exactly like the twin and like the kernel.
-    for y, u in zip(ys[200:], us[200:]):
-        est.update(y, u)
-        twin.update(y, u)
-        kalman_update(params, state, *y, *u)
-    assert est.x.tobytes() == twin.x.tobytes() == state[:6].tobytes()
-
-
-def test_kalman_inside_a_suspension_run():
-    """The estimator's own inputs in a hybrid run (servo actuator, sensor noise) replayed through
-    the kernel."""
-    from hybridsusp_mj.roads import FadeIn
-    from hybridsusp_mj.scenario import ROAD_FADE_IN, Scenario
-    from hybridsusp_mj.simulator import Simulator
-
-    scenario = Scenario(scene="hybrid", road="iso:C:20", duration=0.3)
-    rig = scenario.make_rig()
-    suspension = Suspension(rig, SuspensionSettings(configuration="hybrid", actuator_mode="servo",
-                                                    sensor_noise={**NOISE, "actuator_pos": 1e-4}, noise_seed=2))
-    # The Python backend: it calls the estimator object, whose update this test records.
-    python_backend = {"backend": "python"} if "backend" in inspect.signature(Simulator).parameters else {}
-    sim = Simulator(rig, road=FadeIn(scenario.make_road(), ROAD_FADE_IN), elements=suspension.elements,
-                    controller=suspension, control_period=0.001, signal_sources=[suspension.signals],
-                    **python_backend)
-    suspension.attach(sim)
-    est = suspension.estimator
-    params, state = pack_kalman(est)
-    calls = []
-    original = est.update
-
-    def update(y, u=(0.0, 0.0)):
-        calls.append((tuple(y), tuple(u)))
-        return original(y, u)
-
-    est.update = update
-    sim.run(0.3)
-    assert len(calls) >= 290 and any(u[1] != 0.0 for _, u in calls)
-    for y, u in calls:
-        kalman_update(params, state, *y, *u)
-    assert state.tobytes() == np.array(est.get_state()).tobytes()
-
-
-def test_pack_kalman_refuses_subclasses(description):
-    class Tweaked(KalmanEstimator):
-        pass
-
-    assert pack_kalman(Tweaked(description)) is None
 
 
 # ================================================================================================

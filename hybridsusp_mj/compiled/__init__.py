@@ -25,17 +25,23 @@ from pathlib import Path as _Path
 
 
 def _drop_stale_kernel_cache() -> None:
-    """Delete numba's on-disk cache of these kernels when any module of this package changed.
+    """Delete numba's on-disk cache of these kernels when any module they inline changed.
 
     numba keys a cached function on its own file only, but :func:`loop.advance` inlines the
-    kernels of the sibling modules: after an edit of ``damper.py`` it would load machine code
-    with the old damper in it. A digest of all the package's sources, kept beside the cache,
+    kernels of the sibling modules, the estimators and the built-in controllers: after an edit
+    of ``damper.py`` it would load machine code with the old damper in it. A digest of all those
+    sources, kept beside the cache,
     invalidates the whole cache together. (Only the in-tree cache; a read-only install caches
     elsewhere and its sources do not change.)
     """
+    import hybridsusp_mj.controllers as _controllers
+
     folder = _Path(__file__).parent
     cache = folder / "__pycache__"
-    digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sorted(folder.glob("*.py")))).hexdigest()
+    # the kernel modules outside this package that the loop inlines too
+    sources = sorted(folder.glob("*.py")) + [folder.parent / "estimation.py"]
+    sources += sorted(_Path(_controllers.__file__).parent.glob("*.py"))
+    digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
     stamp = cache / "kernels.sha256"
     try:
         if stamp.exists() and stamp.read_text() == digest:

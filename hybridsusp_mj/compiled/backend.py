@@ -24,12 +24,7 @@ import mujoco
 import numpy as np
 
 from hybridsusp_mj.compiled import loop
-from hybridsusp_mj.compiled.control import (
-    pack_controller,
-    pack_kalman,
-    unpack_controller,
-    unpack_kalman,
-)
+from hybridsusp_mj.compiled.control import pack_controller, unpack_controller
 from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
 from hybridsusp_mj.compiled.hydraulics import (
     pack_cylinder,
@@ -39,6 +34,8 @@ from hybridsusp_mj.compiled.hydraulics import (
 )
 from hybridsusp_mj.compiled.mujoco_c import step_functions
 from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.estimation import KALMAN_STATE, KalmanEstimator, LeakyIntegrator
+from hybridsusp_mj.records import new_record
 from hybridsusp_mj.rig import GRAVITY
 
 __all__ = ["CYLINDER_SIGNALS", "SIGNALS", "CompiledRun", "plan"]
@@ -73,6 +70,10 @@ class CompiledRun:
     cylinder: tuple[np.ndarray, np.ndarray]
     position_controller: tuple[np.ndarray, np.ndarray]
     kalman: tuple[np.ndarray, np.ndarray]
+    """The Kalman estimator's own transition matrix and state record (unused placeholders
+    without one)."""
+    integrator: tuple[np.ndarray, np.ndarray]
+    """The leaky integrator's own params and state records."""
     controller_kind: int
     controller: tuple[np.ndarray, np.ndarray]
     noise_index: np.ndarray
@@ -89,7 +90,6 @@ class CompiledRun:
         which :meth:`Simulator.run` builds afresh for every run)."""
         sim, sus = self.sim, self.suspension
         t = self.tick
-        t[loop.T_EST_BODY], t[loop.T_EST_WHEEL] = sus._est
         t[loop.T_ACTIVE], t[loop.T_X_REF], t[loop.T_U] = sus._active, sus._x_ref, sus._u
         t[loop.T_RAM_V] = sim._ram_v
         t[loop.T_TIME] = float(sim.data.time)
@@ -104,12 +104,9 @@ class CompiledRun:
         if sus.cylinder is not None:
             unpack_cylinder(sus.cylinder, self.cylinder[1])
             unpack_position_controller(sus.position_controller, self.position_controller[1])
-        if sus.estimator is not None:
-            unpack_kalman(sus.estimator, self.kalman[1])
         if self.controller_kind >= 0:
             unpack_controller(sus.controller, self.controller[1])
         t = self.tick
-        sus._est = [float(t[loop.T_EST_BODY]), float(t[loop.T_EST_WHEEL])]
         sus._active, sus._x_ref, sus._u = float(t[loop.T_ACTIVE]), float(t[loop.T_X_REF]), float(t[loop.T_U])
         sim._ram_v = float(t[loop.T_RAM_V])
         sim.step_count = int(progress[loop.P_STEP])
@@ -224,7 +221,7 @@ class CompiledRun:
             status = loop.advance(
                 left, self.icfg, self.fcfg, self.tick, progress, y, commands, info, *views,
                 road_start, road_time, road_z, road_v, noise, self.noise_index, times, rows,
-                *self.damper, *self.cylinder, *self.position_controller, *self.kalman,
+                *self.damper, *self.cylinder, *self.position_controller, *self.kalman, *self.integrator,
                 *self.controller,
             )
             left -= int(progress[loop.P_DONE])
@@ -334,9 +331,14 @@ def plan(sim) -> CompiledRun | str:
     settings = sus.settings
     pc = sus.position_controller
     estimator = sus.estimator
-    kalman = pack_kalman(estimator) if estimator is not None else (_EMPTY, _EMPTY)
-    if kalman is None:
-        return "the Kalman kernel does not reproduce this machine's BLAS matrix product"
+    if estimator is not None and type(estimator) is not KalmanEstimator:
+        return f"the estimator ({type(estimator).__name__}) is not a KalmanEstimator"
+    if type(sus.integrator) is not LeakyIntegrator:
+        return f"the velocity integrator ({type(sus.integrator).__name__}) is not a LeakyIntegrator"
+    if estimator is not None:
+        kalman = (estimator.transition, estimator.state)
+    else:
+        kalman = (np.zeros((0, 0)), new_record(KALMAN_STATE))
     kind_params = pack_controller(sus.controller)
     kind = kind_params[0] if kind_params is not None else -1
     icfg = np.zeros(loop.I_SIZE, dtype=np.int64)
@@ -367,7 +369,6 @@ def plan(sim) -> CompiledRun | str:
     fcfg = np.zeros(loop.F_SIZE)
     fcfg[loop.F_H], fcfg[loop.F_GRAVITY], fcfg[loop.F_DESIGN_WHEEL] = h, GRAVITY, sim.rig.design_wheel_height
     fcfg[loop.F_X0], fcfg[loop.F_STROKE], fcfg[loop.F_P_STATIC] = sus._x0, sus._stroke, sus._p_static
-    fcfg[loop.F_A_EST], fcfg[loop.F_DT] = sus._a_est, sus.control_period
     fcfg[loop.F_A_ACTIVE], fcfg[loop.F_ACTIVE_LIMIT] = sus._a_active, settings.active_force_limit
     fcfg[loop.F_RAM_MASS], fcfg[loop.F_KINETIC_LIMIT] = sim._ram_mass, KINETIC_ENERGY_LIMIT
     fcfg[loop.F_EQUALITY_LIMIT] = EQUALITY_VIOLATION_LIMIT
@@ -388,6 +389,7 @@ def plan(sim) -> CompiledRun | str:
         cylinder=cylinder,
         position_controller=pack_position_controller(pc) if pc is not None else (_EMPTY, _EMPTY),
         kalman=kalman,
+        integrator=(sus.integrator.params, sus.integrator.state),
         controller_kind=kind,
         controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),
         noise_index=np.array([NOISY_SIGNALS.index(k) for k, _ in sus._noise], dtype=np.int64),

@@ -1,30 +1,5 @@
-"""Kernels of :class:`~hybridsusp_mj.estimation.KalmanEstimator` and of the built-in suspension
+"""Kernels of the built-in suspension
 controllers of :mod:`hybridsusp_mj.controllers.builtin` (conventions: :mod:`hybridsusp_mj.compiled`).
-
-Kalman filter (:func:`pack_kalman`, :func:`kalman_update`, :func:`unpack_kalman`)
-    ``KalmanEstimator.update`` is one matrix-vector product ``x = F @ z`` of the ``6 x 13``
-    matrix ``F = est._F`` with ``z = [x, u_prev, y, u]``. NumPy hands that product to OpenBLAS
-    (``cblas_dgemv``, column-major transposed, i.e. the ``dgemv_t`` kernel with ``m = 13``,
-    ``n = 6``), so the summation order is OpenBLAS's, not a plain loop's. :func:`kalman_update`
-    repeats the order of the ``dgemv_t_4.c`` kernel of the x86-64 Haswell family (Haswell, Zen,
-    SkylakeX, Cooper Lake, Sapphire Rapids cores):
-
-    * rows 0-3 (``dgemv_kernel_4x4``, AVX2 FMA): four lane accumulators over ``z[0:12]``,
-      ``lane_l = fma(F[j, 8+l], z[8+l], fma(F[j, 4+l], z[4+l], fma(F[j, l], z[l], 0.0)))``, then
-      ``t = (lane_0 + lane_2) + (lane_1 + lane_3)``;
-    * rows 4-5 (``dgemv_kernel_4x2``, SSE2 ``mulpd``/``addpd``, no FMA): two lanes over the even
-      and the odd entries of ``z[0:12]``, each ``((0.0 + p_0) + p_2) + ...`` with rounded
-      products ``p_k = F[j, k] * z[k]``, then ``t = lane_even + lane_odd``;
-    * every row: ``y = 0.0 + t`` (``beta = 0`` zeroes ``y``, ``add_y`` adds ``alpha t``,
-      ``alpha = 1``), then the left-over 13th column ``y = fma(F[j, 12], z[12], y)``.
-
-    The fused multiply-adds are LLVM's ``llvm.fma.f64`` (correctly rounded on every CPU, in
-    hardware where it has FMA); nothing else is fused (no fastmath). On this order the kernel is
-    bit-identical to NumPy (checked on 20000-tick runs by ``tests/test_compiled_control.py``).
-    Another BLAS (MKL, Accelerate, an OpenBLAS core without AVX2 such as Sandy Bridge, aarch64)
-    may sum in another order: :func:`pack_kalman` therefore checks the kernel against
-    ``est._F @ z`` on a few hundred random vectors and returns ``None`` (the run stays on the
-    Python backend) unless every result is identical.
 
 Controllers (:data:`CONTROLLER_KINDS`, :func:`pack_controller`, :func:`controller_update`,
 :func:`unpack_controller`)
@@ -57,8 +32,6 @@ import math
 
 import numba
 import numpy as np
-from numba.core import types
-from numba.extending import intrinsic
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
@@ -70,17 +43,12 @@ from hybridsusp_mj.controllers.builtin import (
     Passive,
     SkyhookDamper,
 )
-from hybridsusp_mj.estimation import KalmanEstimator
 
 __all__ = [
     "CONTROLLER_KINDS",
     "ERR_ACTIVE_FORCE",
     "ERR_ACTUATOR_REFERENCE",
     "ERR_DAMPER_FORCE",
-    "KALMAN_BODY_VEL",
-    "KALMAN_N_PARAMS",
-    "KALMAN_N_STATE",
-    "KALMAN_WHEEL_VEL",
     "KIND_ACTIVE_SKYHOOK",
     "KIND_ACTUATOR_SKYHOOK",
     "KIND_GROUNDHOOK",
@@ -111,150 +79,10 @@ __all__ = [
     "command_error",
     "commands_from_out",
     "controller_update",
-    "kalman_update",
     "measurements_array",
     "pack_controller",
-    "pack_kalman",
     "unpack_controller",
-    "unpack_kalman",
 ]
-
-
-# ================================================================================================
-# Kalman filter
-# ================================================================================================
-_KALMAN_N = 6
-"""States of the quarter-car filter ``[z_s - z_u, v_s, z_u - z_r, v_u, f_s, f_u]``."""
-_KALMAN_COLS = _KALMAN_N + 7
-"""Columns of ``F``: ``z = [x (6), u_prev (2), y (3), u (2)]``."""
-
-KALMAN_N_PARAMS = _KALMAN_N * _KALMAN_COLS
-"""``params`` of :func:`pack_kalman`: ``est._F`` flattened row-major (``F[j, k]`` at ``13 j + k``)."""
-KALMAN_N_STATE = _KALMAN_N + 2
-"""``state`` of :func:`pack_kalman`: ``get_state()``, i.e. ``x[0:6]`` then ``u_prev[0:2]``."""
-KALMAN_BODY_VEL = 1
-"""Index of ``body_vel`` (``x[1]``) in the Kalman state."""
-KALMAN_WHEEL_VEL = 3
-"""Index of ``wheel_vel`` (``x[3]``) in the Kalman state."""
-
-
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """``fma(a, b, c)``: ``a * b + c`` rounded once (``llvm.fma.f64``)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(args[0], args[1], args[2])
-
-    return sig, codegen
-
-
-@numba.njit(cache=True)
-def _row_fma4(p, o, z0, z1, z2, z3, z4, z5, z6, z7, z8, z9, z10, z11, z12):
-    """Row ``F[j] @ z`` (``o = 13 j``) in the order of OpenBLAS's ``dgemv_kernel_4x4`` (Haswell
-    microkernel: four FMA lanes, ``(l0 + l2) + (l1 + l3)``) plus the 13th column by FMA."""
-    a0 = _fma(p[o], z0, 0.0)
-    a1 = _fma(p[o + 1], z1, 0.0)
-    a2 = _fma(p[o + 2], z2, 0.0)
-    a3 = _fma(p[o + 3], z3, 0.0)
-    a0 = _fma(p[o + 4], z4, a0)
-    a1 = _fma(p[o + 5], z5, a1)
-    a2 = _fma(p[o + 6], z6, a2)
-    a3 = _fma(p[o + 7], z7, a3)
-    a0 = _fma(p[o + 8], z8, a0)
-    a1 = _fma(p[o + 9], z9, a1)
-    a2 = _fma(p[o + 10], z10, a2)
-    a3 = _fma(p[o + 11], z11, a3)
-    t = (a0 + a2) + (a1 + a3)
-    y = 0.0 + t
-    return _fma(p[o + 12], z12, y)
-
-
-@numba.njit(cache=True)
-def _row_sse2(p, o, z0, z1, z2, z3, z4, z5, z6, z7, z8, z9, z10, z11, z12):
-    """Row ``F[j] @ z`` (``o = 13 j``) in the order of OpenBLAS's ``dgemv_kernel_4x2`` (two
-    ``mulpd``/``addpd`` lanes, even and odd columns, then ``haddpd``) plus the 13th column by FMA."""
-    e = 0.0 + p[o] * z0
-    d = 0.0 + p[o + 1] * z1
-    e = e + p[o + 2] * z2
-    d = d + p[o + 3] * z3
-    e = e + p[o + 4] * z4
-    d = d + p[o + 5] * z5
-    e = e + p[o + 6] * z6
-    d = d + p[o + 7] * z7
-    e = e + p[o + 8] * z8
-    d = d + p[o + 9] * z9
-    e = e + p[o + 10] * z10
-    d = d + p[o + 11] * z11
-    t = e + d
-    y = 0.0 + t
-    return _fma(p[o + 12], z12, y)
-
-
-@numba.njit(cache=True)
-def kalman_update(params, state, y0, y1, y2, u0, u1):
-    """``KalmanEstimator.update((y0, y1, y2), (u0, u1))`` on ``state`` (in place): the new
-    ``x = F @ [x, u_prev, y, u]`` in ``state[0:6]``, ``u_prev = (u0, u1)`` in ``state[6:8]``."""
-    z0 = state[0]
-    z1 = state[1]
-    z2 = state[2]
-    z3 = state[3]
-    z4 = state[4]
-    z5 = state[5]
-    z6 = state[6]
-    z7 = state[7]
-    x0 = _row_fma4(params, 0, z0, z1, z2, z3, z4, z5, z6, z7, y0, y1, y2, u0, u1)
-    x1 = _row_fma4(params, 13, z0, z1, z2, z3, z4, z5, z6, z7, y0, y1, y2, u0, u1)
-    x2 = _row_fma4(params, 26, z0, z1, z2, z3, z4, z5, z6, z7, y0, y1, y2, u0, u1)
-    x3 = _row_fma4(params, 39, z0, z1, z2, z3, z4, z5, z6, z7, y0, y1, y2, u0, u1)
-    x4 = _row_sse2(params, 52, z0, z1, z2, z3, z4, z5, z6, z7, y0, y1, y2, u0, u1)
-    x5 = _row_sse2(params, 65, z0, z1, z2, z3, z4, z5, z6, z7, y0, y1, y2, u0, u1)
-    state[0] = x0
-    state[1] = x1
-    state[2] = x2
-    state[3] = x3
-    state[4] = x4
-    state[5] = x5
-    state[6] = u0
-    state[7] = u1
-
-
-def _kalman_kernel_matches(est: KalmanEstimator, params: np.ndarray, samples: int = 256) -> bool:
-    """Whether :func:`kalman_update` reproduces ``est._F @ z`` bit for bit on ``samples`` random
-    ``z`` (magnitudes 1e-6..1e4, both signs) and on ``z = 0``: the BLAS behind NumPy sums in the
-    order the kernel assumes."""
-    rng = np.random.Generator(np.random.PCG64(20240607))
-    f = est._F
-    state = np.empty(KALMAN_N_STATE)
-    for k in range(samples + 1):
-        z = np.zeros(_KALMAN_COLS) if k == 0 else rng.standard_normal(_KALMAN_COLS) * 10.0 ** rng.uniform(-6, 4, _KALMAN_COLS)
-        ref = f @ z
-        state[:] = z[:KALMAN_N_STATE]
-        kalman_update(params, state, z[8], z[9], z[10], z[11], z[12])
-        if ref.tobytes() != state[:_KALMAN_N].tobytes():
-            return False
-    return True
-
-
-def pack_kalman(est: KalmanEstimator) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(params, state)`` of a :class:`KalmanEstimator` (layouts: :data:`KALMAN_N_PARAMS`,
-    :data:`KALMAN_N_STATE`), or ``None`` for a subclass, another model size, or a NumPy whose BLAS
-    sums ``F @ z`` in another order than :func:`kalman_update` (module docstring)."""
-    if type(est) is not KalmanEstimator:
-        return None
-    f = np.asarray(est._F)
-    if est.n != _KALMAN_N or f.shape != (_KALMAN_N, _KALMAN_COLS) or f.dtype != np.float64:
-        return None
-    params = np.ascontiguousarray(f, dtype=np.float64).reshape(-1).copy()
-    if not _kalman_kernel_matches(est, params):
-        return None
-    state = np.array(est.get_state(), dtype=np.float64)
-    return params, state
-
-
-def unpack_kalman(est: KalmanEstimator, state: np.ndarray) -> None:
-    """Write the kernel state back: ``est.x`` and ``est._u_prev`` as ``set_state`` leaves them."""
-    est.set_state(state[:KALMAN_N_STATE].tolist())
 
 
 # ================================================================================================

@@ -20,12 +20,7 @@ import math
 
 import numba
 
-from hybridsusp_mj.compiled.control import (
-    KALMAN_BODY_VEL,
-    KALMAN_WHEEL_VEL,
-    controller_update,
-    kalman_update,
-)
+from hybridsusp_mj.compiled.control import controller_update
 from hybridsusp_mj.compiled.damper import (
     damper_commit,
     damper_inverse_currents,
@@ -41,6 +36,7 @@ from hybridsusp_mj.compiled.hydraulics import (
 )
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.estimation import kalman_update, leaky_integrator_update
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -70,19 +66,18 @@ I_SIZE = 32
 # -- float configuration (``fcfg``) ------------------------------------------------------------
 F_H, F_GRAVITY, F_DESIGN_WHEEL = 0, 1, 2
 F_X0, F_STROKE, F_P_STATIC = 3, 4, 5
-F_A_EST, F_DT = 6, 7
-F_A_ACTIVE, F_ACTIVE_LIMIT = 8, 9
-F_RAM_MASS, F_KINETIC_LIMIT, F_EQUALITY_LIMIT = 10, 11, 12
-F_P_SUPPLY = 13
-F_LOCK_QPOS0 = 14
-F_SIZE = 15
+F_A_ACTIVE, F_ACTIVE_LIMIT = 6, 7
+F_RAM_MASS, F_KINETIC_LIMIT, F_EQUALITY_LIMIT = 8, 9, 10
+F_P_SUPPLY = 11
+F_LOCK_QPOS0 = 12
+F_SIZE = 13
 
 # -- tick state (``tick``): the Suspension's own states and the kernel's place ------------------
-T_EST_BODY, T_EST_WHEEL, T_ACTIVE, T_X_REF, T_U = 0, 1, 2, 3, 4
-T_RAM_V = 5
-T_TIME = 6  # MuJoCo's time, accumulated as mj_step does (time += h)
-T_LOCK_VIOLATION = 7  # the actuator lock's efc_pos at the last mj_step1
-T_SIZE = 8
+T_ACTIVE, T_X_REF, T_U = 0, 1, 2
+T_RAM_V = 3
+T_TIME = 4  # MuJoCo's time, accumulated as mj_step does (time += h)
+T_LOCK_VIOLATION = 5  # the actuator lock's efc_pos at the last mj_step1
+T_SIZE = 6
 
 # -- progress (``progress``, int64) -----------------------------------------------------------
 P_STEP = 0  # the simulator's step count
@@ -145,7 +140,8 @@ def _healthy(icfg, fcfg, tick, qpos, qvel, qacc, warnings, warnings0, energy, si
 
 
 @numba.njit(cache=True)
-def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, kp, ks):
+def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
+             kalman_transition, kalman_state, integrator_params, integrator_state):
     """``Suspension._measure``: the noisy measurements, the estimators advanced, into ``y``."""
     g = fcfg[F_GRAVITY]
     body_acc = sensordata[icfg[I_S_BODY_ACC]] - g
@@ -171,23 +167,20 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
             actuator_pos = actuator_pos + e
         else:
             cylinder_pressure = cylinder_pressure + e
-    a = fcfg[F_A_EST]
-    dt = fcfg[F_DT]
-    tick[T_EST_BODY] = a * tick[T_EST_BODY] + dt * body_acc
-    tick[T_EST_WHEEL] = a * tick[T_EST_WHEEL] + dt * wheel_acc
+    leaky_integrator_update(integrator_params, integrator_state, body_acc, wheel_acc)
     kalman = icfg[I_ESTIMATOR] == 0
     if kalman:
         u1 = actuator_pos - fcfg[F_X0] if icfg[I_ACTUATOR_CONTROLLED] else 0.0
-        kalman_update(kp, ks, body_acc, wheel_acc, wheel_travel, tick[T_ACTIVE], u1)
+        kalman_update(kalman_transition, kalman_state, body_acc, wheel_acc, wheel_travel, tick[T_ACTIVE], u1)
     if icfg[I_TRUE_STATES]:
         body_vel = sensordata[icfg[I_S_BODY_VEL]]
         wheel_vel = sensordata[icfg[I_S_WHEEL_VEL]]
     elif kalman:
-        body_vel = ks[KALMAN_BODY_VEL]
-        wheel_vel = ks[KALMAN_WHEEL_VEL]
+        body_vel = kalman_state[0].body_vel
+        wheel_vel = kalman_state[0].wheel_vel
     else:
-        body_vel = tick[T_EST_BODY]
-        wheel_vel = tick[T_EST_WHEEL]
+        body_vel = integrator_state[0].body_vel
+        wheel_vel = integrator_state[0].wheel_vel
     y[0] = body_acc
     y[1] = wheel_acc
     y[2] = wheel_travel
@@ -276,7 +269,8 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            dp, ds, cp, cs, pcp, pcs, kp, ks, ctp, cts):
+            dp, ds, cp, cs, pcp, pcs, kalman_transition, kalman_state, integrator_params, integrator_state,
+            ctp, cts):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -323,7 +317,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             tick[T_LOCK_VIOLATION] = qpos[lock_q] - lock_q0 - eq_data[lock, 0]
             if n % every == 0:
                 _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, progress[P_NOISE], y,
-                         ds, cs, kp, ks)
+                         ds, cs, kalman_transition, kalman_state, integrator_params, integrator_state)
                 progress[P_NOISE] += 1
                 if controller_kind < 0:
                     progress[P_PHASE] = 1
