@@ -10,6 +10,9 @@ the rig's measurements and returns its commands::
 
 Built-ins are registered by name (:data:`BUILTIN`); third-party controllers come from the Python
 entry-point group ``hybridsusp_mj.controllers`` or as ``path/to/file.py:ClassName``.
+
+Compiled code (the built-ins' kernels, the compiled run loop) hands commands over as a
+:data:`COMMAND_RECORD`; :func:`commands_from_record` makes the :class:`Commands` it holds.
 """
 
 from __future__ import annotations
@@ -22,11 +25,15 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
+import numpy as np
+
 __all__ = [
     "RigDescription",
     "Measurements",
     "Commands",
     "Controller",
+    "COMMAND_RECORD",
+    "commands_from_record",
     "BUILTIN",
     "ENTRY_POINT_GROUP",
     "load_controller",
@@ -118,6 +125,29 @@ class Commands:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
                 raise ValueError(f"controller command {name} is {value}")
+
+
+COMMAND_RECORD = np.dtype([
+    ("actuator_reference", "f8"), ("damper_force", "f8"), ("damper_current_c", "f8"),
+    ("damper_current_r", "f8"), ("active_force", "f8"),
+    ("has_actuator_reference", "?"), ("has_damper_force", "?"), ("has_damper_currents", "?"),
+    ("has_active_force", "?"),
+], align=True)
+""":class:`Commands` as a record for compiled code: each value counts where its ``has_*`` flag is
+set (``damper_currents`` is ``(damper_current_c, damper_current_r)``), else it is ``None``."""
+
+
+def commands_from_record(record: np.ndarray) -> Commands:
+    """The :class:`Commands` a one-element :data:`COMMAND_RECORD` array holds (raising as
+    :class:`Commands` does for a non-finite value)."""
+    reference, force, current_c, current_r, active, has_reference, has_force, has_currents, has_active = (
+        record.item())
+    return Commands(
+        actuator_reference=reference if has_reference else None,
+        damper_force=force if has_force else None,
+        damper_currents=(current_c, current_r) if has_currents else None,
+        active_force=active if has_active else None,
+    )
 
 
 @runtime_checkable

@@ -78,11 +78,31 @@ def test_true_states_and_controller_parameters_are_bit_identical():
     assert python.controller.controller.safety == compiled.controller.controller.safety > 0.0
 
 
-@pytest.mark.parametrize("controller", ["active-lqr", "groundhook"])
-def test_a_python_controller_is_called_from_the_compiled_loop(controller):
-    configuration = "fully_active" if controller == "active-lqr" else "semi_active"
-    scenario = Scenario(scene="hybrid", road="iso:C:2", configuration=configuration, controller=controller)
-    _, _, a, b = _both(scenario, 1.0)
+@pytest.mark.parametrize("controller, configuration, params", [
+    ("active-lqr", "fully_active", {"weighting": "wk"}),
+    ("hybrid-lqr", "hybrid", {}),
+    ("groundhook", "semi_active", {}),
+])
+def test_the_lqr_and_groundhook_built_ins_run_inside_the_compiled_loop(controller, configuration, params):
+    scenario = Scenario(scene="hybrid", road="iso:C:2", configuration=configuration, controller=controller,
+                        controller_params=params)
+    python, compiled, a, b = _both(scenario, 1.0)
+    assert compiled.compiled_plan().controller_kind >= 0
+    _assert_same(a, b)
+    _assert_same_states(python, compiled)
+
+
+def test_a_python_controller_is_called_from_the_compiled_loop(tmp_path):
+    plugin = tmp_path / "softer.py"
+    plugin.write_text(
+        "from hybridsusp_mj.controllers.builtin import ActiveLQR\n"
+        "class SofterLQR(ActiveLQR):\n"
+        "    def update(self, t, y):\n"
+        "        return super().update(t, y)\n"
+    )
+    scenario = Scenario(scene="hybrid", road="iso:C:2", configuration="fully_active", controller=f"{plugin}:SofterLQR")
+    _, compiled, a, b = _both(scenario, 1.0)
+    assert compiled.compiled_plan().controller_kind == -1
     _assert_same(a, b)
 
 

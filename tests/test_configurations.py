@@ -1,5 +1,5 @@
-"""Every suspension configuration on every road type, determinism, passivity, limits, the servo
-actuator mode, controller plug-ins and settings validation.
+"""Every suspension configuration on every road type, determinism, passivity, limits, the
+built-in controllers' laws, the servo actuator mode, controller plug-ins and settings validation.
 
 Runs are short (1 s simulated) and shared between tests through a module-level cache, so the
 whole module stays at a few tens of seconds.
@@ -8,7 +8,10 @@ whole module stays at a few tens of seconds.
 from __future__ import annotations
 
 import importlib
+import json
 import math
+import os
+import subprocess
 import sys
 import textwrap
 
@@ -16,8 +19,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from hybridsusp_mj.configurations import CONFIGURATIONS, SuspensionSettings
-from hybridsusp_mj.control import Commands, Controller, ENTRY_POINT_GROUP, available_controllers, load_controller
+from hybridsusp_mj.configurations import CONFIGURATIONS, Suspension, SuspensionSettings
+from hybridsusp_mj.control import (
+    ENTRY_POINT_GROUP,
+    Commands,
+    Controller,
+    Measurements,
+    available_controllers,
+    load_controller,
+)
+from hybridsusp_mj.controllers.builtin import BUILTIN_KINDS, HybridSkyhook, SkyhookDamper, compiled_kind
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicParams
 from hybridsusp_mj.scenario import Scenario, run_scenario
 
@@ -222,6 +233,150 @@ def test_active_skyhook_damps_the_body_and_groundhook_the_wheel():
     off = _active_skyhook_rms(hop, "tire_force", 0.0, 0.0)
     assert _active_skyhook_rms(hop, "tire_force", 0.0, 1500.0) < 0.97 * off
     assert _active_skyhook_rms(hop, "tire_force", 0.0, -1500.0) > 1.1 * off
+
+
+# -- the built-in controllers' laws --------------------------------------------------------------
+@pytest.fixture(scope="module")
+def description(rig):
+    return Suspension(rig).description
+
+
+def _measured(body_acc=0.0, wheel_acc=0.0, wheel_travel=0.0, body_vel=0.0, wheel_vel=0.0):
+    return Measurements(body_acc, wheel_acc, wheel_travel, 0.0, 0.043, 67e5, (0.6, 0.6), body_vel, wheel_vel)
+
+
+def _reset(name, description, **params):
+    controller = load_controller(name, **params)
+    controller.reset(description)
+    return controller
+
+
+def test_skyhook_groundhook_and_active_skyhook_are_their_closed_forms(description):
+    i = description.transmission_ratio
+    rng = np.random.default_rng(4)
+    sky = _reset("skyhook", description, c_sky=5200.0, c_ground=730.0)
+    ground = _reset("groundhook", description)
+    active = _reset("active-skyhook", description)
+    for body_vel, wheel_vel in rng.standard_normal((50, 2)) * [0.3, 1.0]:
+        y = _measured(body_vel=body_vel, wheel_vel=wheel_vel)
+        cmd = sky.update(0.0, y)
+        assert cmd.damper_force == pytest.approx((5200.0 * body_vel - 730.0 * wheel_vel) / i, rel=1e-14)
+        assert cmd.actuator_reference is None and cmd.active_force is None and cmd.damper_currents is None
+        assert ground.update(0.0, y).damper_force == pytest.approx(-3000.0 * wheel_vel / i, rel=1e-14)
+        assert active.update(0.0, y).active_force == pytest.approx((-6000.0 * body_vel + 1000.0 * wheel_vel) / i,
+                                                                    rel=1e-14)
+    assert _reset("passive", description).update(0.0, _measured(body_vel=1.0)) == Commands()
+
+
+def test_actuator_skyhook_pulls_the_body_down_and_softens_the_spring_within_the_stroke(description):
+    controller = _reset("actuator-skyhook", description)
+    op, stroke, i = description.actuator_operating_point, description.actuator_stroke, description.transmission_ratio
+    spring_rate = description.wheel_rate / i**2
+    assert controller.update(0.0, _measured()).actuator_reference == op
+    rising = controller.update(0.0, _measured(body_vel=0.01)).actuator_reference
+    assert rising == pytest.approx(op - 6000.0 * 0.01 / (i * spring_rate), rel=1e-12) and rising < op
+    bump = controller.update(0.0, _measured(wheel_travel=0.01)).actuator_reference
+    assert bump == pytest.approx(op - 0.5 * i * 0.01, rel=1e-12)
+    for travel in (-1.0, 1.0):
+        reference = controller.update(0.0, _measured(wheel_travel=travel)).actuator_reference
+        assert reference == pytest.approx(0.004 if travel > 0 else stroke - 0.004, abs=1e-15)
+
+
+def test_hybrid_skyhook_attacks_at_once_and_releases_with_half_a_second(description):
+    controller = _reset("hybrid-skyhook", description)
+    hi = description.travel_limits[1]
+    assert controller.update(0.0, _measured(wheel_travel=0.5 * hi, body_vel=0.1)).damper_force > 0
+    assert controller.safety == 0.0  # below the 0.6 travel threshold
+    controller.update(0.0, _measured(wheel_travel=0.95 * hi))
+    assert controller.safety == pytest.approx((0.95 - 0.6) / 0.4, rel=1e-12)
+    controller.update(0.0, _measured(wheel_travel=1.2 * hi))
+    assert controller.safety == 1.0
+    cmd = controller.update(0.0, _measured(body_vel=0.1, wheel_vel=-0.2))
+    release = 1.0 - description.control_period / 0.5
+    # In full safety: groundhook only, the actuator back at its operating point.
+    w = release
+    i = description.transmission_ratio
+    assert cmd.damper_force == pytest.approx(((1 - w) * 2500.0 * 0.1 + w * 2500.0 * 0.2) / i, rel=1e-12)
+    for _ in range(499):
+        controller.update(0.0, _measured())
+    assert controller.safety == pytest.approx(release**500, rel=1e-9)
+    assert controller.safety == pytest.approx(math.exp(-1.0), rel=2e-3)
+    # A large dynamic wheel load (here 80 % of the static one) is a safety demand as well.
+    load = 0.8 * description.static_wheel_load / description.unsprung_mass
+    controller.update(0.0, _measured(wheel_acc=-load))
+    assert controller.safety == pytest.approx((0.8 - 0.5) / 0.5, rel=1e-9)
+    state = controller.get_state()
+    twin = _reset("hybrid-skyhook", description)
+    twin.set_state(state)
+    y = _measured(wheel_travel=0.01, body_vel=0.05)
+    assert twin.update(0.0, y) == controller.update(0.0, y) and twin.get_state() == controller.get_state()
+
+
+@pytest.mark.parametrize("name, field, measurement", [
+    ("skyhook", "damper_force", "body_vel"),
+    ("actuator-skyhook", "actuator_reference", "body_vel"),
+    ("hybrid-skyhook", "actuator_reference", "wheel_travel"),
+    ("active-skyhook", "active_force", "wheel_vel"),
+    ("active-lqr", "active_force", "body_vel"),
+    ("hybrid-lqr", "actuator_reference", "body_acc"),
+])
+def test_a_non_finite_command_raises_naming_it(name, field, measurement, description):
+    controller = _reset(name, description)
+    with pytest.raises(ValueError, match=f"controller command {field} is nan"):
+        controller.update(0.0, _measured(**{measurement: math.nan}))
+
+
+def test_builtin_parameters_are_checked_at_reset(description):
+    with pytest.raises(ValueError, match="margin must be a real number"):
+        _reset("actuator-skyhook", description, margin="0.004")
+    with pytest.raises(ZeroDivisionError):
+        _reset("hybrid-skyhook", description, travel_threshold=1.0).update(0.0, _measured())
+
+
+def test_only_exact_builtin_classes_run_compiled(description):
+    class Softer(SkyhookDamper):
+        pass
+
+    kinds = [compiled_kind(_reset(name, description)) for name in
+             ("passive", "skyhook", "actuator-skyhook", "hybrid-skyhook", "active-skyhook", "active-lqr", "hybrid-lqr")]
+    assert len(set(kinds)) == len(kinds) and min(kinds) >= 0
+    assert compiled_kind(Softer()) == -1 and compiled_kind(object()) == -1
+    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 8
+
+
+_PLAIN_PYTHON = """
+import json
+from hybridsusp_mj.control import Measurements, load_controller
+from tests.test_lqr import RIG
+from hybridsusp_mj.estimation import KalmanEstimator
+out = {}
+for name, params in [("hybrid-skyhook", {}), ("active-lqr", {"weighting": "wk"}), ("hybrid-lqr", {})]:
+    c = load_controller(name, **params)
+    c.reset(RIG)
+    values = []
+    for k in range(200):
+        y = Measurements(0.3 * (k % 7 - 3), -2.0 * (k % 5 - 2), 0.0004 * k, 0.0, 0.043, 6e6, (0.6, 0.6), 0.01, -0.02)
+        cmd = c.update(0.001 * k, y)
+        values.append([cmd.actuator_reference, cmd.damper_force, cmd.active_force])
+    out[name] = [values, list(c.get_state())]
+est = KalmanEstimator(RIG)
+for k in range(200):
+    est.update((0.3 * (k % 7 - 3), -2.0 * (k % 5 - 2), 0.0004 * k), (100.0, 0.001))
+out["kalman"] = list(est.get_state())
+print(json.dumps(out))
+"""
+
+
+def test_the_kernels_run_as_plain_python_with_numba_disabled():
+    """``NUMBA_DISABLE_JIT=1`` runs the same source: the same commands, states and estimates."""
+    results = []
+    for disabled in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disabled}
+        done = subprocess.run([sys.executable, "-c", _PLAIN_PYTHON], env=env, capture_output=True, text=True,
+                              check=True, cwd=os.path.dirname(os.path.dirname(__file__)))
+        results.append(json.loads(done.stdout))
+    assert results[0] == results[1]
+    assert results[0]["hybrid-skyhook"][1][0] > 0.0  # the safety blend moved
 
 
 # -- servo actuator mode ------------------------------------------------------------------------

@@ -1,9 +1,14 @@
-"""The fully active LQR reference: a stabilising gain of the right sign, and it runs in the rig."""
+"""The LQR built-ins (hybridsusp_mj.controllers.lqr): the gains against the continuous
+algebraic Riccati equation (scipy) and python-control's ``lqr``, their optimality, a stabilising
+gain of the right sign, the W_k filter, and both controllers in the rig."""
 
+import control
 import numpy as np
 import pytest
+from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from hybridsusp_mj.control import Measurements, RigDescription, load_controller
+from hybridsusp_mj.controllers.lqr import lqr_design_model, lqr_gain
 from hybridsusp_mj.scenario import Scenario, run_scenario
 
 RIG = RigDescription(
@@ -19,6 +24,54 @@ def _still(**changes):
                   cylinder_pressure=67e5, damper_currents=(0.6, 0.6), body_vel=0.0, wheel_vel=0.0)
     values.update(changes)
     return Measurements(**values)
+
+
+DESIGNS = {
+    "raw": {},
+    "raw_damped": {"model_damping": 1500.0, "q_deflection": 500.0, "q_tire": 20.0},
+    "wk4": {"weighting": "wk", "q_tire": 40.0, "q_deflection": 200.0},
+    "wk6": {"weighting": "wk", "wk_order": 6, "q_acc_raw": 0.05},
+}
+
+
+def _problem(**design):
+    settings = {"q_deflection": 2.0e3, "q_tire": 100.0, **design}
+    return lqr_design_model(RIG, **settings)
+
+
+@pytest.mark.parametrize("name", list(DESIGNS))
+def test_lqr_gain_solves_the_riccati_equation(name):
+    a, b, q, r, n = _problem(**DESIGNS[name])
+    gain = lqr_gain(a, b, q, r, n)
+    p = solve_continuous_are(a, b, q, r, s=n)
+    residual = a.T @ p + p @ a - (p @ b + n) @ np.linalg.solve(r, b.T @ p + n.T) + q
+    assert np.abs(residual).max() < 1e-8 * np.abs(q).max()
+    np.testing.assert_allclose(gain, np.linalg.solve(r, b.T @ p + n.T)[0], rtol=1e-8)
+    expected, _, poles = control.lqr(control.ss(a, b, np.eye(len(a)), 0), q, r, n)
+    np.testing.assert_allclose(gain, np.asarray(expected)[0], rtol=1e-10)
+    assert np.max(poles.real) < 0
+    controller = load_controller("active-lqr", **DESIGNS[name])
+    controller.reset(RIG)
+    assert np.array_equal(controller.gain, gain)
+
+
+def _closed_loop_cost(a, b, q, r, n, gain):
+    """``trace P`` of the closed loop ``u = -K x``: the cost summed over unit initial states."""
+    k = gain[None, :]
+    closed = a - b @ k
+    weight = q - n @ k - k.T @ n.T + k.T @ r @ k
+    return np.trace(solve_continuous_lyapunov(closed.T, -weight))
+
+
+@pytest.mark.parametrize("name", ["raw", "wk4"])
+def test_lqr_gain_minimises_the_quadratic_cost(name):
+    a, b, q, r, n = _problem(**DESIGNS[name])
+    gain = lqr_gain(a, b, q, r, n)
+    best = _closed_loop_cost(a, b, q, r, n, gain)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        perturbed = gain * (1.0 + 0.02 * rng.standard_normal(gain.size))
+        assert _closed_loop_cost(a, b, q, r, n, perturbed) > best
 
 
 def test_lqr_gain_stabilises_the_undamped_quarter_car():
@@ -56,7 +109,8 @@ def test_hybrid_lqr_sends_slow_force_to_the_actuator_and_fast_force_to_the_dampe
     y = _still(body_vel=0.02)
     first = ctrl.update(0.0, y)
     # A sudden demand goes to the damper first ...
-    assert abs(first.damper_force) > 0.9 * abs(ctrl.wheel_force(y)) / RIG.transmission_ratio
+    wheel_force = -ctrl.gain[1] * y.body_vel  # the only non-zero state
+    assert abs(first.damper_force) > 0.9 * abs(wheel_force) / RIG.transmission_ratio
     for k in range(3000):  # 3 s at 1 kHz, far beyond the 2 Hz split
         last = ctrl.update(k * 1e-3, y)
     # ... and a lasting one to the actuator, within its stroke.
@@ -109,7 +163,7 @@ def test_wk_lqr_filter_tracks_the_continuous_filter_on_the_measured_acceleration
     acc = np.sin(2 * np.pi * 4.0 * t)
     states = []
     for ti, ai in zip(t, acc):
-        states.append(ctrl._xf.copy())
+        states.append(ctrl.filter_state)
         ctrl.update(ti, _still(body_acc=ai))
     a, b, c, d = wk_state_space(4)
     _, _, x = lsim((a, b, c, d), acc, t, interp=False)

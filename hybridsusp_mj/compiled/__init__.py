@@ -2,7 +2,9 @@
 with a :class:`~hybridsusp_mj.configurations.Suspension`, run by one numba kernel that calls
 MuJoCo's C library directly, so that no Python runs between physics steps.
 
-The Python classes (elements, position controller, estimators, built-in controllers) stay the
+The velocity estimators (:mod:`hybridsusp_mj.estimation`) and the built-in controllers
+(:mod:`hybridsusp_mj.controllers`) are written once, as kernels their classes call and the loop
+inlines. The other Python classes (elements, position controller) stay the
 reference implementation and the public interface. Each has a kernel here that repeats its
 arithmetic operation for operation, so the two backends give bit-identical trajectories
 (``tests/test_compiled.py`` checks every kernel against its class, and whole runs against the

@@ -24,7 +24,6 @@ import mujoco
 import numpy as np
 
 from hybridsusp_mj.compiled import loop
-from hybridsusp_mj.compiled.control import pack_controller, unpack_controller
 from hybridsusp_mj.compiled.damper import pack_damper, unpack_damper
 from hybridsusp_mj.compiled.hydraulics import (
     pack_cylinder,
@@ -33,7 +32,9 @@ from hybridsusp_mj.compiled.hydraulics import (
     unpack_position_controller,
 )
 from hybridsusp_mj.compiled.mujoco_c import step_functions
-from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.control import COMMAND_RECORD, Commands, Measurements
+from hybridsusp_mj.controllers.builtin import compiled_kind
+from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE
 from hybridsusp_mj.estimation import KALMAN_STATE, KalmanEstimator, LeakyIntegrator
 from hybridsusp_mj.records import new_record
 from hybridsusp_mj.rig import GRAVITY
@@ -76,6 +77,8 @@ class CompiledRun:
     """The leaky integrator's own params and state records."""
     controller_kind: int
     controller: tuple[np.ndarray, np.ndarray]
+    """A built-in controller's own params and state records (unused placeholders for a
+    controller called from Python)."""
     noise_index: np.ndarray
     noise_sigma: np.ndarray
 
@@ -104,8 +107,6 @@ class CompiledRun:
         if sus.cylinder is not None:
             unpack_cylinder(sus.cylinder, self.cylinder[1])
             unpack_position_controller(sus.position_controller, self.position_controller[1])
-        if self.controller_kind >= 0:
-            unpack_controller(sus.controller, self.controller[1])
         t = self.tick
         sus._active, sus._x_ref, sus._u = float(t[loop.T_ACTIVE]), float(t[loop.T_X_REF]), float(t[loop.T_U])
         sim._ram_v = float(t[loop.T_RAM_V])
@@ -133,7 +134,7 @@ class CompiledRun:
         progress = np.zeros(loop.P_SIZE, dtype=np.int64)
         progress[loop.P_STEP] = progress[loop.P_RUN_START] = start = sim.step_count
         y = np.zeros(loop.Y_SIZE)
-        commands = np.zeros(loop.C_SIZE)
+        commands = new_record(COMMAND_RECORD)
         info = np.zeros(loop.INFO_SIZE)
         d, m = sim.data, sim.model
         views = (d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata, m.actuator_biasprm, d.energy,
@@ -234,15 +235,13 @@ class CompiledRun:
         b = y.tolist()
         measured = Measurements(b[0], b[1], b[2], b[3], b[4], b[5], (b[6], b[7]), b[8], b[9])
         cmd: Commands = self.suspension.controller.update(float(self.tick[loop.T_TIME]), measured)
-        commands[:] = 0.0
-        for flag, slot, value in ((loop.C_REF_SET, loop.C_REF, cmd.actuator_reference),
-                                  (loop.C_FORCE_SET, loop.C_FORCE, cmd.damper_force),
-                                  (loop.C_ACTIVE_SET, loop.C_ACTIVE, cmd.active_force)):
-            if value is not None:
-                commands[flag], commands[slot] = 1.0, value
-        if cmd.damper_currents is not None and self.suspension.settings.damper_controlled:
-            commands[loop.C_CURRENTS_SET] = 1.0
-            commands[loop.C_I_C], commands[loop.C_I_R] = cmd.damper_currents
+        currents = cmd.damper_currents if self.suspension.settings.damper_controlled else None
+        commands[0] = (
+            _value(cmd.actuator_reference), _value(cmd.damper_force),
+            *(currents if currents is not None else (0.0, 0.0)), _value(cmd.active_force),
+            cmd.actuator_reference is not None, cmd.damper_force is not None, currents is not None,
+            cmd.active_force is not None,
+        )
 
     def _road_window(self, n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """The simulator's road buffer covering the ram after step ``n`` (a new one, as the
@@ -279,10 +278,14 @@ class CompiledRun:
                 raise ValueError(f"controller command {_COMMAND_NAMES[k]} is {float(info[1])}")
             if k == 3:
                 raise ValueError(f"valve current commands must be finite, got {[float(info[1]), float(info[2])]}")
-            raise RuntimeError(f"compiled loop: unknown controller kind {self.controller_kind}")
+            raise RuntimeError(f"compiled loop: unknown command error {k}")
         if status == loop.BAD_VOLTAGE:
             raise ValueError("u must not be NaN")
         raise RuntimeError(f"compiled loop: road buffer out of step at entry {int(info[0])} (status {status})")
+
+
+def _value(command: float | None) -> float:
+    return 0.0 if command is None else command
 
 
 def plan(sim) -> CompiledRun | str:
@@ -339,8 +342,11 @@ def plan(sim) -> CompiledRun | str:
         kalman = (estimator.transition, estimator.state)
     else:
         kalman = (np.zeros((0, 0)), new_record(KALMAN_STATE))
-    kind_params = pack_controller(sus.controller)
-    kind = kind_params[0] if kind_params is not None else -1
+    kind = compiled_kind(sus.controller)
+    if kind >= 0:
+        controller = (sus.controller.params, sus.controller.state)
+    else:
+        controller = (new_record(BUILTIN_PARAMS), new_record(BUILTIN_STATE))
     icfg = np.zeros(loop.I_SIZE, dtype=np.int64)
     step1, step2 = step_functions()
     icfg[[loop.I_STEP1, loop.I_STEP2, loop.I_MODEL, loop.I_DATA]] = step1, step2, m._address, sim.data._address
@@ -391,7 +397,7 @@ def plan(sim) -> CompiledRun | str:
         kalman=kalman,
         integrator=(sus.integrator.params, sus.integrator.state),
         controller_kind=kind,
-        controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),
+        controller=controller,
         noise_index=np.array([NOISY_SIGNALS.index(k) for k, _ in sus._noise], dtype=np.int64),
         noise_sigma=np.array(sus._noise_sigma, dtype=float),
     )

@@ -20,7 +20,6 @@ import math
 
 import numba
 
-from hybridsusp_mj.compiled.control import controller_update
 from hybridsusp_mj.compiled.damper import (
     damper_commit,
     damper_inverse_currents,
@@ -36,6 +35,7 @@ from hybridsusp_mj.compiled.hydraulics import (
 )
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.controllers.builtin import controller_update
 from hybridsusp_mj.estimation import kalman_update, leaky_integrator_update
 
 # -- status codes ------------------------------------------------------------------------------
@@ -89,10 +89,8 @@ P_DONE = 5  # physics steps done in this call
 P_RUN_START = 6  # step count at the start of the run: rows are taken every control period from it
 P_SIZE = 7
 
-# measurements (``y``, Measurements field order) and commands (``commands``)
+# measurements (``y``, Measurements field order); the commands are a COMMAND_RECORD
 Y_SIZE = 10
-C_REF_SET, C_REF, C_FORCE_SET, C_FORCE, C_CURRENTS_SET, C_I_C, C_I_R, C_ACTIVE_SET, C_ACTIVE = range(9)
-C_SIZE = 9
 
 N_SENSOR_SIGNALS = 8
 N_SUSPENSION_SIGNALS = 7
@@ -197,26 +195,29 @@ def _measure(icfg, fcfg, tick, sensordata, qpos, noise, noise_index, noise_row, 
 def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
+    c = commands[0]
     # Commands' own checks, in its order
-    for k, slot in enumerate((C_REF, C_FORCE, C_ACTIVE)):
-        if commands[slot - 1] != 0.0 and not math.isfinite(commands[slot]):
+    for k, (given, value) in enumerate(((c.has_actuator_reference, c.actuator_reference),
+                                        (c.has_damper_force, c.damper_force),
+                                        (c.has_active_force, c.active_force))):
+        if given and not math.isfinite(value):
             info[0] = k
-            info[1] = commands[slot]
+            info[1] = value
             return BAD_COMMAND
     if icfg[I_DAMPER_CONTROLLED]:
-        if commands[C_CURRENTS_SET] != 0.0:
-            i_c, i_r = commands[C_I_C], commands[C_I_R]
+        if c.has_damper_currents:
+            i_c, i_r = c.damper_current_c, c.damper_current_r
             if not (math.isfinite(i_c) and math.isfinite(i_r)):
                 info[0] = 3
                 info[1] = i_c
                 info[2] = i_r
                 return BAD_COMMAND
             damper_set_command(dp, ds, i_c, i_r)
-        elif commands[C_FORCE_SET] != 0.0:
-            i_c, i_r = damper_inverse_currents(dp, commands[C_FORCE], y[3])
+        elif c.has_damper_force:
+            i_c, i_r = damper_inverse_currents(dp, c.damper_force, y[3])
             damper_set_command(dp, ds, i_c, i_r)
     if icfg[I_ACTUATOR_CONTROLLED]:
-        ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else fcfg[F_X0]
+        ref = c.actuator_reference if c.has_actuator_reference else fcfg[F_X0]
         x_ref = py_min(py_max(ref, 0.0), fcfg[F_STROKE])
         tick[T_X_REF] = x_ref
         u = position_controller_update(pcp, pcs, x_ref, y[4], y[5])
@@ -226,7 +227,7 @@ def _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs):
         cylinder_set_u(cp, cs, u)
     if icfg[I_FULLY_ACTIVE]:
         limit = fcfg[F_ACTIVE_LIMIT]
-        force = commands[C_ACTIVE] if commands[C_ACTIVE_SET] != 0.0 and commands[C_ACTIVE] != 0.0 else 0.0
+        force = c.active_force if c.has_active_force and c.active_force != 0.0 else 0.0
         demand = py_min(py_max(force, -limit), limit)
         a = fcfg[F_A_ACTIVE]
         tick[T_ACTIVE] = a * tick[T_ACTIVE] + (1 - a) * demand
@@ -270,7 +271,7 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
             dp, ds, cp, cs, pcp, pcs, kalman_transition, kalman_state, integrator_params, integrator_state,
-            ctp, cts):
+            controller_params, controller_state):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -322,12 +323,8 @@ def advance(n_steps, icfg, fcfg, tick, progress, y, commands, info,
                 if controller_kind < 0:
                     progress[P_PHASE] = 1
                     return NEED_COMMANDS
-                code = controller_update(controller_kind, ctp, cts, tick[T_TIME], y, commands)
-                if code != 0:
-                    info[0] = code - 1  # the first non-finite command, in Commands' order
-                    if code > 0:
-                        info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
-                    return BAD_COMMAND
+                controller_update(controller_kind, controller_params, controller_state, y[0], y[1], y[2], y[8], y[9],
+                                  commands)
                 status = _apply(icfg, fcfg, tick, ctrl, y, commands, info, dp, ds, cp, cs, pcp, pcs)
                 if status != DONE:
                     return status
