@@ -23,9 +23,9 @@ assertions ask for 10 / 2.0 and 5 / 1.4.
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
-
 from scipy.linalg import expm
 
 from hybridsusp_mj.configurations import Suspension, SuspensionSettings
@@ -76,7 +76,6 @@ def test_discretisation_is_the_exact_zero_order_hold_and_van_loans_noise():
 
 @pytest.mark.parametrize("noise", [None, NOISE])
 def test_kalman_gain_solves_the_discrete_riccati_equation_and_matches_dlqe(noise):
-    control = pytest.importorskip("control")
     est = KalmanEstimator(RIG, sensor_noise=noise)
     ad, c, qd, r, p, k = est.Ad, est.model.C, est.Qd, est.R, est.P, est.K
     s = c @ p @ c.T + r
