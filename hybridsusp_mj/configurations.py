@@ -367,7 +367,7 @@ class Suspension:
         c = self.controller
         if hasattr(c, "get_state") and hasattr(c, "set_state"):
             return ("get_state", copy.deepcopy(c.get_state()))
-        # No state interface (e.g. HybridSkyhook.safety): its attributes, deep-copied; the rig
+        # No state interface: its attributes, deep-copied; the rig
         # description is rebuilt identically by reset().
         return ("vars", copy.deepcopy({k: v for k, v in vars(c).items() if k != "rig"}))
 

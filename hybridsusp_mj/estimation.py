@@ -86,6 +86,7 @@ __all__ = [
     "LEAKY_INTEGRATOR_STATE",
     "road_velocity_intensity",
     "QuarterCarModel",
+    "discretise",
     "KalmanDesign",
     "design_kalman",
     "kalman_update",

@@ -30,27 +30,26 @@ def _drop_stale_kernel_cache() -> None:
     """Delete numba's on-disk cache of these kernels when any module they inline changed.
 
     numba keys a cached function on its own file only, but :func:`loop.advance` inlines the
-    kernels of the sibling modules, the estimators and the built-in controllers: after an edit
-    of ``damper.py`` it would load machine code with the old damper in it. A digest of all those
-    sources, kept beside the cache,
-    invalidates the whole cache together. (Only the in-tree cache; a read-only install caches
-    elsewhere and its sources do not change.)
+    kernels of the sibling modules, the estimators and the built-in controllers (whose
+    dispatcher inlines the controller modules' kernels): after an edit of ``damper.py`` it would
+    load machine code with the old damper in it. A digest of all those sources, kept beside this
+    package's cache, invalidates the caches of their folders together. (Only the in-tree caches;
+    a read-only install caches elsewhere and its sources do not change.)
     """
     import hybridsusp_mj.controllers as _controllers
 
     folder = _Path(__file__).parent
-    cache = folder / "__pycache__"
-    # the kernel modules outside this package that the loop inlines too
     sources = sorted(folder.glob("*.py")) + [folder.parent / "estimation.py"]
     sources += sorted(_Path(_controllers.__file__).parent.glob("*.py"))
     digest = _hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
-    stamp = cache / "kernels.sha256"
+    stamp = folder / "__pycache__" / "kernels.sha256"
     try:
         if stamp.exists() and stamp.read_text() == digest:
             return
-        for path in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            path.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
+        for cache in sorted({p.parent / "__pycache__" for p in sources}):
+            for path in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+                path.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(digest)
     except OSError:  # a read-only tree: nothing cached here to go stale
         pass
