@@ -72,7 +72,7 @@ class HealthChecks:
         """Largest loop-closure position error (m) of the active equalities at the last
         ``mj_step1`` (the formula every control period's check uses)."""
         return float(loop.closure_violation(self.data.site_xpos, self._engine_config[1], self.data.eq_active,
-                                            self._lock, self._loop_state[0].lock_violation))
+                                            self._lock, self._loop_state[0]["lock_violation"]))
 
     def check_health(self) -> None:
         """Raise :class:`SimulationDiverged` if the state is not finite or a loop opens."""

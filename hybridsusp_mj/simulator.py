@@ -50,6 +50,7 @@ import numpy as np
 
 from hybridsusp_mj.compiled import loop
 from hybridsusp_mj.compiled.mujoco_c import step_functions
+from hybridsusp_mj.control import COMMAND_RECORD
 from hybridsusp_mj.energy import EnergyAccounting, EnergyLedger
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.health import (
@@ -60,6 +61,7 @@ from hybridsusp_mj.health import (
     SimulationDiverged,
 )
 from hybridsusp_mj.recording import NpyChunkSink, Recording, RecordingSink, RowBuffer
+from hybridsusp_mj.records import new_record
 from hybridsusp_mj.rig import GRAVITY, Rig
 from hybridsusp_mj.roads import Road, ZeroRoad
 
@@ -170,15 +172,15 @@ class Simulator(EnergyAccounting, HealthChecks):
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
         self._energy_setup()
         self._warnings0 = self._instability_warnings()
-        self._loop_state = loop.new_record(loop.STATE)
+        self._loop_state = new_record(loop.STATE)
         """The loop's state between runs (:data:`hybridsusp_mj.compiled.loop.STATE`): the engine
         owns the ram velocity, MuJoCo's time and the lock's violation, the suspension the rest."""
         self._engine_config = self._engine_kernel_config()
         c = self._engine_config[0][0]
-        self._sensor_addresses = tuple(int(getattr(c, f"adr_{name}")) for name in loop.SENSOR_SIGNALS[:-1])
+        self._sensor_addresses = tuple(int(c[f"adr_{name}"]) for name in loop.SENSOR_SIGNALS[:-1])
         self._prescribe_ram()
         mujoco.mj_forward(m, d)
-        self._loop_state[0].lock_violation = self._lock_violation_now()
+        self._loop_state[0]["lock_violation"] = self._lock_violation_now()
         self.energy_ledger: EnergyLedger | None = None
         if suspension is not None:
             suspension.attach(self)
@@ -197,7 +199,7 @@ class Simulator(EnergyAccounting, HealthChecks):
     @property
     def _ram_v(self) -> float:
         """The prescribed ram velocity (m/s) now."""
-        return float(self._loop_state[0].ram_vel)
+        return float(self._loop_state[0]["ram_vel"])
 
     def sensor(self, name: str) -> np.ndarray:
         """Current value of a named MJCF sensor."""
@@ -248,7 +250,7 @@ class Simulator(EnergyAccounting, HealthChecks):
         """The road buffer covering the ram after step ``n`` (a new one when it ends)."""
         buf = self._road_buf
         if buf is None or not 0 <= n + 1 - buf[0] < buf[1].size:
-            buf = self._road_chunk((n + 1, float(self._loop_state[0].time) + self._h))
+            buf = self._road_chunk((n + 1, float(self._loop_state[0]["time"]) + self._h))
         return buf
 
     def _prescribe_ram(self) -> None:
@@ -256,7 +258,7 @@ class Simulator(EnergyAccounting, HealthChecks):
         _, _, z, v = self._road_chunk()
         self.data.qpos[self._ram_qpos] = z[0]
         self.data.qvel[self._ram_dof] = v[0]
-        self._loop_state[0].ram_vel = v[0]
+        self._loop_state[0]["ram_vel"] = v[0]
 
     # -- the kernel's view of the engine -------------------------------------------------------
     def _engine_kernel_config(self) -> tuple[np.recarray, np.ndarray, np.ndarray]:
@@ -273,12 +275,12 @@ class Simulator(EnergyAccounting, HealthChecks):
             else:
                 raise ValueError(f"equality {m.equality(i).name!r}: the rig's loop closures are site "
                                  f"connects and the one-joint actuator lock")
-        config = loop.new_record(loop.CONFIG)
+        config = new_record(loop.CONFIG)
         c = config[0]
-        c.step1, c.step2 = step_functions()
-        c.model, c.data = m._address, self.data._address
-        c.control_every = self.control_every
-        c.ram_qpos, c.ram_dof = self._ram_qpos, self._ram_dof
+        c["step1"], c["step2"] = step_functions()
+        c["model"], c["data"] = m._address, self.data._address
+        c["control_every"] = self.control_every
+        c["ram_qpos"], c["ram_dof"] = self._ram_qpos, self._ram_dof
         s = self._sensor_adr
         for field, sensor, k in (
             ("body_acc", "body_acc", 2), ("wheel_acc", "wheel_acc", 2), ("wheel_travel", "wheel_rel_pos", 2),
@@ -286,12 +288,12 @@ class Simulator(EnergyAccounting, HealthChecks):
             ("strut_vel", "strut_vel", 0), ("tire_force", "tire_force", 0), ("body_vel", "body_vel", 2),
             ("wheel_vel", "wheel_vel", 2),
         ):
-            setattr(c, f"adr_{field}", s[sensor] + k)
-        c.lock, c.lock_qpos = self._lock, max(lock_qadr, 0)
-        c.h, c.gravity, c.design_wheel_height = self._h, GRAVITY, self.rig.design_wheel_height
-        c.ram_mass, c.kinetic_energy_limit = self._ram_mass, KINETIC_ENERGY_LIMIT
-        c.equality_violation_limit = EQUALITY_VIOLATION_LIMIT
-        c.lock_qpos0 = m.qpos0[lock_qadr] if lock_qadr >= 0 else 0.0
+            c[f"adr_{field}"] = s[sensor] + k
+        c["lock"], c["lock_qpos"] = self._lock, max(lock_qadr, 0)
+        c["h"], c["gravity"], c["design_wheel_height"] = self._h, GRAVITY, self.rig.design_wheel_height
+        c["ram_mass"], c["kinetic_energy_limit"] = self._ram_mass, KINETIC_ENERGY_LIMIT
+        c["equality_violation_limit"] = EQUALITY_VIOLATION_LIMIT
+        c["lock_qpos0"] = m.qpos0[lock_qadr] if lock_qadr >= 0 else 0.0
         warnings0 = np.array(list(zip(INSTABILITY_WARNINGS, self._warnings0)), dtype=np.int32)
         return config, np.array(connects, dtype=np.int64).reshape(-1, 3), warnings0
 
@@ -312,16 +314,16 @@ class Simulator(EnergyAccounting, HealthChecks):
             program = sus.compiled_program(self)
             if isinstance(program, str):
                 program = None
-        c.suspension = program is not None
+        c["suspension"] = program is not None
         if program is not None:
             program.fill(c)
         own = set(map(id, program.elements)) if program is not None else set()
         python_elements = [slot for slot in self._element_slots if id(slot[0]) not in own]
         extra_sources = (self.signal_sources[1:] + program.python_sources if program is not None
                          else self.signal_sources)
-        c.python_tick = program is None and (sus is not None or self.control_tick is not None)
-        c.python_step = bool(python_elements) or self.energy_ledger is not None
-        c.python_row = bool(python_elements) or bool(extra_sources)
+        c["python_tick"] = program is None and (sus is not None or self.control_tick is not None)
+        c["python_step"] = bool(python_elements) or self.energy_ledger is not None
+        c["python_row"] = bool(python_elements) or bool(extra_sources)
         return config, program, python_elements, extra_sources
 
     def python_parts(self) -> list[str]:
@@ -371,21 +373,21 @@ class Simulator(EnergyAccounting, HealthChecks):
                     else n_ticks if record else 0)
         kernel_names = loop.SENSOR_SIGNALS + (program.signals if program is not None else ())
         extra: dict[str, float] = {}
-        if record and c.python_row:
+        if record and c["python_row"]:
             for source in extra_sources:
                 extra.update(source())
         names = kernel_names + tuple(k for k in extra if k not in kernel_names)
         buffer = RowBuffer(names if record else (), capacity, sink)
-        c.record = int(record)
+        c["record"] = int(record)
         state = self._loop_state
         st = state[0]
-        st.time = float(self.data.time)
+        st["time"] = float(self.data.time)
         if program is not None:
             program.load(st)
-        progress = loop.new_record(loop.PROGRESS)
+        progress = new_record(loop.PROGRESS)
         pr = progress[0]
-        pr.step = pr.run_start = start = self.step_count
-        y, commands, info = np.zeros(loop.Y_SIZE), np.zeros(loop.C_SIZE), np.zeros(loop.INFO_SIZE)
+        pr["step"] = pr["run_start"] = start = self.step_count
+        y, commands, info = np.zeros(loop.Y_SIZE), new_record(COMMAND_RECORD), np.zeros(loop.INFO_SIZE)
         d, m = self.data, self.model
         _, connects, warnings0 = self._engine_config
         views = (config, state, progress, y, commands, info,
@@ -402,27 +404,27 @@ class Simulator(EnergyAccounting, HealthChecks):
                 self._pending_row = None
                 if pending is not None and pending[0] == start:
                     # a resumed run: its first row (and health check) come from the checkpoint
-                    pr.skip_first = 1
+                    pr["skip_first"] = 1
                     if record:
                         buffer.times[0] = pending[1]
                         for j, name in enumerate(buffer.names):
                             buffer.rows[j, 0] = pending[2].get(name, np.nan)
-                        pr.row = 1
-            while pr.step < end:
-                n = int(pr.step)
+                        pr["row"] = 1
+            while pr["step"] < end:
+                n = int(pr["step"])
                 road = self._road_window(n)
                 steps = min(end - n, road[0] + road[1].size - 1 - n)
                 if record:
                     first_row = start + -(-(n - start) // every) * every
-                    if pr.row == capacity and first_row < n + steps:
-                        buffer.flush(pr.row)  # (only with a sink: without, the buffer holds the run)
-                        pr.row = 0
+                    if pr["row"] == capacity and first_row < n + steps:
+                        buffer.flush(pr["row"])  # (only with a sink: without, the buffer holds the run)
+                        pr["row"] = 0
                         buffer.flushed_ahead = True
-                    steps = min(steps, first_row + (capacity - int(pr.row)) * every - n)
+                    steps = min(steps, first_row + (capacity - int(pr["row"])) * every - n)
                 first_tick = -(-n // every) * every
                 noise = (program.draw_noise(max(0, -(-(n + steps - first_tick) // every)))
                          if program is not None else loop.NO_NOISE)
-                pr.noise_row = 0
+                pr["noise_row"] = 0
                 left = steps
                 args = (*views, *road, noise, noise_index, buffer.times, buffer.rows, *arrays)
                 if advance is None:
@@ -430,15 +432,15 @@ class Simulator(EnergyAccounting, HealthChecks):
                 try:
                     while True:
                         status = advance(left, *args)
-                        left -= int(pr.done)
-                        pr.done = 0
-                        self.step_count = int(pr.step)
+                        left -= int(pr["done"])
+                        pr["done"] = 0
+                        self.step_count = int(pr["step"])
                         if status == loop.DONE:
                             break
                         if program is not None:
                             program.store(st)
                         if status == loop.NEED_COMMANDS:
-                            program.python_controller(float(st.time), y, commands)
+                            program.python_controller(float(st["time"]), y, commands)
                         elif status == loop.NEED_TICK:
                             (self.control_tick if program is not None or self.suspension is None
                              else self.suspension)(d.time, self)
@@ -453,18 +455,18 @@ class Simulator(EnergyAccounting, HealthChecks):
                         else:
                             self._raise(status, info, program)
                 finally:  # also when Python code raised: the objects stay consistent
-                    self.step_count = int(pr.step)
+                    self.step_count = int(pr["step"])
                     if program is not None:
                         program.store(st)
-                if pr.row > 0:
+                if pr["row"] > 0:
                     buffer.flushed_ahead = False
             if resume_row and n_steps > 0:
                 self._check_after_run()
         except SimulationDiverged as exc:
-            exc.recording = buffer.close(int(pr.row))
+            exc.recording = buffer.close(int(pr["row"]))
             self.last_recording = exc.recording
             raise
-        result = buffer.close(int(pr.row))
+        result = buffer.close(int(pr["row"]))
         if resume_row:
             self.last_recording = result
         return result
@@ -503,7 +505,7 @@ class Simulator(EnergyAccounting, HealthChecks):
                 self.check_health()
         if not record:
             return
-        row = int(pr.row)
+        row = int(pr["row"])
         values: dict[str, float] = {}
         for source in sources:
             values.update(source())
@@ -514,7 +516,7 @@ class Simulator(EnergyAccounting, HealthChecks):
                                  f"keys must be the same at every row")
             if j >= first:
                 buffer.rows[j, row] = value
-        pr.row = row + 1
+        pr["row"] = row + 1
 
     def _check_after_run(self) -> None:
         """The last state of a run, checked as every control period's."""
@@ -535,7 +537,7 @@ class Simulator(EnergyAccounting, HealthChecks):
                 f"t={self.time:.4f} s: state not finite (sum of qpos/qvel/qacc)", time=self.time, element="state")
         if status == loop.BAD_FORCE:
             element, qadr, dadr, _ = self._element_slots[int(info[0])]
-            self._bad_force(element, float(self._loop_state[0].time), float(info[1]), float(info[2]),
+            self._bad_force(element, float(self._loop_state[0]["time"]), float(info[1]), float(info[2]),
                             qadr, dadr)
         if program is not None:
             program.raise_error(status, info)

@@ -15,7 +15,11 @@ from hybridsusp_mj.hydraulics import (
     compensation_comparison,
     compensation_factor,
 )
-from hybridsusp_mj.validate_actuator import bench_spring, controlled_reference_run, measure_static_gains
+from hybridsusp_mj.validate_actuator import (
+    bench_spring,
+    controlled_reference_run,
+    measure_static_gains,
+)
 
 PAR = HydraulicParams()
 CP = ActuatorControlParams.from_hydraulics(PAR)

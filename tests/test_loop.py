@@ -57,6 +57,15 @@ def test_every_configuration_runs_inside_the_kernel(configuration, estimator):
     assert all(np.isfinite(v).all() for v in recording.signals.values())
 
 
+@pytest.mark.parametrize("scene, controller", [("fully_active", "active-lqr"), ("hybrid", "hybrid-lqr"),
+                                               ("semi_active", "groundhook"), ("slow_active", "actuator-skyhook")])
+def test_built_in_controllers_run_inside_the_kernel(scene, controller):
+    sim = Scenario(scene=scene, controller=controller, road="iso:C:2").make_simulator()
+    assert sim.python_parts() == []
+    recording = sim.run(0.3)
+    assert all(np.isfinite(v).all() for v in recording.signals.values())
+
+
 def test_a_tabulated_damper_map_runs_inside_the_kernel_close_to_the_map_it_samples():
     table = TabulatedDamperMap.sample(ParametricDamperMap(), np.geomspace(0.005, 1.5, 30), np.linspace(0.0, 1.6, 9))
     scenario = Scenario(scene="hybrid", road="iso:D:3:seed=4", configuration="semi_active")

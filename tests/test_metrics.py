@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.signal import butter, freqz, lfilter, sosfreqz, ss2tf, freqs
+from scipy.signal import butter, freqs, freqz, lfilter, sosfreqz, ss2tf
 
 from hybridsusp_mj.metrics import (
     WK,

@@ -23,14 +23,10 @@ import math
 import numba
 import numpy as np
 
-from hybridsusp_mj.compiled.control import (
-    KALMAN_BODY_VEL,
-    KALMAN_WHEEL_VEL,
-    controller_update,
-    kalman_update,
-)
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.controllers.builtin import controller_update
+from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE
 from hybridsusp_mj.damper.law import ELEMENT as DAMPER_ELEMENT
 from hybridsusp_mj.damper.law import MAP as DAMPER_MAP
 from hybridsusp_mj.damper.law import STATE as DAMPER_STATE
@@ -41,6 +37,13 @@ from hybridsusp_mj.damper.law import (
     inverse_currents,
 )
 from hybridsusp_mj.damper.law import state_finite as damper_state_finite
+from hybridsusp_mj.estimation import (
+    KALMAN_STATE,
+    LEAKY_INTEGRATOR_PARAMS,
+    LEAKY_INTEGRATOR_STATE,
+    kalman_update,
+    leaky_integrator_update,
+)
 from hybridsusp_mj.hydraulics.cylinder import CONSTANTS as CYLINDER_CONSTANTS
 from hybridsusp_mj.hydraulics.cylinder import STATE as CYLINDER_STATE
 from hybridsusp_mj.hydraulics.cylinder import (
@@ -58,6 +61,7 @@ from hybridsusp_mj.hydraulics.position_control import position_controller_update
 from hybridsusp_mj.hydraulics.servo import CONSTANTS as SERVO_CONSTANTS
 from hybridsusp_mj.hydraulics.servo import STATE as SERVO_STATE
 from hybridsusp_mj.hydraulics.servo import servo_step
+from hybridsusp_mj.records import new_record
 
 # -- status codes ------------------------------------------------------------------------------
 DONE = 0
@@ -103,8 +107,6 @@ CONFIG = np.dtype([
     ("h", "f8"), ("gravity", "f8"), ("design_wheel_height", "f8"), ("ram_mass", "f8"),
     ("kinetic_energy_limit", "f8"), ("equality_violation_limit", "f8"), ("lock_qpos0", "f8"),
     ("actuator_operating_point", "f8"), ("actuator_stroke", "f8"), ("static_pressure", "f8"),
-    ("integrator_decay", "f8"),  # per control period, of the leaky-integrator velocity estimator
-    ("control_period", "f8"),
     ("active_lag_decay", "f8"),  # per control period, of the fully active force's first-order lag
     ("active_force_limit", "f8"), ("supply_pressure", "f8"),
 ])
@@ -112,7 +114,6 @@ CONFIG = np.dtype([
 suspension's (set by its program)."""
 
 STATE = np.dtype([
-    ("integrated_body_vel", "f8"), ("integrated_wheel_vel", "f8"),  # leaky-integrator estimates
     ("active_force", "f8"),  # the fully active force after its lag (N)
     ("actuator_reference", "f8"),  # the series actuator's position reference (m)
     ("valve_voltage", "f8"),  # the position controller's last output (V)
@@ -134,15 +135,8 @@ PROGRESS = np.dtype([
 """Where a run is (one per run)."""
 
 
-def new_record(dtype: np.dtype) -> np.recarray:
-    """A zeroed one-element record array of ``dtype``; kernels take ``array[0]``'s fields."""
-    return np.zeros(1, dtype).view(np.recarray)
-
-
-# measurements (``y``, Measurements field order) and commands (``commands``)
+# measurements (``y``, Measurements field order); the commands are a ``control.COMMAND_RECORD``
 Y_SIZE = 10
-C_REF_SET, C_REF, C_FORCE_SET, C_FORCE, C_CURRENTS_SET, C_I_C, C_I_R, C_ACTIVE_SET, C_ACTIVE = range(9)
-C_SIZE = 9
 
 SENSOR_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "actuator_pos", "strut_length", "strut_vel",
                   "tire_force", "road")
@@ -206,7 +200,8 @@ def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
 
 
 @numba.njit(cache=True)
-def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, kp, ks):
+def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
+             kalman_transition, kalman_state, integrator_params, integrator_state):
     """``Suspension._measure``: the noisy measurements, the estimators advanced, into ``y``."""
     g = c.gravity
     body_acc = sensordata[c.adr_body_acc] - g
@@ -232,23 +227,20 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, k
             actuator_pos = actuator_pos + e
         else:
             cylinder_pressure = cylinder_pressure + e
-    a = c.integrator_decay
-    dt = c.control_period
-    s.integrated_body_vel = a * s.integrated_body_vel + dt * body_acc
-    s.integrated_wheel_vel = a * s.integrated_wheel_vel + dt * wheel_acc
+    leaky_integrator_update(integrator_params, integrator_state, body_acc, wheel_acc)
     kalman = c.estimator == ESTIMATOR_KALMAN
     if kalman:
         u1 = actuator_pos - c.actuator_operating_point if c.actuator_controlled else 0.0
-        kalman_update(kp, ks, body_acc, wheel_acc, wheel_travel, s.active_force, u1)
+        kalman_update(kalman_transition, kalman_state, body_acc, wheel_acc, wheel_travel, s.active_force, u1)
     if c.true_states:
         body_vel = sensordata[c.adr_body_vel]
         wheel_vel = sensordata[c.adr_wheel_vel]
     elif kalman:
-        body_vel = ks[KALMAN_BODY_VEL]
-        wheel_vel = ks[KALMAN_WHEEL_VEL]
+        body_vel = kalman_state[0]["body_vel"]
+        wheel_vel = kalman_state[0]["wheel_vel"]
     else:
-        body_vel = s.integrated_body_vel
-        wheel_vel = s.integrated_wheel_vel
+        body_vel = integrator_state[0]["body_vel"]
+        wheel_vel = integrator_state[0]["wheel_vel"]
     y[0] = body_acc
     y[1] = wheel_acc
     y[2] = wheel_travel
@@ -265,26 +257,29 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs, k
 def _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs, svc, svs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
+    cmd = commands[0]
     # Commands' own checks, in its order
-    for k, slot in enumerate((C_REF, C_FORCE, C_ACTIVE)):
-        if commands[slot - 1] != 0.0 and not math.isfinite(commands[slot]):
+    for k, (given, value) in enumerate(((cmd.has_actuator_reference, cmd.actuator_reference),
+                                        (cmd.has_damper_force, cmd.damper_force),
+                                        (cmd.has_active_force, cmd.active_force))):
+        if given and not math.isfinite(value):
             info[0] = k
-            info[1] = commands[slot]
+            info[1] = value
             return BAD_COMMAND
     if c.damper_controlled:
-        if commands[C_CURRENTS_SET] != 0.0:
-            i_c, i_r = commands[C_I_C], commands[C_I_R]
+        if cmd.has_damper_currents:
+            i_c, i_r = cmd.damper_current_c, cmd.damper_current_r
             if not (math.isfinite(i_c) and math.isfinite(i_r)):
                 info[0] = 3
                 info[1] = i_c
                 info[2] = i_r
                 return BAD_COMMAND
             damper_set_command(damper_law, ds, i_c, i_r)
-        elif commands[C_FORCE_SET] != 0.0:
-            i_c, i_r = inverse_currents(damper_law, damper_table, commands[C_FORCE], y[3])
+        elif cmd.has_damper_force:
+            i_c, i_r = inverse_currents(damper_law, damper_table, cmd.damper_force, y[3])
             damper_set_command(damper_law, ds, i_c, i_r)
     if c.actuator_controlled:
-        ref = commands[C_REF] if commands[C_REF_SET] != 0.0 else c.actuator_operating_point
+        ref = cmd.actuator_reference if cmd.has_actuator_reference else c.actuator_operating_point
         x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
         s.actuator_reference = x_ref
         if c.has_cylinder:
@@ -298,7 +293,7 @@ def _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds,
             eq_data[c.lock, 0] = x
     if c.fully_active:
         limit = c.active_force_limit
-        force = commands[C_ACTIVE] if commands[C_ACTIVE_SET] != 0.0 and commands[C_ACTIVE] != 0.0 else 0.0
+        force = cmd.active_force if cmd.has_active_force and cmd.active_force != 0.0 else 0.0
         demand = py_min(py_max(force, -limit), limit)
         a = c.active_lag_decay
         s.active_force = a * s.active_force + (1 - a) * demand
@@ -360,7 +355,8 @@ def advance(n_steps, config, state, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            damper_law, damper_table, dp, ds, cp, cs, pcp, pcs, svc, svs, kp, ks, ctp, cts):
+            damper_law, damper_table, dp, ds, cp, cs, pcp, pcs, svc, svs,
+            kalman_transition, kalman_state, integrator_params, integrator_state, controller_params, controller_state):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
     ``road_*`` is the simulator's road buffer: entry ``k`` is the ram at step count
@@ -417,17 +413,13 @@ def advance(n_steps, config, state, progress, y, commands, info,
             if n % every == 0:
                 if suspension:
                     _measure(c, s, sensordata, qpos, noise, noise_index, p.noise_row, y,
-                             ds, cs, kp, ks)
+                             ds, cs, kalman_transition, kalman_state, integrator_params, integrator_state)
                     p.noise_row += 1
                     if controller_kind < 0:
                         p.phase = PH_COMMANDS
                         return NEED_COMMANDS
-                    code = controller_update(controller_kind, ctp, cts, s.time, y, commands)
-                    if code != 0:
-                        info[0] = code - 1  # the first non-finite command, in Commands' order
-                        if code > 0:
-                            info[1] = commands[(C_REF, C_FORCE, C_ACTIVE)[code - 1]]
-                        return BAD_COMMAND
+                    controller_update(controller_kind, controller_params, controller_state, y[0], y[1], y[2], y[8],
+                                      y[9], commands)
                     status = _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
                                     svc, svs)
                     if status != DONE:
@@ -495,15 +487,17 @@ def entry_point(args: tuple):
 
 
 def _unused(dtype: np.dtype) -> np.ndarray:
-    return np.zeros(1, dtype)
+    return new_record(dtype)
 
 
 NO_CYLINDER = (_unused(CYLINDER_CONSTANTS), _unused(CYLINDER_STATE))
 NO_POSITION_CONTROLLER = (_unused(POSITION_CONTROL_CONSTANTS), _unused(POSITION_CONTROL_STATE))
 NO_SERVO = (_unused(SERVO_CONSTANTS), _unused(SERVO_STATE))
 NO_DAMPER = (_unused(DAMPER_MAP), np.zeros(0), _unused(DAMPER_ELEMENT), _unused(DAMPER_STATE))
-NO_SUSPENSION = (*NO_DAMPER, *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, np.zeros(64),
-                 np.zeros(64), np.zeros(64), np.zeros(64))
+NO_KALMAN = (np.zeros((0, 0)), _unused(KALMAN_STATE))
+NO_CONTROLLER = (_unused(BUILTIN_PARAMS), _unused(BUILTIN_STATE))
+NO_SUSPENSION = (*NO_DAMPER, *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, *NO_KALMAN,
+                 _unused(LEAKY_INTEGRATOR_PARAMS), _unused(LEAKY_INTEGRATOR_STATE), *NO_CONTROLLER)
 """The kernel arrays of a simulator without a compiled suspension program, of the types a
 suspension's have (so that the loop compiles once), never read."""
 NO_NOISE_INDEX = np.zeros(0, dtype=np.int64)

@@ -15,20 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from hybridsusp_mj.compiled import loop
-from hybridsusp_mj.compiled.control import (
-    pack_controller,
-    pack_kalman,
-    unpack_controller,
-    unpack_kalman,
-)
 from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.controllers.builtin import compiled_kind
 from hybridsusp_mj.damper import ContinuouslyVariableDamper
+from hybridsusp_mj.estimation import KalmanEstimator, LeakyIntegrator
 from hybridsusp_mj.hydraulics import ActuatorPositionController, HydraulicCylinder
 
 __all__ = ["SuspensionProgram", "suspension_program"]
 
 _COMMAND_NAMES = ("actuator_reference", "damper_force", "active_force")
-_EMPTY = np.zeros(0)
 
 
 @dataclass
@@ -44,6 +39,9 @@ class SuspensionProgram:
     position_controller: tuple[np.ndarray, np.ndarray]
     servo: tuple[np.ndarray, np.ndarray]
     kalman: tuple[np.ndarray, np.ndarray]
+    """The Kalman estimator's own transition matrix and state record."""
+    integrator: tuple[np.ndarray, np.ndarray]
+    """The leaky integrator's own params and state records."""
     controller_kind: int
     controller: tuple[np.ndarray, np.ndarray]
     noise_index: np.ndarray
@@ -62,7 +60,7 @@ class SuspensionProgram:
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
         return (*self.damper, *self.cylinder, *self.position_controller, *self.servo, *self.kalman,
-                *self.controller)
+                *self.integrator, *self.controller)
 
     @property
     def python_sources(self) -> list:
@@ -78,23 +76,17 @@ class SuspensionProgram:
     def fill(self, config: np.record) -> None:
         """The suspension's fields of the loop's configuration."""
         for name, value in self.config.items():
-            setattr(config, name, value)
+            config[name] = value
 
     def load(self, st: np.record) -> None:
         """The suspension's own tick states into the loop's tick state."""
         sus = self.suspension
-        st.integrated_body_vel, st.integrated_wheel_vel = sus._est
-        st.active_force, st.actuator_reference, st.valve_voltage = sus._active, sus._x_ref, sus._u
+        st["active_force"], st["actuator_reference"], st["valve_voltage"] = sus._active, sus._x_ref, sus._u
 
     def store(self, st: np.record) -> None:
         """The kernel's states back into the suspension's objects."""
         sus = self.suspension
-        if sus.estimator is not None:
-            unpack_kalman(sus.estimator, self.kalman[1])
-        if self.controller_kind >= 0:
-            unpack_controller(sus.controller, self.controller[1])
-        sus._est = [float(st.integrated_body_vel), float(st.integrated_wheel_vel)]
-        sus._active, sus._x_ref, sus._u = float(st.active_force), float(st.actuator_reference), float(st.valve_voltage)
+        sus._active, sus._x_ref, sus._u = float(st["active_force"]), float(st["actuator_reference"]), float(st["valve_voltage"])
 
     def draw_noise(self, ticks: int) -> np.ndarray:
         """The sensor noise of the next ``ticks`` control ticks (one ``standard_normal(k)`` per
@@ -108,15 +100,13 @@ class SuspensionProgram:
         b = y.tolist()
         measured = Measurements(b[0], b[1], b[2], b[3], b[4], b[5], (b[6], b[7]), b[8], b[9])
         cmd: Commands = self.suspension.controller.update(t, measured)
-        commands[:] = 0.0
-        for flag, slot, value in ((loop.C_REF_SET, loop.C_REF, cmd.actuator_reference),
-                                  (loop.C_FORCE_SET, loop.C_FORCE, cmd.damper_force),
-                                  (loop.C_ACTIVE_SET, loop.C_ACTIVE, cmd.active_force)):
-            if value is not None:
-                commands[flag], commands[slot] = 1.0, value
-        if cmd.damper_currents is not None and self.suspension.settings.damper_controlled:
-            commands[loop.C_CURRENTS_SET] = 1.0
-            commands[loop.C_I_C], commands[loop.C_I_R] = cmd.damper_currents
+        currents = cmd.damper_currents if self.suspension.settings.damper_controlled else None
+        commands[0] = (
+            _value(cmd.actuator_reference), _value(cmd.damper_force),
+            *(currents if currents is not None else (0.0, 0.0)), _value(cmd.active_force),
+            cmd.actuator_reference is not None, cmd.damper_force is not None, currents is not None,
+            cmd.active_force is not None,
+        )
 
     def raise_error(self, status: int, info: np.ndarray) -> None:
         """The error of a suspension status of the kernel."""
@@ -126,9 +116,13 @@ class SuspensionProgram:
                 raise ValueError(f"controller command {_COMMAND_NAMES[k]} is {float(info[1])}")
             if k == 3:
                 raise ValueError(f"valve current commands must be finite, got {[float(info[1]), float(info[2])]}")
-            raise RuntimeError(f"run loop: unknown controller kind {self.controller_kind}")
+            raise RuntimeError(f"run loop: unknown command error {k}")
         if status == loop.BAD_VOLTAGE:
             raise ValueError("u must not be NaN")
+
+
+def _value(command: float | None) -> float:
+    return 0.0 if command is None else command
 
 
 def suspension_program(sus, sim) -> SuspensionProgram | str:
@@ -141,11 +135,13 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
     settings = sus.settings
     pc = sus.position_controller
     estimator = sus.estimator
-    kalman = pack_kalman(estimator) if estimator is not None else (_EMPTY, _EMPTY)
-    if kalman is None:
-        return "the Kalman kernel does not reproduce this machine's BLAS matrix product"
-    kind_params = pack_controller(sus.controller)
-    kind = kind_params[0] if kind_params is not None else -1
+    if estimator is not None and type(estimator) is not KalmanEstimator:
+        return f"the estimator ({type(estimator).__name__}) is not a KalmanEstimator"
+    if type(sus.integrator) is not LeakyIntegrator:
+        return f"the velocity integrator ({type(sus.integrator).__name__}) is not a LeakyIntegrator"
+    kalman = (estimator.transition, estimator.state) if estimator is not None else loop.NO_KALMAN
+    kind = compiled_kind(sus.controller)
+    controller = (sus.controller.params, sus.controller.state) if kind >= 0 else loop.NO_CONTROLLER
     m = sim.model
     strut, actuator = m.joint("strut"), m.joint("actuator")
     config = {
@@ -165,8 +161,6 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
         "actuator_operating_point": sus._x0,
         "actuator_stroke": sus._stroke,
         "static_pressure": sus._p_static,
-        "integrator_decay": sus._a_est,
-        "control_period": sus.control_period,
         "active_lag_decay": sus._a_active,
         "active_force_limit": settings.active_force_limit,
         "supply_pressure": sus.cylinder.params.p_V if sus.cylinder is not None else math.nan,
@@ -194,7 +188,8 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
         servo=servo,
         kalman=kalman,
         controller_kind=kind,
-        controller=(kind_params[1], kind_params[2]) if kind_params is not None else (_EMPTY, _EMPTY),
+        integrator=(sus.integrator.params, sus.integrator.state),
+        controller=controller,
         noise_index=np.array(sus._noise_index, dtype=np.int64),
         noise_sigma=np.array(sus._noise_sigma, dtype=float),
     )
