@@ -126,6 +126,11 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("bench", help="speed figures measured side by side in one run (own --help)")
 
+    p = sub.add_parser("statics", help="the rig's static operating point and the model file that holds it")
+    p.add_argument("--write", action="store_true",
+                   help="write it into models/hybrid_corner.xml (spring preload, ram plate, keyframe 'static')")
+    p.add_argument("--json", action="store_true", help="print it as JSON to stdout")
+
     sub.add_parser("scenes", help="list the runnable scenes")
     return parser
 
@@ -340,6 +345,34 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_statics(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.model_statics import stale_statics, write_statics
+    from hybridsusp_mj.resources import model_path
+    from hybridsusp_mj.rig import build_rig
+
+    path = model_path("hybrid_corner.xml")
+    static = build_rig().static
+    written = write_statics(path) if args.write else []
+    stale = [] if args.write else stale_statics(path)
+    if args.json:
+        json.dump({**asdict(static), "model_file": str(path), "written": written, "stale": stale},
+                  sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    print(f"spring force     {static.spring_force:9.1f} N")
+    print(f"wheel load       {static.tire_force:9.1f} N")
+    print(f"cylinder         {static.cylinder_pressure / 1e5:9.2f} bar")
+    print(f"strut support    {static.strut_support:9.1f} N")
+    if args.write:
+        print(f"{path}: {f'static values updated: {len(written)}' if written else 'already up to date'}")
+    elif stale:
+        print(f"{path}: static values that differ: {len(stale)}; run 'hybridsusp statics --write'")
+        print("\n".join(f"  {line}" for line in stale))
+    else:
+        print(f"{path}: up to date")
+    return 0
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from hybridsusp_mj.resources import list_scenes
 
@@ -352,6 +385,7 @@ COMMANDS = {
     "run": _cmd_run,
     "render": _cmd_render,
     "scenes": _cmd_scenes,
+    "statics": _cmd_statics,
     "demo": _cmd_demo,
     "validate": _cmd_validate,
     "compare": _cmd_compare,

@@ -3,7 +3,9 @@
 ``models/hybrid_corner.xml`` is the model; :class:`RigParams` holds the parameters that users
 change, with their source. :func:`build_rig` loads the MJCF with :class:`mujoco.MjSpec`, applies
 the parameters, solves the static operating point at design height and writes it into the model
-(spring preload, ram plate height, weight compensation) and into the ``static`` keyframe.
+(spring preload, ram plate height, weight compensation) and into the ``static`` keyframe. The
+file holds the same values for the default parameters (written by ``hybridsusp statics --write``,
+:mod:`hybridsusp_mj.model_statics`), so that the scenes also rest in plain MuJoCo.
 
 The operating point (see ``models/README.md``): the seed's cylinder pressure ``p_c0 = 67 bar`` on
 its piston area carries about 3.2 kN, but a 500 kg body on a strut with a transmission ratio of
@@ -267,6 +269,10 @@ def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
     ctrl = np.zeros(model.nu)
     ctrl[model.actuator("cylinder").id] = static.cylinder_pressure * p.hydraulics.A
     ctrl[model.actuator("strut_support").id] = static.strut_support
+    # The ram servo's setpoint that holds the plate at its height under the static wheel load
+    # (plain MuJoCo; the simulator prescribes the ram instead).
+    ram = model.actuator("ram").id
+    ctrl[ram] = static.tire_force / model.actuator_gainprm[ram, 0]
     spec.add_key(name="static", qpos=qpos, ctrl=ctrl)
     model = spec.compile()
     data = mujoco.MjData(model)

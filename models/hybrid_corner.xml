@@ -4,7 +4,9 @@
        models/README.md. The rig is planar: all revolute axes point along x (driving direction);
        the corner sits at +y, z is up. The default values here are those of
        hybridsusp_mj.rig.RigParams; hybridsusp_mj.rig.build_rig() re-applies parameters and the
-       static operating point with MjSpec. -->
+       static operating point with MjSpec. The operating point of the defaults (spring preload,
+       ram plate height, keyframe "static") is written here by
+       hybridsusp_mj.model_statics.write_statics (see models/README.md). -->
   <compiler angle="radian" autolimits="true"/>
 
   <option timestep="0.0005" integrator="implicitfast" jacobian="dense" gravity="0 0 -9.81">
@@ -25,7 +27,8 @@
         <joint type="slide" axis="0 0 1"/>
       </default>
       <default class="force_actuator">
-        <general ctrllimited="false" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 0 0"/>
+        <general ctrllimited="false" gaintype="fixed" gainprm="1" biastype="affine"
+                 biasprm="0 0 0"/>
       </default>
       <default class="closure">
         <equality solref="0.001 1" solimp="0.9999 0.9999 0.001"/>
@@ -62,8 +65,7 @@
       <site name="top_mount" pos="0 0.40 0.80" size="0.015"/>
 
       <body name="lower_arm" pos="0 0.25 0.22">
-        <joint name="lower_arm_pivot" class="pivot" range="-0.16329 0.15969"
-               solreflimit="0.004 1"/>
+        <joint name="lower_arm_pivot" class="pivot" range="-0.16329 0.15969" solreflimit="0.004 1"/>
         <inertial pos="0 0.25 -0.01" mass="7.0" diaginertia="0.2 0.15 0.2"/>
         <geom name="lower_arm_front" class="visual" type="capsule" fromto="0.14 0 0 0 0.49 -0.02"
               size="0.018" material="arm"/>
@@ -74,8 +76,8 @@
         <body name="upright" pos="0 0.49 -0.02">
           <joint name="lower_ball_joint" class="pivot"/>
           <inertial pos="0 0.05 0.175" mass="64.5" diaginertia="1.2 0.9 0.9"/>
-          <geom name="knuckle" class="visual" type="capsule" fromto="0 0 0 0 -0.04 0.42" size="0.025"
-                material="upright"/>
+          <geom name="knuckle" class="visual" type="capsule" fromto="0 0 0 0 -0.04 0.42"
+                size="0.025" material="upright"/>
           <geom name="tire" class="visual" type="cylinder" pos="0 0.06 0.175" zaxis="0 1 0"
                 size="0.335 0.12" material="tire"/>
           <geom name="rim" class="visual" type="cylinder" pos="0 0.07 0.175" zaxis="0 1 0"
@@ -117,17 +119,17 @@
         <body name="damper_tube" pos="0 0 0">
           <joint name="strut" class="strut_slide" damping="4000"/>
           <inertial pos="0 0 0.45" mass="3.5" diaginertia="0.03 0.03 0.002"/>
-          <geom name="damper_body" class="visual" type="cylinder"
-                fromto="0 0 0.3 0 0 0.58" size="0.028" material="damper"/>
-          <geom name="lower_spring_seat" class="visual" type="cylinder"
-                fromto="0 0 0.504 0 0 0.512" size="0.06" material="damper"/>
+          <geom name="damper_body" class="visual" type="cylinder" fromto="0 0 0.3 0 0 0.58"
+                size="0.028" material="damper"/>
+          <geom name="lower_spring_seat" class="visual" type="cylinder" fromto="0 0 0.504 0 0 0.512"
+                size="0.06" material="damper"/>
           <site name="lower_spring_seat" pos="0 0 0.504" size="0.01"/>
           <site name="bottom_mount_strut" pos="0 0 0.612066" size="0.015"/>
         </body>
       </body>
     </body>
 
-    <body name="ram_plate" pos="0 0.80 0.06" gravcomp="1">
+    <body name="ram_plate" pos="0 0.8 0.06096003146666665" gravcomp="1">
       <joint name="ram" type="slide" axis="0 0 1"/>
       <inertial pos="0 0 -0.05" mass="50" diaginertia="1 1 1"/>
       <geom name="ram_plate" class="visual" type="box" pos="0 0 -0.015" size="0.2 0.2 0.015"
@@ -143,13 +145,16 @@
              site2="upper_ball_joint_arm"/>
     <connect name="strut_bottom_mount" class="closure" site1="bottom_mount_strut"
              site2="bottom_mount_arm"/>
-    <!-- Locking valve / servo: holds the series actuator at polycoef[0] (m). -->
+    <!-- Locking valve / servo: holds the series actuator at polycoef[0] (m). Active here, so
+         the strut carries its load in plain MuJoCo; the simulator releases it when the
+         hydraulic cylinder model drives the actuator. -->
     <joint name="actuator_lock" class="closure" joint1="actuator" polycoef="0.04295 0 0 0 0"/>
   </equality>
 
   <tendon>
     <!-- Primary spring: length change = strut extension - actuator extension (series actuator). -->
-    <fixed name="primary_spring" stiffness="82000" springlength="-0.0037">
+    <fixed name="primary_spring" stiffness="82000"
+           springlength="-0.003202770980318584 0.9967972290196814">
       <joint joint="strut" coef="1"/>
       <joint joint="actuator" coef="-1"/>
     </fixed>
@@ -172,8 +177,9 @@
     <general name="active_force" class="force_actuator" joint="strut"/>
     <!-- Constant parallel support that lets the seed's 67 bar hold the design height. -->
     <general name="strut_support" class="force_actuator" joint="strut"/>
-    <!-- Road ram: stiff position servo so the scene stands on its own; the simulator prescribes
-         the ram's position and velocity directly. -->
+    <!-- Road ram: stiff position servo so the scene stands on its own (its keyframe setpoint
+         holds the plate under the static wheel load); the simulator prescribes the ram's
+         position and velocity directly. -->
     <position name="ram" joint="ram" kp="2e6" kv="4e4" ctrllimited="false"/>
     <!-- Tire: unilateral vertical spring-damper between contact patch and ram plate. -->
     <general name="tire" site="contact_patch" refsite="ram_plate_top" gear="0 0 1 0 0 0"
@@ -199,4 +205,9 @@
     <jointpos name="heave_pos" joint="heave"/>
     <jointpos name="ram_pos" joint="ram"/>
   </sensor>
+
+  <keyframe>
+    <key name="static" qpos="0 0 0 0 0 0.04295 0 0"
+         ctrl="3166.6209999999996 0 0 4597.118313361857 0.002829604248 0"/>
+  </keyframe>
 </mujoco>
