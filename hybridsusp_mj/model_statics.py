@@ -126,15 +126,17 @@ def _render(tree: ET.ElementTree) -> str:
 
 def stale_statics(path: Path | None = None, rig: Rig | None = None) -> list[str]:
     """The attributes of the MJCF file ``path`` (default ``models/hybrid_corner.xml``) that
-    differ from ``rig``'s static operating point (default: ``build_rig()``), one line each."""
+    differ from ``rig``'s static operating point (default: ``build_rig`` of that file), one
+    line each."""
     path = Path(path or model_path("hybrid_corner.xml"))
     root = _parse(path).getroot()
     stale = []
-    for (tag, name, attribute), text in static_attributes(rig or build_rig()).items():
+    for (tag, name, attribute), text in static_attributes(rig or build_rig(xml=path)).items():
         found = [e for e in root.iter(tag) if e.get("name") == name]
         now = found[0].get(attribute) if found else None
         if now != text:
-            stale.append(f"<{tag} name={name!r}> {attribute}: {now!r} in the file, {text!r} from the statics")
+            stale.append(f"<{tag} name={name!r}> {attribute}: {now!r} in the file, "
+                         f"{text!r} from the statics")
     return stale
 
 

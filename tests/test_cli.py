@@ -223,3 +223,14 @@ def test_run_with_video_puts_a_decodable_clip_with_panel_in_the_result_folder(tm
     # 30 fps over 0.5 s; the panel (as wide as the video is high) sits right of the 640x480 view.
     assert frames.shape == (15, 480, 640 + 480, 3)
     assert (folder / "metrics.json").exists()
+
+
+def test_statics_reports_the_operating_point_and_an_up_to_date_model_file(tmp_path):
+    proc = cli("statics", "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["cylinder_pressure"] == pytest.approx(67e5)
+    assert out["model_file"].endswith("hybrid_corner.xml")
+    assert out["stale"] == [] and out["written"] == []
+    proc = cli("statics", "--write", "--bogus", cwd=tmp_path)
+    assert proc.returncode == 2 and "unrecognized arguments: --bogus" in proc.stderr
