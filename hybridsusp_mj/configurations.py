@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybridsusp_mj.compiled.loop import SUSPENSION_STATE
 from hybridsusp_mj.compiled.program import suspension_program
 from hybridsusp_mj.control import (
     Commands,
@@ -61,6 +62,7 @@ from hybridsusp_mj.hydraulics import (
     HydraulicCylinder,
 )
 from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
+from hybridsusp_mj.records import new_record
 from hybridsusp_mj.rig import Rig
 
 __all__ = ["CONFIGURATIONS", "SuspensionSettings", "Suspension"]
@@ -158,7 +160,8 @@ class SuspensionSettings:
 
 
 class Suspension:
-    """Builds a configuration's force elements and runs its controller at each control tick."""
+    """A configuration's force elements, estimators and controller, run at each control tick by
+    the simulator's loop (:meth:`compiled_program`: they all are kernels on their own records)."""
 
     def __init__(
         self,
@@ -208,18 +211,16 @@ class Suspension:
         self._noise = [(k, float(noise[k])) for k in NOISY_SIGNALS if noise.get(k, 0.0) > 0]
         self._noise_sigma = np.array([sigma for _, sigma in self._noise])
         self._rng = np.random.Generator(np.random.PCG64(settings.noise_seed))
-        self._active = 0.0
         self._a_active = math.exp(-2 * math.pi * settings.active_bandwidth_hz * control_period)
-        self._command = Commands()
-        self._u = 0.0
-        self._x_ref = x0
+        self.tick_state = new_record(SUSPENSION_STATE, (0.0, x0, 0.0))
+        """What the control tick keeps (:data:`~hybridsusp_mj.compiled.loop.SUSPENSION_STATE`):
+        the fully active force after its lag, the actuator reference, the valve voltage."""
         # Per-tick constants (settings and rig parameters are frozen).
         self._x0 = x0
         self._stroke = p.hydraulics.stroke
         self._p_static = rig.static.cylinder_pressure
         self._noise_index = [NOISY_SIGNALS.index(k) for k, _ in self._noise]
         self._sim = None
-        self._sensor_reader = None
 
     def _describe(self) -> RigDescription:
         rig = self.rig
@@ -252,44 +253,6 @@ class Suspension:
         sim.data.eq_active[lock] = 0 if self.cylinder is not None else 1
         self._sim = sim
         self._lock = lock
-        self._active_id = sim.model.actuator("active_force").id
-        self._strut_vel_adr = int(sim.model.sensor_adr[sim.model.sensor("strut_vel").id])
-        # The attached simulator's sensors as a tuple (no dict) at each tick.
-        self._sensor_reader = getattr(sim, "sensor_values", None)
-
-    # -- one control tick --------------------------------------------------------------------
-    def _measure(self, sim) -> Measurements:
-        if sim is self._sim and self._sensor_reader is not None:
-            # (body_acc, wheel_acc, wheel_travel, actuator_pos, strut_length, strut_vel, tire_force, road)
-            body_acc, wheel_acc, wheel_travel, actuator_pos, _, strut_vel, _, _ = self._sensor_reader()
-        else:
-            y = sim.sensor_measurements() if hasattr(sim, "sensor_measurements") else sim.measurements()
-            body_acc, wheel_acc, wheel_travel = y["body_acc"], y["wheel_acc"], y["wheel_travel"]
-            actuator_pos, strut_vel = y["actuator_pos"], y["strut_vel"]
-        cylinder = self.cylinder
-        cylinder_pressure = cylinder.pressure if cylinder is not None else self._p_static
-        if self._noise:
-            draws = self._rng.standard_normal(len(self._noise)) * self._noise_sigma
-            # NOISY_SIGNALS order: body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure
-            v = [body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure]
-            for k, e in zip(self._noise_index, draws.tolist()):
-                v[k] = v[k] + e
-            body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure = v
-        self.integrator.update(body_acc, wheel_acc)
-        estimator = self.estimator
-        if estimator is not None:
-            u = (self._active, actuator_pos - self._x0 if self.settings.actuator_controlled else 0.0)
-            estimator.update((body_acc, wheel_acc, wheel_travel), u)
-        if self.settings.true_states:
-            body_vel = float(sim.sensor("body_vel")[2])
-            wheel_vel = float(sim.sensor("wheel_vel")[2])
-        elif estimator is not None:
-            body_vel, wheel_vel = estimator.body_vel, estimator.wheel_vel
-        else:
-            body_vel, wheel_vel = self.integrator.body_vel, self.integrator.wheel_vel
-        damper = self.damper.get_state()  # (i_c, i_r, F_d, v, ...): no map evaluation
-        return Measurements(body_acc, wheel_acc, wheel_travel, strut_vel, actuator_pos, cylinder_pressure,
-                            (damper[0], damper[1]), body_vel, wheel_vel)
 
     def estimates(self) -> dict[str, float]:
         """The velocity estimator's current estimates (SI units): body and wheel velocity from
@@ -306,61 +269,9 @@ class Suspension:
             "dynamic_tire_force": e.dynamic_tire_force,
         }
 
-    def __call__(self, t: float, sim) -> None:
-        y = self._measure(sim)
-        cmd = self.controller.update(t, y)
-        self._command = cmd
-        s = self.settings
-        if s.damper_controlled:
-            currents = cmd.damper_currents
-            if currents is not None:
-                self.damper.set_command(*currents)
-            else:
-                demand = cmd.damper_force
-                if demand is not None:
-                    self.damper.set_command(*self.damper.map.inverse_currents(demand, y.strut_vel))
-        if s.actuator_controlled:
-            ref = cmd.actuator_reference
-            if ref is None:
-                ref = self._x0
-            self._x_ref = min(max(ref, 0.0), self._stroke)
-            if self.cylinder is not None:
-                self._u = self.position_controller.update(self._x_ref, y.actuator_pos, y.cylinder_pressure)
-                self.cylinder.u = self._u
-            else:
-                x, _ = self.servo.step(self._x_ref, self.control_period)
-                sim.model.eq_data[self._lock, 0] = x
-        if s.configuration == "fully_active":
-            limit = s.active_force_limit
-            demand = min(max(cmd.active_force or 0.0, -limit), limit)
-            self._active = self._a_active * self._active + (1 - self._a_active) * demand
-            sim.data.ctrl[self._active_id] = self._active
-
     def signals(self) -> dict[str, float]:
-        """Inputs and powers for logging (SI units)."""
-        sim = self._sim
-        strut_vel = sim.data.sensordata.item(self._strut_vel_adr)
-        i_c, i_r, f_d, v = self.damper.get_state()[:4]  # the committed F_d and v of signals()
-        out = {
-            "damper_force": f_d,
-            "damper_current_c": i_c,
-            "damper_current_r": i_r,
-            "damper_power": f_d * v,
-            "actuator_reference": self._x_ref,
-            "active_force": self._active,
-            "active_power": self._active * strut_vel,
-        }
-        cylinder = self.cylinder
-        if cylinder is not None:
-            # HydraulicCylinder.signals()' p_c, u, P_supply, q_v without its other entries.
-            q_v = cylinder.valve_flow()
-            out["cylinder_pressure"] = cylinder.pressure
-            out["valve_voltage"] = cylinder.u
-            out["hydraulic_power"] = cylinder.params.p_V * max(q_v, 0.0)
-            out["valve_flow"] = q_v
-        elif self.servo is not None:
-            out.update(self.servo_signals())
-        return out
+        """Its recorded signals now (SI units), as the run loop records them."""
+        return self._sim.suspension_signals()
 
     def servo_signals(self) -> dict[str, float]:
         """The eq. 14 servo's force (N): the actuator lock's constraint force of the last step."""
@@ -374,8 +285,7 @@ class Suspension:
             "estimator": self.integrator.get_state(),
             "kalman": self.estimator.get_state() if self.estimator is not None else None,
             "noise_rng": copy.deepcopy(self._rng.bit_generator.state),
-            "active": self._active,
-            "x_ref": self._x_ref,
+            "tick": self.tick_state.item(),
         }
         if self.cylinder is not None:
             state["cylinder"] = self.cylinder.get_state()
@@ -383,7 +293,6 @@ class Suspension:
         if self.servo is not None:
             state["servo"] = self.servo.get_state()
         state["controller"] = self._controller_state()
-        state["u"] = self._u
         return state
 
     def _controller_state(self):
@@ -404,9 +313,7 @@ class Suspension:
             self.estimator.set_state(state["kalman"])
         if "noise_rng" in state:
             self._rng.bit_generator.state = copy.deepcopy(state["noise_rng"])
-        self._active = float(state["active"])
-        self._x_ref = float(state["x_ref"])
-        self._u = float(state.get("u", 0.0))
+        self.tick_state[0] = state["tick"]
         if ("cylinder" in state) != (self.cylinder is not None) or ("servo" in state) != (self.servo is not None):
             raise ValueError("suspension state is from a different actuator configuration")
         if self.cylinder is not None:

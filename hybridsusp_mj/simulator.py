@@ -304,16 +304,15 @@ class Simulator(EnergyAccounting, HealthChecks):
         return float(d.efc_pos[: d.nefc][rows][0]) if rows.any() else 0.0
 
     def _plan(self):
-        """This run's loop configuration, the suspension's compiled program (or None), the Python
-        force elements' slots and the signal sources recorded in Python."""
+        """This run's loop configuration, the suspension's compiled program (or None without a
+        suspension), the Python force elements' slots and the signal sources recorded in Python."""
         config = self._engine_config[0].copy()
         c = config[0]
         program = None
-        sus = self.suspension
-        if sus is not None:
-            program = sus.compiled_program(self)
+        if self.suspension is not None:
+            program = self.suspension.compiled_program(self)
             if isinstance(program, str):
-                program = None
+                raise ValueError(f"this suspension cannot run: {program}")
         c["suspension"] = program is not None
         if program is not None:
             program.fill(c)
@@ -321,7 +320,7 @@ class Simulator(EnergyAccounting, HealthChecks):
         python_elements = [slot for slot in self._element_slots if id(slot[0]) not in own]
         extra_sources = (self.signal_sources[1:] + program.python_sources if program is not None
                          else self.signal_sources)
-        c["python_tick"] = program is None and (sus is not None or self.control_tick is not None)
+        c["python_tick"] = self.control_tick is not None
         c["python_step"] = bool(python_elements) or self.energy_ledger is not None
         c["python_row"] = bool(python_elements) or bool(extra_sources)
         return config, program, python_elements, extra_sources
@@ -330,8 +329,6 @@ class Simulator(EnergyAccounting, HealthChecks):
         """What of this simulator runs in Python at its stage of the step (empty: all compiled)."""
         _, program, python_elements, extra_sources = self._plan()
         parts = []
-        if self.suspension is not None and program is None:
-            parts.append(f"the suspension ({self.suspension.compiled_program(self)})")
         if program is not None and program.python_controller is not None:
             parts.append(f"the controller {type(self.suspension.controller).__name__}")
         if self.control_tick is not None:
@@ -382,8 +379,6 @@ class Simulator(EnergyAccounting, HealthChecks):
         state = self._loop_state
         st = state[0]
         st["time"] = float(self.data.time)
-        if program is not None:
-            program.load(st)
         progress = new_record(loop.PROGRESS)
         pr = progress[0]
         pr["step"] = pr["run_start"] = start = self.step_count
@@ -437,13 +432,10 @@ class Simulator(EnergyAccounting, HealthChecks):
                         self.step_count = int(pr["step"])
                         if status == loop.DONE:
                             break
-                        if program is not None:
-                            program.store(st)
                         if status == loop.NEED_COMMANDS:
                             program.python_controller(float(st["time"]), y, commands)
                         elif status == loop.NEED_TICK:
-                            (self.control_tick if program is not None or self.suspension is None
-                             else self.suspension)(d.time, self)
+                            self.control_tick(d.time, self)
                         elif status == loop.NEED_FORCES:
                             step_start = self._python_forces(python_elements)
                         elif status == loop.NEED_COMMIT:
@@ -454,10 +446,8 @@ class Simulator(EnergyAccounting, HealthChecks):
                             self._python_row(python_elements, record, extra_sources, buffer, len(kernel_names), pr)
                         else:
                             self._raise(status, info, program)
-                finally:  # also when Python code raised: the objects stay consistent
+                finally:  # also when Python code raised: the step count is where it stopped
                     self.step_count = int(pr["step"])
-                    if program is not None:
-                        program.store(st)
                 if pr["row"] > 0:
                     buffer.flushed_ahead = False
             if resume_row and n_steps > 0:
@@ -470,6 +460,16 @@ class Simulator(EnergyAccounting, HealthChecks):
         if resume_row:
             self.last_recording = result
         return result
+
+    def suspension_signals(self) -> dict[str, float]:
+        """The suspension's recorded signals now (what the loop writes after the sensors)."""
+        config, program, _, _ = self._plan()
+        names = loop.SENSOR_SIGNALS + program.signals
+        rows = np.full((len(names), 1), np.nan)
+        arrays = program.arrays
+        loop.record_row(config, arrays[0], self.data.sensordata, self.data.qpos, rows, arrays[4], arrays[5],
+                        arrays[6])
+        return dict(zip(names[len(loop.SENSOR_SIGNALS):], rows[len(loop.SENSOR_SIGNALS):, 0].tolist()))
 
     def _python_forces(self, slots) -> tuple[float, np.ndarray, np.ndarray]:
         """The Python elements' forces for this step (``NEED_FORCES``); returns the step's start

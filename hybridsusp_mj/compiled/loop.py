@@ -113,15 +113,19 @@ CONFIG = np.dtype([
 """The loop's configuration for one run: the engine's part (set by the simulator) and the
 suspension's (set by its program)."""
 
-STATE = np.dtype([
+SUSPENSION_STATE = np.dtype([
     ("active_force", "f8"),  # the fully active force after its lag (N)
     ("actuator_reference", "f8"),  # the series actuator's position reference (m)
     ("valve_voltage", "f8"),  # the position controller's last output (V)
+])
+"""The suspension's own tick state (the Suspension owns the record)."""
+
+STATE = np.dtype([
     ("ram_vel", "f8"),  # the prescribed ram velocity (m/s)
     ("time", "f8"),  # MuJoCo's time, accumulated as mj_step does (time += h)
     ("lock_violation", "f8"),  # the actuator lock's efc_pos at the last mj_step1 (m)
 ])
-"""The loop's state that lives between runs (the engine's and the suspension's tick states)."""
+"""The engine's loop state that lives between runs (the simulator owns the record)."""
 
 PROGRESS = np.dtype([
     ("step", "i8"),  # the simulator's step count
@@ -200,7 +204,7 @@ def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
 
 
 @numba.njit(cache=True)
-def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
+def _measure(c, ss, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
              kalman_transition, kalman_state, integrator_params, integrator_state):
     """``Suspension._measure``: the noisy measurements, the estimators advanced, into ``y``."""
     g = c.gravity
@@ -231,7 +235,7 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
     kalman = c.estimator == ESTIMATOR_KALMAN
     if kalman:
         u1 = actuator_pos - c.actuator_operating_point if c.actuator_controlled else 0.0
-        kalman_update(kalman_transition, kalman_state, body_acc, wheel_acc, wheel_travel, s.active_force, u1)
+        kalman_update(kalman_transition, kalman_state, body_acc, wheel_acc, wheel_travel, ss.active_force, u1)
     if c.true_states:
         body_vel = sensordata[c.adr_body_vel]
         wheel_vel = sensordata[c.adr_wheel_vel]
@@ -254,7 +258,7 @@ def _measure(c, s, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
 
 
 @numba.njit(cache=True)
-def _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs, svc, svs):
+def _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs, svc, svs):
     """``Suspension.__call__`` after the controller: its commands to the damper, the series
     actuator's position controller and the parallel force. Returns a status code."""
     cmd = commands[0]
@@ -281,10 +285,10 @@ def _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds,
     if c.actuator_controlled:
         ref = cmd.actuator_reference if cmd.has_actuator_reference else c.actuator_operating_point
         x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
-        s.actuator_reference = x_ref
+        ss.actuator_reference = x_ref
         if c.has_cylinder:
             u = position_controller_update(pcp, pcs, x_ref, y[4], y[5], False, 0.0)
-            s.valve_voltage = u
+            ss.valve_voltage = u
             if math.isnan(u):
                 return BAD_VOLTAGE
             cylinder_set_u(cp, cs, u)
@@ -296,8 +300,8 @@ def _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds,
         force = cmd.active_force if cmd.has_active_force and cmd.active_force != 0.0 else 0.0
         demand = py_min(py_max(force, -limit), limit)
         a = c.active_lag_decay
-        s.active_force = a * s.active_force + (1 - a) * demand
-        ctrl[c.active_actuator] = s.active_force
+        ss.active_force = a * ss.active_force + (1 - a) * demand
+        ctrl[c.active_actuator] = ss.active_force
     return DONE
 
 
@@ -316,7 +320,7 @@ def _record_sensors(c, sensordata, qpos, rows, row):
 
 
 @numba.njit(cache=True)
-def _record_suspension(c, s, sensordata, rows, row, ds, cp, cs):
+def _record_suspension(c, ss, sensordata, rows, row, ds, cp, cs):
     """The Suspension's part of a row (:data:`SUSPENSION_SIGNALS`, then
     :data:`CYLINDER_SIGNALS` with a cylinder), after the sensors."""
     damper = ds[0]
@@ -325,8 +329,8 @@ def _record_suspension(c, s, sensordata, rows, row, ds, cp, cs):
     rows[9, row] = damper["current_c"]
     rows[10, row] = damper["current_r"]
     rows[11, row] = f_d * v
-    rows[12, row] = s.actuator_reference
-    active = s.active_force
+    rows[12, row] = ss.actuator_reference
+    active = ss.active_force
     rows[13, row] = active
     rows[14, row] = active * sensordata[c.adr_strut_vel]
     if c.has_cylinder:
@@ -335,6 +339,14 @@ def _record_suspension(c, s, sensordata, rows, row, ds, cp, cs):
         rows[16, row] = cs[0]["u"]
         rows[17, row] = c.supply_pressure * py_max(q_v, 0.0)
         rows[18, row] = q_v
+
+
+@numba.njit(cache=True)
+def record_row(config, suspension_state, sensordata, qpos, rows, ds, cp, cs):
+    """One row (sensors, then the suspension's signals) into column 0 of ``rows``, outside a run."""
+    c = config[0]
+    _record_sensors(c, sensordata, qpos, rows, 0)
+    _record_suspension(c, suspension_state[0], sensordata, rows, 0, ds, cp, cs)
 
 
 @numba.njit(cache=True)
@@ -355,7 +367,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             qpos, qvel, qacc, ctrl, sensordata, biasprm, energy, warnings, warnings0,
             site_xpos, connects, eq_active, eq_data,
             road_start, road_time, road_z, road_v, noise, noise_index, times, rows,
-            damper_law, damper_table, dp, ds, cp, cs, pcp, pcs, svc, svs,
+            suspension_state, damper_law, damper_table, dp, ds, cp, cs, pcp, pcs, svc, svs,
             kalman_transition, kalman_state, integrator_params, integrator_state, controller_params, controller_state):
     """Run up to ``n_steps`` physics steps (see the module docstring); returns a status code.
 
@@ -367,6 +379,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
     (``progress.phase`` says where to resume); the next call carries on from there.
     """
     c, s, p = config[0], state[0], progress[0]
+    ss = suspension_state[0]
     step1, step2 = c.step1, c.step2
     m, d = c.model, c.data
     every = c.control_every
@@ -399,7 +412,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                         times[row] = s.time
                         _record_sensors(c, sensordata, qpos, rows, row)
                         if suspension:
-                            _record_suspension(c, s, sensordata, rows, row, ds, cp, cs)
+                            _record_suspension(c, ss, sensordata, rows, row, ds, cp, cs)
                         if not python_row:
                             p.row = row + 1
                     if python_row:  # Python fills the rest of the row (and counts it)
@@ -412,7 +425,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             s.lock_violation = qpos[lock_q] - lock_q0 - eq_data[lock, 0]
             if n % every == 0:
                 if suspension:
-                    _measure(c, s, sensordata, qpos, noise, noise_index, p.noise_row, y,
+                    _measure(c, ss, sensordata, qpos, noise, noise_index, p.noise_row, y,
                              ds, cs, kalman_transition, kalman_state, integrator_params, integrator_state)
                     p.noise_row += 1
                     if controller_kind < 0:
@@ -420,7 +433,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                         return NEED_COMMANDS
                     controller_update(controller_kind, controller_params, controller_state, y[0], y[1], y[2], y[8],
                                       y[9], commands)
-                    status = _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
+                    status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
                                     svc, svs)
                     if status != DONE:
                         return status
@@ -430,7 +443,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             phase = PH_TICK_DONE
         elif phase == PH_COMMANDS:
             # resumed: the Python controller's commands are in ``commands``
-            status = _apply(c, s, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
+            status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
                                     svc, svs)
             if status != DONE:
                 p.phase = PH_TICK_DONE
@@ -496,7 +509,7 @@ NO_SERVO = (_unused(SERVO_CONSTANTS), _unused(SERVO_STATE))
 NO_DAMPER = (_unused(DAMPER_MAP), np.zeros(0), _unused(DAMPER_ELEMENT), _unused(DAMPER_STATE))
 NO_KALMAN = (np.zeros((0, 0)), _unused(KALMAN_STATE))
 NO_CONTROLLER = (_unused(BUILTIN_PARAMS), _unused(BUILTIN_STATE))
-NO_SUSPENSION = (*NO_DAMPER, *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, *NO_KALMAN,
+NO_SUSPENSION = (_unused(SUSPENSION_STATE), *NO_DAMPER, *NO_CYLINDER, *NO_POSITION_CONTROLLER, *NO_SERVO, *NO_KALMAN,
                  _unused(LEAKY_INTEGRATOR_PARAMS), _unused(LEAKY_INTEGRATOR_STATE), *NO_CONTROLLER)
 """The kernel arrays of a simulator without a compiled suspension program, of the types a
 suspension's have (so that the loop compiles once), never read."""

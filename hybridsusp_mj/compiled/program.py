@@ -59,7 +59,7 @@ class SuspensionProgram:
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
-        return (*self.damper, *self.cylinder, *self.position_controller, *self.servo, *self.kalman,
+        return (self.suspension.tick_state, *self.damper, *self.cylinder, *self.position_controller, *self.servo, *self.kalman,
                 *self.integrator, *self.controller)
 
     @property
@@ -77,16 +77,6 @@ class SuspensionProgram:
         """The suspension's fields of the loop's configuration."""
         for name, value in self.config.items():
             config[name] = value
-
-    def load(self, st: np.record) -> None:
-        """The suspension's own tick states into the loop's tick state."""
-        sus = self.suspension
-        st["active_force"], st["actuator_reference"], st["valve_voltage"] = sus._active, sus._x_ref, sus._u
-
-    def store(self, st: np.record) -> None:
-        """The kernel's states back into the suspension's objects."""
-        sus = self.suspension
-        sus._active, sus._x_ref, sus._u = float(st["active_force"]), float(st["actuator_reference"]), float(st["valve_voltage"])
 
     def draw_noise(self, ticks: int) -> np.ndarray:
         """The sensor noise of the next ``ticks`` control ticks (one ``standard_normal(k)`` per
