@@ -30,7 +30,10 @@ def _imports(path: Path) -> set[str]:
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            # ``from package import submodule`` imports the submodule (a parent package's
+            # ``__init__`` runs for every import below it and is no edge of its own)
+            subs = [f"{node.module}.{a.name}" for a in node.names if f"{node.module}.{a.name}" in MODULES]
+            names = subs if len(subs) == len(node.names) else [node.module, *subs]
         found.update(n for n in names if n in MODULES)
     return found - {_module(path)}
 
