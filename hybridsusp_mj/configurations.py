@@ -271,7 +271,10 @@ class Suspension:
 
     def signals(self) -> dict[str, float]:
         """Its recorded signals now (SI units), as the run loop records them."""
-        return self._sim.suspension_signals()
+        out = self._sim.suspension_signals()
+        if self.servo is not None:
+            out.update(self.servo_signals())
+        return out
 
     def servo_signals(self) -> dict[str, float]:
         """The eq. 14 servo's force (N): the actuator lock's constraint force of the last step."""

@@ -28,8 +28,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hybridsusp_mj.configurations import Suspension, SuspensionSettings
-from hybridsusp_mj.control import RigDescription
+from hybridsusp_mj.configurations import CONFIGURATIONS, Suspension, SuspensionSettings
+from hybridsusp_mj.control import RigDescription, load_controller
 from hybridsusp_mj.estimation import (
     ROAD_VELOCITY_INTENSITY_C20,
     KalmanEstimator,
@@ -149,20 +149,36 @@ def test_leaky_integrator_is_the_sampled_first_order_high_pass_integrator():
 
 # --- both in the rig -----------------------------------------------------------------------------
 
+class _Logged:
+    """The configuration's controller, logging what it is given (``y.body_vel``, ``y.wheel_vel``)
+    next to MuJoCo's true velocities at the same tick."""
+
+    def __init__(self, name, rows):
+        self.inner, self.rows, self.sim = load_controller(name), rows, None
+
+    def reset(self, rig):
+        self.inner.reset(rig)
+
+    def get_state(self):
+        return self.inner.get_state()
+
+    def set_state(self, state):
+        self.inner.set_state(state)
+
+    def update(self, t, y):
+        self.rows.append((y.body_vel, y.wheel_vel, float(self.sim.sensor("body_vel")[2]),
+                          float(self.sim.sensor("wheel_vel")[2])))
+        return self.inner.update(t, y)
+
+
 def make(configuration="passive", road="iso:C:20", **settings):
     scenario = Scenario(scene=configuration, road=road, duration=DURATION)
     rig = scenario.make_rig()
-    suspension = Suspension(rig, SuspensionSettings(configuration=configuration, **settings))
-    sim = Simulator(rig, road=FadeIn(scenario.make_road(), ROAD_FADE_IN), suspension=suspension)
     rows = []
-    measure = suspension._measure
-
-    def logged(s):
-        y = measure(s)
-        rows.append((y.body_vel, y.wheel_vel, float(s.sensor("body_vel")[2]), float(s.sensor("wheel_vel")[2])))
-        return y
-
-    suspension._measure = logged
+    controller = _Logged(CONFIGURATIONS[configuration], rows)
+    suspension = Suspension(rig, SuspensionSettings(configuration=configuration, **settings), controller=controller)
+    sim = Simulator(rig, road=FadeIn(scenario.make_road(), ROAD_FADE_IN), suspension=suspension)
+    controller.sim = sim
     return sim, suspension, rows
 
 

@@ -174,3 +174,15 @@ def test_a_non_finite_command_of_a_python_controller_stops_the_run_in_a_consiste
     assert sim.step_count == 200  # stopped in the step of the first tick past 0.1 s (time sums h)
     checkpoint_free = sim.suspension.get_state()
     assert all(math.isfinite(v) for _, v in _leaves(checkpoint_free["damper"]))
+
+
+def test_a_control_tick_runs_after_the_suspensions_own_at_every_tick():
+    sim = Scenario(scene="semi_active", road="iso:C:1").make_simulator()
+    seen = []
+    sim.control_tick = lambda t, s: seen.append((t, s.suspension.damper.get_state()[:2]))
+    assert sim.python_parts() == ["the control tick"]
+    sim.run(0.1)
+    assert len(seen) == 100
+    assert np.allclose(np.diff([t for t, _ in seen]), sim.control_period)
+    # it sees the currents the skyhook has just commanded at this tick
+    assert len({currents for _, currents in seen}) > 10

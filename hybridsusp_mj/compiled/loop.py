@@ -433,21 +433,23 @@ def advance(n_steps, config, state, progress, y, commands, info,
                         return NEED_COMMANDS
                     controller_update(controller_kind, controller_params, controller_state, y[0], y[1], y[2], y[8],
                                       y[9], commands)
-                    status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
-                                    svc, svs)
+                    status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs,
+                                    pcp, pcs, svc, svs)
                     if status != DONE:
                         return status
-                elif python_tick:
+                if python_tick:  # after the suspension's own tick
                     p.phase = PH_TICK_DONE
                     return NEED_TICK
             phase = PH_TICK_DONE
         elif phase == PH_COMMANDS:
             # resumed: the Python controller's commands are in ``commands``
             status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs,
-                                    svc, svs)
+                            svc, svs)
+            p.phase = PH_TICK_DONE
             if status != DONE:
-                p.phase = PH_TICK_DONE
                 return status
+            if python_tick:
+                return NEED_TICK
             phase = PH_TICK_DONE
         if phase == PH_TICK_DONE:
             if suspension:

@@ -11,7 +11,18 @@ Modules: ``base`` (the interface, the fade-in), ``profiles`` (deterministic kind
 kinds by spec name, each with its grammar; the spec parser; ``road_spec_help()`` lists them).
 """
 
+# ruff: noqa: I001 - the kinds register in import order, the order their help lists them in
 from hybridsusp_mj.roads.base import FadeIn, Road
+from hybridsusp_mj.roads.profiles import (
+    CosineBump,
+    Pothole,
+    Sine,
+    SineSweep,
+    Step,
+    StepSequence,
+    ZeroRoad,
+)
+from hybridsusp_mj.roads.spectral import BandLimitedWhiteNoise, road_psd
 from hybridsusp_mj.roads.iso8608 import (
     ISO8608_BAND,
     ISO8608_CLASSES,
@@ -22,17 +33,7 @@ from hybridsusp_mj.roads.iso8608 import (
     iso8608_psd,
 )
 from hybridsusp_mj.roads.measured import ProfileRoad
-from hybridsusp_mj.roads.profiles import (
-    CosineBump,
-    Pothole,
-    Sine,
-    SineSweep,
-    Step,
-    StepSequence,
-    ZeroRoad,
-)
 from hybridsusp_mj.roads.registry import ROAD_KINDS, parse_road_spec, road_spec_help
-from hybridsusp_mj.roads.spectral import BandLimitedWhiteNoise, road_psd
 
 __all__ = [
     "Road",
