@@ -124,6 +124,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
     p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
 
+    p = sub.add_parser("bounds", help="linear optimal bounds: covariance fronts of every concept")
+    p.add_argument("--road", default="iso:C:20", help="ISO 8608 road spec (iso:C:20: class C at 20 m/s)")
+    p.add_argument("--json", action="store_true", help="print the fronts as JSON to stdout")
+    p.add_argument("--plot", type=Path, help="also write a PNG of the fronts here")
+
     sub.add_parser("bench", help="speed figures measured side by side in one run (own --help)")
 
     sub.add_parser("scenes", help="list the runnable scenes")
@@ -340,6 +345,24 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bounds(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.analysis.bounds import bounds_table, linear_bounds, plot_bounds
+    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+
+    parse_iso_road(args.road)  # bad input fails before any computation
+    if args.plot and args.plot.suffix.lower() != ".png":
+        raise ValueError(f"--plot {args.plot} must end in .png")
+    result = linear_bounds(args.road)
+    if args.plot:
+        plot_bounds(result, args.plot)
+    if args.json:
+        json.dump(result, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(bounds_table(result))
+    return 0
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from hybridsusp_mj.resources import list_scenes
 
@@ -356,6 +379,7 @@ COMMANDS = {
     "validate": _cmd_validate,
     "compare": _cmd_compare,
     "tune": _cmd_tune,
+    "bounds": _cmd_bounds,
 }
 
 

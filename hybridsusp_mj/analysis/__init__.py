@@ -1,0 +1,1 @@
+"""Analyses on linear models of the rig: optimal covariance bounds of each suspension concept."""

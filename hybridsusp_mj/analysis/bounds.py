@@ -1,0 +1,374 @@
+"""Linear optimal bounds: covariance (H2) fronts of W_k comfort against dynamic wheel load.
+
+Every concept of the seed's Fig. 1 on the rig's linear quarter car
+(:mod:`hybridsusp_mj.analysis.linear_models`) under white ISO 8608 road velocity. A figure of a
+linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python-control
+``lyap``), so it holds exactly, with no road sample and no search noise:
+
+* ``passive``: a linear strut damper swept over its coefficient;
+* ``cvd``: the CVD at each fixed current, as the linear damper that dissipates the same mean
+  power under Gaussian strut velocity (statistical linearisation: ``c = E[F(v) v] / E[v^2]``,
+  iterated with the strut velocity RMS it gives). Its 0.6 A point is the passive reference;
+* ``active_ideal``: a strut force acting at once, full-state LQ (python-control ``lqr``);
+* ``active_lag``: the scene's force actuator, a 25 Hz first-order lag designed with its state in
+  the model, the CVD at the passive current in parallel; the share of time the force would pass
+  the 4 kN limit is reported (Gaussian force);
+* ``slow_active``: the series actuator through its seed eq. 14 closed-loop model at 5 Hz, the CVD
+  at its current in parallel; the share of time beyond the +-43 mm stroke is reported;
+* ``hybrid_bound``: slow active plus a parallel force free in sign and acting at once, the
+  hybrid's damper without its passivity constraint: an upper bound on the hybrid.
+
+An LQ front: the cost ``a_w^2 + q_t (F_dyn/F_stat)^2 + q_s s^2 + r (u/u_ref)^2`` with ``r`` small
+and fixed; for each ``q_t`` the travel weight ``q_s`` is raised until the RMS travel is no worse
+than the passive reference's. Each point carries the unweighted RMS body acceleration and its
+variance share below 0.5 Hz, so a front cannot buy a_w with a slow float under W_k's 0.4 Hz
+band limit unnoticed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from pathlib import Path
+from typing import Callable
+
+import control
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import erfc
+
+from hybridsusp_mj.analysis.linear_models import (
+    LinearPlant,
+    QuarterCar,
+    add_force,
+    add_lagged_force,
+    add_series_actuator,
+    parse_iso_road,
+    quarter_car_plant,
+    road_velocity_intensity,
+)
+
+__all__ = ["CONCEPTS", "covariance", "lq_gain", "cvd_equivalent_damping", "linear_bounds",
+           "bounds_table", "plot_bounds"]
+
+CONCEPTS = {
+    "passive": "linear strut damper, swept",
+    "cvd": "CVD at fixed currents (statistically linearised)",
+    "active_ideal": "fully active, ideal force (LQ)",
+    "active_lag": "fully active, 25 Hz lag actuator (LQ with the lag state)",
+    "slow_active": "slow active, series actuator eq. 14 at 5 Hz (LQ)",
+    "hybrid_bound": "hybrid upper bound: slow active + free parallel force (LQ)",
+}
+
+LOW_FREQUENCY_HZ = 0.5
+"""Upper end of the band whose share of the body acceleration variance is reported."""
+CONTROL_WEIGHT = 1e-6
+"""LQ weight on each normalised input (force over static load, stroke over half stroke): small,
+so that the fronts approach the ideal bounds, and large enough for a well-posed Riccati."""
+PASSIVE_DAMPING_RANGE = (300.0, 30_000.0)
+"""Strut damping (N s/m) of the passive sweep."""
+WHEEL_LOAD_WEIGHTS = np.geomspace(1e-2, 1e2, 25)
+"""Wheel-load weights q_t of an LQ front."""
+BODY_ACC_WEIGHT = 0.1
+"""LQ weight of the unweighted body acceleration next to a_w's 1 (both normalised): without it
+the optimum shakes the body above W_k's band (an ideal force is free to), several times the
+passive RMS body acceleration for a few per cent of a_w."""
+_TRAVEL_WEIGHT_RANGE = (1e-4, 1e4)
+
+
+def covariance(plant: LinearPlant, intensity: float, gain: np.ndarray | None = None,
+               low_share: bool = True) -> dict[str, float]:
+    """RMS of every output of ``plant`` under white road velocity of ``intensity`` (m^2/s), with
+    ``u = -gain x`` (none: open loop), and with ``low_share`` the body acceleration's variance
+    share below :data:`LOW_FREQUENCY_HZ` (from its frequency response)."""
+    A, C = plant.A, dict(plant.C)
+    if gain is not None:
+        A = A - plant.B_control @ gain
+        C = {k: c - plant.D[k] @ gain for k, c in C.items()}
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        raise ValueError("closed loop is not stable")
+    P = control.lyap(A, intensity * np.outer(plant.B_road, plant.B_road))
+    out = {k: math.sqrt(max(float(c @ P @ c), 0.0)) for k, c in C.items()}
+    if not low_share:
+        return out
+    f = np.linspace(0.0, LOW_FREQUENCY_HZ, 401)
+    body = control.ss(A, plant.B_road[:, None], C["body_acc"][None, :], 0.0)
+    h = control.frequency_response(body, 2 * np.pi * f).complex.ravel()
+    low = 2 * intensity * np.trapezoid(np.abs(h) ** 2, f)
+    out["body_acc_low_share"] = float(low) / out["body_acc"] ** 2
+    return out
+
+
+def lq_gain(plant: LinearPlant, weights: dict[str, float], input_scale: list[float],
+            control_weight: float = CONTROL_WEIGHT) -> np.ndarray:
+    """Full-state LQ gain for the cost ``sum_k weights[k] y_k^2 + control_weight sum (u_j /
+    input_scale_j)^2`` over the named outputs (python-control ``lqr`` with the cross term)."""
+    n, m = plant.A.shape[0], plant.inputs
+    Q, N, R = np.zeros((n, n)), np.zeros((n, m)), np.diag(control_weight / np.asarray(input_scale) ** 2)
+    for name, q in weights.items():
+        c, d = plant.C[name], plant.D[name]
+        Q += q * np.outer(c, c)
+        N += q * np.outer(c, d)
+        R += q * np.outer(d, d)
+    gain, _, _ = control.lqr(plant.A, plant.B_control, Q, R, N)
+    return np.asarray(gain)
+
+
+def cvd_equivalent_damping(car: QuarterCar, intensity: float, current: float, damper_map=None,
+                           tol: float = 1e-6) -> float:
+    """Linear strut damping (N s/m) equivalent to the CVD at ``current`` (both valves) on this
+    road: ``E[F(v) v] / E[v^2]`` under Gaussian strut velocity whose RMS the equivalent damper
+    itself gives (fixed point; Gauss-Hermite quadrature of the expectation)."""
+    from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+
+    dmap = damper_map or ParametricDamperMap(DamperMapParams())
+    nodes, weights = np.polynomial.hermite_e.hermegauss(60)
+    weights = weights / weights.sum()
+    damping = float(dmap.dforce_dv(1e-3, current, current))
+    for _ in range(200):
+        sigma = covariance(quarter_car_plant(car, damping), intensity)["strut_vel"]
+        v = sigma * nodes
+        new = float(np.sum(weights * dmap.force(v, np.full_like(v, current), np.full_like(v, current)) * v)
+                    / sigma**2)
+        if abs(new - damping) <= tol * damping:
+            return new
+        damping = new
+    raise RuntimeError(f"CVD linearisation at {current} A did not converge")
+
+
+def _point(rms: dict[str, float], **design) -> dict:
+    """A front point in the project's metric names (SI units)."""
+    point = {
+        "body_acc_wk_rms": rms["a_w"],
+        "body_acc_rms": rms["body_acc"],
+        "body_acc_below_0_5Hz_share": rms["body_acc_low_share"],
+        "wheel_load_ratio_rms": rms["wheel_load"],
+        "deflection_rms": rms["travel"],
+    }
+    if "force" in rms:
+        point["force_rms_N"] = rms["force"]
+    if "stroke" in rms:
+        point["stroke_rms_m"] = rms["stroke"]
+    point.update(design)
+    return point
+
+
+def _gaussian_exceedance(rms: float, limit: float) -> float:
+    """Share of time a zero-mean Gaussian signal of ``rms`` spends beyond +-``limit``."""
+    return float(erfc(limit / (math.sqrt(2.0) * rms))) if rms > 0 else 0.0
+
+
+class _LqConcept:
+    """One LQ concept: its plant, input scales and the travel-constrained solve. Outputs in the
+    cost are normalised by the passive reference's RMS values, so the weights are of order one."""
+
+    def __init__(self, plant: LinearPlant, input_scale: list[float], intensity: float,
+                 limits: dict[str, float], reference: dict[str, float]) -> None:
+        self.plant, self.input_scale, self.intensity, self.limits = plant, input_scale, intensity, limits
+        self.reference = reference
+
+    def gain(self, q_t: float, q_s: float) -> np.ndarray:
+        ref = self.reference
+        weights = {"a_w": 1.0 / ref["a_w"] ** 2, "body_acc": BODY_ACC_WEIGHT / ref["body_acc"] ** 2,
+                   "wheel_load": q_t / ref["wheel_load"] ** 2, "travel": q_s / ref["travel"] ** 2}
+        return lq_gain(self.plant, weights, self.input_scale)
+
+    def evaluate(self, q_t: float, q_s: float, low_share: bool = False) -> dict[str, float]:
+        return covariance(self.plant, self.intensity, self.gain(q_t, q_s), low_share)
+
+    def at_travel(self, q_t: float, travel: float) -> tuple[float, dict[str, float]] | None:
+        """The smallest travel weight whose RMS travel is at most ``travel``; None if none is."""
+        lo, hi = (math.log(q) for q in _TRAVEL_WEIGHT_RANGE)
+        rms = self.evaluate(q_t, math.exp(lo))
+        if rms["travel"] <= travel:
+            return math.exp(lo), rms
+        if self.evaluate(q_t, math.exp(hi))["travel"] > travel:
+            return None
+        log_q = brentq(lambda x: self.evaluate(q_t, math.exp(x))["travel"] - travel, lo, hi, xtol=1e-4)
+        q_s = math.exp(log_q)
+        return q_s, self.evaluate(q_t, q_s)
+
+    def point(self, q_t: float, q_s: float) -> dict:
+        rms = self.evaluate(q_t, q_s, low_share=True)
+        extra = {}
+        if "force" in rms and "force" in self.limits:
+            extra["force_limit_share"] = _gaussian_exceedance(rms["force"], self.limits["force"])
+        if "stroke" in rms:
+            extra["stroke_limit_share"] = _gaussian_exceedance(rms["stroke"], self.limits["stroke"])
+        return _point(rms, wheel_load_weight=q_t, travel_weight=q_s, **extra)
+
+    def front(self, travel: float) -> list[dict]:
+        points = []
+        for q_t in WHEEL_LOAD_WEIGHTS:
+            solved = self.at_travel(float(q_t), travel)
+            if solved is not None:
+                points.append(self.point(float(q_t), solved[0]))
+        return points
+
+    def at_wheel_load(self, wheel_load: float, travel: float) -> dict | None:
+        """The point of the front at RMS wheel load ``wheel_load`` and travel at most ``travel``."""
+
+        def excess(log_q: float) -> float:
+            solved = self.at_travel(math.exp(log_q), travel)
+            return (solved[1]["wheel_load"] if solved else math.inf) - wheel_load
+
+        lo, hi = math.log(WHEEL_LOAD_WEIGHTS[0]), math.log(WHEEL_LOAD_WEIGHTS[-1])
+        if not (excess(lo) > 0 > excess(hi)):
+            return None
+        log_q = brentq(excess, lo, hi, xtol=1e-4)
+        q_s, _ = self.at_travel(math.exp(log_q), travel)
+        return self.point(math.exp(log_q), q_s)
+
+
+def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | None = None,
+                  progress: Callable[[str], None] | None = None) -> dict:
+    """Fronts of every concept of :data:`CONCEPTS` on ``road`` (an ISO 8608 spec), their points
+    at the passive reference's wheel load and travel, and the improvement of a_w over it (%)."""
+    from hybridsusp_mj.configurations import SuspensionSettings
+    from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+    from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
+    from hybridsusp_mj.rig import build_rig
+
+    iso = parse_iso_road(road)
+    rig = rig or build_rig()
+    settings = SuspensionSettings()
+    current = settings.passive_current if passive_current is None else passive_current
+    car = QuarterCar.from_rig(rig)
+    intensity = road_velocity_intensity(iso.road_class, iso.speed)
+    say = progress or (lambda _: None)
+    dmap = ParametricDamperMap(DamperMapParams())
+
+    say("passive and CVD")
+    c_ref = cvd_equivalent_damping(car, intensity, current, dmap)
+    ref_rms = covariance(quarter_car_plant(car, c_ref), intensity)
+    reference = _point(ref_rms, damping_Ns_per_m=c_ref, current_A=current)
+    travel, wheel_load = reference["deflection_rms"], reference["wheel_load_ratio_rms"]
+    fronts = {
+        "passive": [_point(covariance(quarter_car_plant(car, c), intensity), damping_Ns_per_m=float(c))
+                    for c in np.geomspace(*PASSIVE_DAMPING_RANGE, 41)],
+        "cvd": [],
+    }
+    for i in np.linspace(0.0, dmap.i_max, 9):
+        c = cvd_equivalent_damping(car, intensity, float(i), dmap)
+        fronts["cvd"].append(_point(covariance(quarter_car_plant(car, c), intensity),
+                                    damping_Ns_per_m=c, current_A=float(i)))
+
+    stroke = rig.params.hydraulics.stroke
+    x0 = rig.params.actuator_operating_point
+    limits = {"force": settings.active_force_limit, "stroke": min(x0, stroke - x0)}
+    servo = ClosedLoopActuatorModel(bandwidth_hz=settings.actuator_bandwidth_hz)
+    force_scale = car.static_wheel_load
+    concepts = {}
+    plant = quarter_car_plant(car, 0.0)
+    add_force(plant)
+    concepts["active_ideal"] = _LqConcept(plant, [force_scale], intensity, limits, ref_rms)
+    plant = quarter_car_plant(car, c_ref)
+    add_lagged_force(plant, settings.active_bandwidth_hz)
+    concepts["active_lag"] = _LqConcept(plant, [force_scale], intensity, limits, ref_rms)
+    plant = quarter_car_plant(car, c_ref)
+    add_series_actuator(plant, car, *servo.matrices())
+    concepts["slow_active"] = _LqConcept(plant, [limits["stroke"]], intensity, limits, ref_rms)
+    plant = quarter_car_plant(car, c_ref)
+    add_series_actuator(plant, car, *servo.matrices())
+    add_force(plant)
+    concepts["hybrid_bound"] = _LqConcept(plant, [limits["stroke"], force_scale], intensity, limits, ref_rms)
+
+    at_reference = {"passive": reference, "cvd": reference}
+    for name, concept in concepts.items():
+        say(name)
+        fronts[name] = concept.front(travel)
+        at_reference[name] = concept.at_wheel_load(wheel_load, travel)
+
+    result = {
+        "road": road,
+        "road_velocity_intensity_m2_per_s": intensity,
+        "quarter_car": asdict(car),
+        "passive_current_A": current,
+        "reference": reference,
+        "concepts": {},
+    }
+    for name, description in CONCEPTS.items():
+        point = at_reference[name]
+        improvement = None
+        if point is not None:
+            improvement = 100.0 * (1.0 - point["body_acc_wk_rms"] / reference["body_acc_wk_rms"])
+        result["concepts"][name] = {
+            "description": description,
+            "front": fronts[name],
+            "at_reference": point,
+            "body_acc_wk_improvement_pct": improvement,
+        }
+    return result
+
+
+def bounds_table(result: dict) -> str:
+    """Each concept at the passive reference's wheel load and travel, as a text table."""
+    ref = result["reference"]
+    lines = [
+        f"road {result['road']}: passive reference = CVD at {result['passive_current_A']:g} A "
+        f"(linear {ref['damping_Ns_per_m']:.0f} N s/m at the strut): a_w {ref['body_acc_wk_rms']:.3f} m/s^2, "
+        f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, travel {1e3 * ref['deflection_rms']:.2f} mm RMS",
+        f"{'concept':<14} {'a_w m/s^2':>10} {'vs passive':>11} {'body acc':>9} {'<0.5 Hz':>8} "
+        f"{'force N':>8} {'>limit':>8} {'stroke mm':>10} {'>stroke':>8}",
+    ]
+    for name, concept in result["concepts"].items():
+        if name in ("passive", "cvd"):
+            continue
+        p = concept["at_reference"]
+        if p is None:
+            lines.append(f"{name:<14} {'not reached at the reference wheel load and travel':>60}")
+            continue
+
+        def cell(key: str, scale: float = 1.0, fmt: str = "8.3g") -> str:
+            return format(p[key] * scale, fmt) if key in p else f"{'-':>{fmt.split('.')[0]}}"
+
+        lines.append(
+            f"{name:<14} {p['body_acc_wk_rms']:10.3f} {-concept['body_acc_wk_improvement_pct']:+10.1f}% "
+            f"{p['body_acc_rms']:9.3f} {100 * p['body_acc_below_0_5Hz_share']:7.2f}% "
+            f"{cell('force_rms_N', fmt='8.0f')} {cell('force_limit_share', fmt='8.1e')} "
+            f"{cell('stroke_rms_m', 1e3, '10.2f')} {cell('stroke_limit_share', fmt='8.1e')}"
+        )
+    return "\n".join(lines)
+
+
+def plot_bounds(result: dict, path: Path) -> None:
+    """a_w against RMS dynamic wheel load: one front per concept, the passive reference marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ref = result["reference"]
+    car = result["quarter_car"]
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    for name, concept in result["concepts"].items():
+        front = concept["front"]
+        feasible = [p for p in front if p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)]
+        style = {"passive": dict(color="0.45"), "cvd": dict(marker="o", ms=4, color="0.1"),
+                 "active_ideal": dict(color="C0", lw=3), "active_lag": dict(color="C1"),
+                 "slow_active": dict(color="C2"), "hybrid_bound": dict(color="C3", ls="--")}[name]
+        if len(feasible) < len(front):  # a passive family: the part with more travel dotted
+            ax.plot([100 * p["wheel_load_ratio_rms"] for p in front], [p["body_acc_wk_rms"] for p in front],
+                    **{**style, "ls": ":", "lw": 1.0})
+        if feasible:
+            ax.plot([100 * p["wheel_load_ratio_rms"] for p in feasible], [p["body_acc_wk_rms"] for p in feasible],
+                    label=concept["description"], **style)
+    ax.plot([100 * ref["wheel_load_ratio_rms"]], [ref["body_acc_wk_rms"]], "k*", ms=14,
+            label=f"passive: CVD at {result['passive_current_A']:g} A (RMS travel {1e3 * ref['deflection_rms']:.1f} mm)")
+    ax.set_xlabel("RMS dynamic wheel load / static load (%)")
+    ax.set_ylabel("W_k-weighted RMS body acceleration a_w (m/s$^2$)")
+    ax.set_title(
+        f"Linear covariance bounds, road {result['road']} as white road velocity\n"
+        f"rig quarter car {car['sprung_mass']:.0f} kg / {car['unsprung_mass']:.1f} kg, wheel rate "
+        f"{car['wheel_rate'] / 1e3:.1f} kN/m, tire {car['tire_stiffness'] / 1e3:.0f} kN/m; "
+        "RMS travel <= passive's (dotted: more)", fontsize=9)
+    xr = 100 * ref["wheel_load_ratio_rms"]
+    ax.set_xlim(0.5 * xr, 1.8 * xr)
+    ax.set_ylim(0.6 * ref["body_acc_wk_rms"], 1.6 * ref["body_acc_wk_rms"])
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,235 @@
+"""Linear quarter car of the rig, white-velocity ISO 8608 road and ISO 2631-1 W_k in state space.
+
+Wheel coordinates throughout: ``travel s = z_u - z_s`` (positive in bump, the project's wheel
+travel), ``tire compression d = z_r - z_u``, body and wheel velocities ``v_s``, ``v_u``. Forces of
+the strut act at the wheel through the transmission ratio ``i`` (a strut force F gives ``i F`` at
+the wheel; a strut velocity is ``i ds/dt``). The road input is the road velocity ``w = dz_r/dt``
+as white noise of intensity ``W`` (``E[w(t) w(t')] = W delta(t - t')``), which is what ISO 8608's
+``Gd(n) ~ n^-2`` is in time at a constant speed.
+
+Dynamic wheel load is the tire's elastic force ``k_t d`` over the static load: the damping part
+``c_t (w - v_u)`` holds white road velocity and has no finite variance under this road model (its
+share in the rig, with a road band-limited to 2.83 cycles/m, is below 0.1 %).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from hybridsusp_mj.metrics import WK, WkParameters, _wk_sections
+from hybridsusp_mj.rig import Rig
+from hybridsusp_mj.roads import ISO8608_N0, ISO8608_WAVINESS, IsoRoad, iso8608_psd, parse_road_spec
+
+__all__ = ["QuarterCar", "LinearPlant", "road_velocity_intensity", "parse_iso_road", "wk_state_space",
+           "quarter_car_plant", "add_force", "add_lagged_force", "add_series_actuator"]
+
+@dataclass(frozen=True)
+class QuarterCar:
+    """Linear 2-DOF quarter car of the rig at design height (SI units, wheel coordinates)."""
+
+    sprung_mass: float
+    unsprung_mass: float
+    """Effective unsprung mass: the linkage's kinetic energy per wheel-centre velocity squared."""
+    wheel_rate: float
+    """Primary spring's wheel rate at design height (N/m)."""
+    spring_rate: float
+    """Primary spring rate at the strut (N/m): a series-actuator extension x gives ``i k x`` at
+    the wheel."""
+    transmission_ratio: float
+    tire_stiffness: float
+    tire_damping: float
+    static_wheel_load: float
+
+    @classmethod
+    def from_rig(cls, rig: Rig) -> "QuarterCar":
+        """Masses, wheel rate and ratio from the rig's kinematics at design height."""
+        from hybridsusp_mj.kinematics import corner_kinematics, effective_unsprung_mass
+
+        kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
+        return cls(
+            sprung_mass=rig.sprung_mass,
+            unsprung_mass=effective_unsprung_mass(rig),
+            wheel_rate=kin.wheel_rate_N_per_m[1],
+            spring_rate=rig.params.spring_rate,
+            transmission_ratio=kin.transmission_ratio[1],
+            tire_stiffness=rig.params.tire_stiffness,
+            tire_damping=rig.params.tire_damping,
+            static_wheel_load=rig.static.tire_force,
+        )
+
+    @property
+    def wheel_hop_frequency(self) -> float:
+        """``sqrt(k_t / m_u)`` (rad/s): the invariant point of body acceleration."""
+        return math.sqrt(self.tire_stiffness / self.unsprung_mass)
+
+
+def parse_iso_road(spec: str) -> IsoRoad:
+    """An ISO 8608 road from a spec such as ``iso:C:20``; any other road is a ValueError."""
+    road = parse_road_spec(spec)
+    if not isinstance(road, IsoRoad):
+        raise ValueError(f"bounds need an ISO 8608 random road (iso:CLASS:SPEED), got {spec!r}")
+    return road
+
+
+def road_velocity_intensity(road_class: str, speed: float) -> float:
+    """Intensity ``W`` (m^2/s) of the white road velocity of an ISO 8608 class mean at ``speed``.
+
+    ``Gd(n) = Gd(n0) (n/n0)^-2`` in time is ``G(f) = Gd(n0) n0^2 V / f^2``; the road velocity then
+    has the flat one-sided PSD ``(2 pi n0)^2 Gd(n0) V``, which is ``2 W``.
+    """
+    if ISO8608_WAVINESS != 2.0:
+        raise ValueError("white road velocity needs the ISO 8608 waviness 2")
+    return 0.5 * (2 * math.pi * ISO8608_N0) ** 2 * float(iso8608_psd(ISO8608_N0, road_class)) * speed
+
+
+def _section(b: list[float], a: list[float]) -> control.StateSpace:
+    """One second-order section ``(b2 s^2 + b1 s + b0) / (s^2 + a1 s + a0)`` in a scaled
+    controllable form: both states and the input carry the section's natural frequency, so its
+    entries are of order ``omega`` and the gain of order one."""
+    b2, b1, b0 = b
+    _, a1, a0 = a
+    omega = math.sqrt(a0)
+    return control.ss(
+        [[0.0, omega], [-omega, -a1]],
+        [[0.0], [omega]],
+        [[(b0 - b2 * a0) / omega**2, (b1 - b2 * a1) / omega]],
+        [[b2]],
+    )
+
+
+def wk_state_space(params: WkParameters = WK) -> control.StateSpace:
+    """ISO 2631-1 W_k (band limits included) as a cascade of its four second-order sections
+    (8 states); strictly proper, since the 100 Hz band-limiting low-pass is."""
+    sections = [_section(b, a) for b, a, _ in _wk_sections(params)]
+    return control.series(*sections)
+
+
+@dataclass
+class LinearPlant:
+    """``x' = A x + B_road w + B_control u`` with named outputs ``y = C x + D u`` (one row each).
+
+    ``strut_force`` is ``dx'/dF`` for a force F along the strut pushing body and wheel apart:
+    how an actuator, a damper or the series actuator's spring force enters (body, wheel and the
+    W_k input, which is the body acceleration)."""
+
+    A: np.ndarray
+    B_road: np.ndarray
+    B_control: np.ndarray
+    strut_force: np.ndarray
+    body_acc_per_strut_force: float
+    states: list[str]
+    C: dict[str, np.ndarray] = field(default_factory=dict)
+    D: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def inputs(self) -> int:
+        return self.B_control.shape[1]
+
+    def output(self, name: str, c: np.ndarray, d: np.ndarray | None = None) -> None:
+        """Add (or replace) output ``name``."""
+        self.C[name] = np.asarray(c, dtype=float)
+        self.D[name] = np.zeros(self.inputs) if d is None else np.asarray(d, dtype=float)
+
+    def add_state(self, name: str) -> int:
+        """One more state, with no dynamics until the caller fills its rows; its index."""
+        self.A = np.pad(self.A, ((0, 1), (0, 1)))
+        self.B_road = np.pad(self.B_road, (0, 1))
+        self.B_control = np.pad(self.B_control, ((0, 1), (0, 0)))
+        self.strut_force = np.pad(self.strut_force, (0, 1))
+        self.C = {key: np.pad(row, (0, 1)) for key, row in self.C.items()}
+        self.states.append(name)
+        return len(self.states) - 1
+
+    def add_input(self) -> int:
+        """One more control input, with no effect until the caller fills its column; its index."""
+        self.B_control = np.pad(self.B_control, ((0, 0), (0, 1)))
+        self.D = {key: np.pad(row, (0, 1)) for key, row in self.D.items()}
+        return self.inputs - 1
+
+    def strut_force_from_state(self, state: int, gain: float) -> None:
+        """Let ``gain * x[state]`` act as a strut force."""
+        self.A[:, state] += gain * self.strut_force
+        self.C["body_acc"][state] += gain * self.body_acc_per_strut_force
+
+    def strut_force_from_input(self, column: int, gain: float = 1.0) -> None:
+        """Let ``gain * u[column]`` act as a strut force."""
+        self.B_control[:, column] += gain * self.strut_force
+        self.D["body_acc"][column] += gain * self.body_acc_per_strut_force
+
+
+def quarter_car_plant(car: QuarterCar, damping: float) -> LinearPlant:
+    """The quarter car with a linear strut damper ``damping`` (N s/m) and W_k on the body
+    acceleration (4 + 8 states, no control input yet)."""
+    m_s, m_u, i = car.sprung_mass, car.unsprung_mass, car.transmission_ratio
+    k, c = car.wheel_rate, damping * i**2
+    k_t, c_t = car.tire_stiffness, car.tire_damping
+    # x = [s, v_s, d, v_u]: m_s a_s = k s + c s' + i F, m_u a_u = k_t d + c_t (w - v_u) - k s - c s' - i F
+    quarter = np.array([
+        [0.0, -1.0, 0.0, 1.0],
+        [k / m_s, -c / m_s, 0.0, c / m_s],
+        [0.0, 0.0, 0.0, -1.0],
+        [-k / m_u, c / m_u, k_t / m_u, -(c + c_t) / m_u],
+    ])
+    wk = wk_state_space()
+    n_w = wk.nstates
+    n = 4 + n_w
+    wk_input = np.concatenate([np.zeros(4), wk.B[:, 0]])
+    body_acc = np.concatenate([quarter[1], np.zeros(n_w)])
+    A = np.zeros((n, n))
+    A[:4, :4] = quarter
+    A[4:, 4:] = wk.A
+    A += np.outer(wk_input, body_acc)
+    strut_force = i * (np.eye(n)[1] / m_s - np.eye(n)[3] / m_u + wk_input / m_s)
+    plant = LinearPlant(
+        A=A,
+        B_road=np.concatenate([[0.0, 0.0, 1.0, c_t / m_u], np.zeros(n_w)]),
+        B_control=np.zeros((n, 0)),
+        strut_force=strut_force,
+        body_acc_per_strut_force=i / m_s,
+        states=["travel", "body_vel", "tire_compression", "wheel_vel"] + [f"wk{j}" for j in range(n_w)],
+    )
+    plant.output("a_w", np.concatenate([np.zeros(4), wk.C[0]]))
+    plant.output("body_acc", body_acc)
+    plant.output("wheel_load", np.eye(n)[2] * k_t / car.static_wheel_load)
+    plant.output("travel", np.eye(n)[0])
+    plant.output("strut_vel", np.concatenate([-i * quarter[0], np.zeros(n_w)]))
+    return plant
+
+
+def add_force(plant: LinearPlant) -> int:
+    """An ideal strut force (N) as a new input; its column."""
+    j = plant.add_input()
+    plant.strut_force_from_input(j)
+    return j
+
+
+def add_lagged_force(plant: LinearPlant, bandwidth_hz: float) -> int:
+    """A strut force actuator ``F' = omega (F* - F)``: state and output ``force`` (N), new input
+    ``F*`` (N); its column."""
+    omega = 2 * math.pi * bandwidth_hz
+    f = plant.add_state("force")
+    j = plant.add_input()
+    plant.A[f, f] = -omega
+    plant.B_control[f, j] = omega
+    plant.strut_force_from_state(f, 1.0)
+    plant.output("force", np.eye(len(plant.states))[f])
+    return j
+
+
+def add_series_actuator(plant: LinearPlant, car: QuarterCar, A_hy: np.ndarray, B_hy: np.ndarray) -> int:
+    """The series actuator through its closed-loop model (seed eq. 14: ``(A_hy, B_hy)`` on
+    ``[x1, x_r]``, input ``x_r*``). Its extension ``x_r`` (from the operating point) compresses the
+    spring as bump travel does: a strut force ``k x_r``. Output ``stroke`` (``x_r``, m); its
+    column."""
+    x1 = plant.add_state("actuator_filter")
+    x_r = plant.add_state("actuator_extension")
+    j = plant.add_input()
+    plant.A[np.ix_([x1, x_r], [x1, x_r])] = A_hy
+    plant.B_control[[x1, x_r], j] = B_hy
+    plant.strut_force_from_state(x_r, car.spring_rate)
+    plant.output("stroke", np.eye(len(plant.states))[x_r])
+    return j
