@@ -45,7 +45,7 @@ from hybridsusp_mj.control import Commands, Controller, Measurements, RigDescrip
 from hybridsusp_mj.damper import ContinuouslyVariableDamper, DamperMapParams, ParametricDamperMap
 from hybridsusp_mj.estimation import DEFAULT_DAMPING, KalmanEstimator
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicCylinder
-from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
+from hybridsusp_mj.kinematics import corner_kinematics, effective_unsprung_mass, travel_limits
 from hybridsusp_mj.rig import Rig
 
 __all__ = ["CONFIGURATIONS", "SuspensionSettings", "Suspension"]
@@ -210,10 +210,9 @@ class Suspension:
     def _describe(self) -> RigDescription:
         rig = self.rig
         kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
-        unsprung = float(sum(rig.model.body_mass[1:-1])) - rig.sprung_mass
         return RigDescription(
             sprung_mass=rig.sprung_mass,
-            unsprung_mass=unsprung,
+            unsprung_mass=effective_unsprung_mass(rig),
             wheel_rate=kin.wheel_rate_N_per_m[1],
             tire_stiffness=rig.params.tire_stiffness,
             transmission_ratio=kin.transmission_ratio[1],
