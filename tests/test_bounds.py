@@ -1,0 +1,295 @@
+"""Linear optimal bounds against mathematics: closed-form H2 results of the quarter car, W_k
+against ISO 2631-1's table, the road intensity against ISO 8608's PSD, Lyapunov covariances
+against long time simulations, LQ optimality against passive state feedback, and the invariant
+point of body acceleration."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+
+import control
+import numpy as np
+import pytest
+from scipy.signal import cont2discrete
+from test_metrics import WK_TABLE
+
+from hybridsusp_mj.analysis.bounds import covariance, cvd_equivalent_damping, linear_bounds, lq_gain
+from hybridsusp_mj.analysis.linear_models import (
+    QuarterCar,
+    add_force,
+    add_lagged_force,
+    add_series_actuator,
+    parse_iso_road,
+    quarter_car_plant,
+    road_velocity_intensity,
+    wk_state_space,
+)
+from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
+from hybridsusp_mj.metrics import wk_analog_response
+from hybridsusp_mj.roads import ISO8608_BAND
+
+INTENSITY = road_velocity_intensity("C", 20.0)
+
+
+@pytest.fixture(scope="module")
+def car(rig) -> QuarterCar:
+    return QuarterCar.from_rig(rig)
+
+
+@pytest.fixture(scope="module")
+def stiff_tire_car(car) -> QuarterCar:
+    """The rig's quarter car without tire damping: the closed forms and the invariant point
+    are exact for it."""
+    return dataclasses.replace(car, tire_damping=0.0)
+
+
+def test_quarter_car_from_rig(car, rig):
+    assert car.unsprung_mass == pytest.approx(70.0, abs=1.0)
+    assert car.sprung_mass == pytest.approx(498.9, abs=0.1)
+    assert car.wheel_rate == pytest.approx(33.2e3, rel=0.01)
+    assert car.transmission_ratio == pytest.approx(0.63, abs=0.005)
+    assert car.static_wheel_load == rig.static.tire_force
+
+
+# --- W_k --------------------------------------------------------------------------------------
+
+def test_wk_state_space_matches_the_standards_table():
+    wk = wk_state_space()
+    assert wk.nstates == 8 and np.all(wk.D == 0)
+    f = np.array(list(WK_TABLE))
+    table = np.array(list(WK_TABLE.values()))
+    got = 1000 * np.abs(control.frequency_response(wk, 2 * np.pi * f).complex.ravel())
+    half_digit = 0.5 * 10.0 ** (np.floor(np.log10(table)) - 2)  # the table's 3 significant figures
+    # plus 0.1 %: the entries at 1.25 Hz and 16 Hz sit 0.11 % and 0.09 % above their rounding
+    assert np.all(np.abs(got - table) <= half_digit + 1e-3 * table)
+
+
+def test_wk_state_space_is_the_analog_filter_and_well_conditioned():
+    wk = wk_state_space()
+    f = np.geomspace(0.01, 1000, 400)
+    h = control.frequency_response(wk, 2 * np.pi * f).complex.ravel()
+    np.testing.assert_allclose(h, wk_analog_response(f), rtol=1e-10)
+    # each section's block scaled by its own corner frequency: the condition number is the
+    # ratio of the extreme corners (100 Hz / 0.4 Hz) times a small factor, not their 8th power
+    assert np.linalg.cond(wk.A) < 10 * 100 / 0.4
+
+
+# --- road ---------------------------------------------------------------------------------------
+
+def test_road_intensity_is_the_iso_psd_as_white_velocity():
+    # class C mean Gd(n0) = 256e-6 m^3 at n0 = 0.1 /m: one-sided velocity PSD (2 pi n0)^2 Gd V = 2 W
+    assert INTENSITY == pytest.approx(0.5 * (2 * math.pi * 0.1) ** 2 * 256e-6 * 20.0, rel=1e-12)
+    road = parse_iso_road("iso:C:20:seed=3,duration=200")
+    t = np.arange(0.0, 200.0, 1e-4)
+    band = np.array(ISO8608_BAND) * 20.0
+    # the generator's lines carry the class-mean PSD exactly; its spline knots cost < 0.5 %
+    assert np.var(road.velocity(t)) == pytest.approx(2 * INTENSITY * (band[1] - band[0]), rel=0.01)
+
+
+@pytest.mark.parametrize("spec", ["step:0.05", "sine:0.01:2", "iso:Q:20"])
+def test_bounds_need_an_iso_road(spec):
+    with pytest.raises(ValueError):
+        parse_iso_road(spec)
+
+
+# --- closed forms ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("damping", [1500.0, 4000.0, 12000.0])
+def test_passive_rms_equal_the_closed_form_h2_results(stiff_tire_car, damping):
+    """The 2-DOF quarter car under white road velocity of intensity W (no tire damping), from
+    the Lyapunov equation by hand: var(s) = W (m_s+m_u) / (2c), var(a_s) = W (c^2 k_t +
+    k^2 (m_s+m_u)) / (2 c m_s^2), var(F_t) = W [c^2 k_t M^2 + k^2 M^3 - 2 k k_t m_s m_u M +
+    k_t^2 m_s^2 m_u] / (2 c m_s^2) with M = m_s + m_u (Gobbi and Mastinu's results)."""
+    car = stiff_tire_car
+    rms = covariance(quarter_car_plant(car, damping), INTENSITY)
+    m_s, m_u, k, k_t = car.sprung_mass, car.unsprung_mass, car.wheel_rate, car.tire_stiffness
+    c, W, M = damping * car.transmission_ratio**2, INTENSITY, car.sprung_mass + car.unsprung_mass
+    travel = math.sqrt(W * M / (2 * c))
+    body_acc = math.sqrt(W * (c**2 * k_t + k**2 * M) / (2 * c * m_s**2))
+    tire = math.sqrt(W * (c**2 * k_t * M**2 + k**2 * M**3 - 2 * k * k_t * m_s * m_u * M + k_t**2 * m_s**2 * m_u)
+                     / (2 * c * m_s**2))
+    assert rms["travel"] == pytest.approx(travel, rel=1e-9)
+    assert rms["body_acc"] == pytest.approx(body_acc, rel=1e-9)
+    assert rms["wheel_load"] * car.static_wheel_load == pytest.approx(tire, rel=1e-9)
+    assert rms["strut_vel"] > 0
+
+
+def test_low_frequency_share_and_parseval(car):
+    """The Lyapunov variance equals the integral of the PSD ``2 W |H|^2`` (Parseval), and the
+    share below 0.5 Hz is that integral's part there."""
+    plant = quarter_car_plant(car, 6000.0)
+    rms = covariance(plant, INTENSITY)
+    body = control.ss(plant.A, plant.B_road[:, None], plant.C["body_acc"][None, :], 0.0)
+    f = np.concatenate([np.linspace(0.0, 0.5, 4001), np.geomspace(0.5, 2e4, 40001)[1:]])
+    psd = 2 * INTENSITY * np.abs(control.frequency_response(body, 2 * np.pi * f).complex.ravel()) ** 2
+    assert np.trapezoid(psd, f) == pytest.approx(rms["body_acc"] ** 2, rel=1e-3)
+    low = np.trapezoid(psd[:4001], f[:4001])
+    assert rms["body_acc_low_share"] == pytest.approx(low / rms["body_acc"] ** 2, rel=1e-3)
+    assert 0 < rms["body_acc_low_share"] < 0.05
+
+
+# --- time simulation ------------------------------------------------------------------------------
+
+def _simulated_rms(plant, gain, outputs, seed=0, chains=400, duration=30.0, settle=5.0, dt=5e-4):
+    """RMS of outputs over ``chains`` independent runs (piecewise-constant white road velocity
+    of variance W / dt per step, as lsim's zero-order hold sees it); mean and standard error."""
+    A = plant.A - plant.B_control @ gain
+    C = np.array([plant.C[k] - plant.D[k] @ gain for k in outputs])
+    Ad, Bd, *_ = cont2discrete((A, plant.B_road[:, None], C, np.zeros((len(outputs), 1))), dt, method="zoh")
+    rng = np.random.default_rng(seed)
+    x = np.zeros((A.shape[0], chains))
+    sums = np.zeros((len(outputs), chains))
+    n_settle, n = int(settle / dt), int((settle + duration) / dt)
+    scale = math.sqrt(INTENSITY / dt)
+    for k in range(n):
+        x = Ad @ x + Bd @ (scale * rng.standard_normal((1, chains)))
+        if k >= n_settle:
+            y = C @ x
+            sums += y * y
+    per_chain = sums / (n - n_settle)
+    mean = per_chain.mean(axis=1)
+    se = per_chain.std(axis=1, ddof=1) / math.sqrt(chains)
+    return np.sqrt(mean), 0.5 * se / mean
+
+
+def _lag_plant_and_gain(car):
+    plant = quarter_car_plant(car, 6000.0)
+    add_lagged_force(plant, 25.0)
+    gain = lq_gain(plant, {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4},
+                   [car.static_wheel_load])
+    return plant, gain
+
+
+@pytest.mark.parametrize("concept", ["passive", "active_lag"])
+def test_lyapunov_covariance_equals_a_long_time_simulation(car, concept):
+    if concept == "passive":
+        plant, gain = quarter_car_plant(car, 6000.0), np.zeros((0, 12))
+    else:
+        plant, gain = _lag_plant_and_gain(car)
+    outputs = ["a_w", "body_acc", "wheel_load", "travel"] + (["force"] if concept != "passive" else [])
+    expected = covariance(plant, INTENSITY, gain if gain.size else None)
+    simulated, se = _simulated_rms(plant, gain, outputs)
+    assert np.all(se < 0.004)  # 12000 s of road: the 2 % below is five standard errors or more
+    for name, value in zip(outputs, simulated):
+        assert value == pytest.approx(expected[name], rel=0.02), name
+
+
+# --- optimality and the invariant point -----------------------------------------------------------
+
+def _passive_gain(plant, damping):
+    """A strut damper as state feedback on the ideal-force input: u = -K x = -c v_ext."""
+    return damping * plant.C["strut_vel"][None, :]
+
+
+@pytest.mark.parametrize("weights", [(1.0, 0.1, 1.0, 1.0), (1.0, 0.0, 30.0, 0.5), (1.0, 0.1, 0.2, 10.0)])
+def test_lq_cost_is_never_worse_than_any_passive_damper(car, weights):
+    """A passive damper is one state feedback u = -c v_ext, so the LQ optimum of the same cost
+    is at most its cost (Riccati optimality), for every damping."""
+    plant = quarter_car_plant(car, 0.0)
+    add_force(plant)
+    names = ("a_w", "body_acc", "wheel_load", "travel")
+    scale = {"a_w": 1.0, "body_acc": 1.0, "wheel_load": 0.2, "travel": 0.01}
+    w = {k: q / scale[k] ** 2 for k, q in zip(names, weights)}
+    r = 1e-6 / car.static_wheel_load**2  # lq_gain's default control weight on u / F_static
+    plant.output("force", np.zeros(plant.A.shape[0]), np.ones(1))
+
+    def cost(gain):
+        rms = covariance(plant, INTENSITY, gain, low_share=False)
+        return sum(w[k] * rms[k] ** 2 for k in names) + r * rms["force"] ** 2
+
+    lq = cost(lq_gain(plant, w, [car.static_wheel_load]))
+    for damping in np.geomspace(500.0, 30_000.0, 12):
+        assert lq <= cost(_passive_gain(plant, damping)) * (1 + 1e-9)
+
+
+def test_invariant_point_holds_for_every_suspension_force(stiff_tire_car):
+    """At omega = sqrt(k_t/m_u) the body acceleration per road displacement is k_t/m_s whatever
+    acts between body and wheel: m_s a_s + m_u a_u = k_t (z_r - z_u) and m_u a_u = -k_t z_u."""
+    car = stiff_tire_car
+    omega = car.wheel_hop_frequency
+    expected = car.tire_stiffness / car.sprung_mass
+
+    def body_acc_per_displacement(plant, gain=None):
+        A = plant.A if gain is None else plant.A - plant.B_control @ gain
+        C = plant.C["body_acc"] if gain is None else plant.C["body_acc"] - plant.D["body_acc"] @ gain
+        sys_ = control.ss(A, plant.B_road[:, None], C[None, :], 0.0)
+        return abs(control.frequency_response(sys_, [omega]).complex.ravel()[0]) * omega
+
+    for damping in (0.0, 2000.0, 8000.0, 30000.0):
+        assert body_acc_per_displacement(quarter_car_plant(car, damping)) == pytest.approx(expected, rel=1e-9)
+    weights = {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4}
+    ideal = quarter_car_plant(car, 0.0)
+    add_force(ideal)
+    lag = quarter_car_plant(car, 6000.0)
+    add_lagged_force(lag, 25.0)
+    slow = quarter_car_plant(car, 6000.0)
+    add_series_actuator(slow, car, *ClosedLoopActuatorModel(bandwidth_hz=5.0).matrices())
+    for plant, scale in ((ideal, car.static_wheel_load), (lag, car.static_wheel_load), (slow, 0.043)):
+        gain = lq_gain(plant, weights, [scale])
+        assert body_acc_per_displacement(plant, gain) == pytest.approx(expected, rel=1e-9)
+
+
+# --- statistical linearisation of the CVD ---------------------------------------------------------
+
+class _BilinearDamper:
+    """F = c_r v in rebound (v > 0), c_c v in compression."""
+
+    def __init__(self, rebound: float, compression: float) -> None:
+        self.rebound, self.compression = rebound, compression
+
+    def force(self, v, i_c, i_r):
+        v = np.asarray(v, dtype=float)
+        return np.where(v > 0, self.rebound * v, self.compression * v)
+
+    def dforce_dv(self, v, i_c, i_r):
+        return self.rebound if v > 0 else self.compression
+
+
+@pytest.mark.parametrize("rebound, compression", [(5000.0, 5000.0), (9000.0, 3000.0)])
+def test_statistical_linearisation_of_a_bilinear_damper(car, rebound, compression):
+    # E[F v] / E[v^2] of a zero-mean Gaussian v: each half carries half the variance
+    c = cvd_equivalent_damping(car, INTENSITY, 0.6, _BilinearDamper(rebound, compression))
+    assert c == pytest.approx(0.5 * (rebound + compression), rel=1e-6)
+
+
+# --- the study ------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def study(rig):
+    return linear_bounds("iso:C:20", rig=rig)
+
+
+@pytest.mark.slow
+def test_bounds_at_the_passive_reference(study):
+    ref = study["reference"]
+    concepts = study["concepts"]
+    for name in ("active_ideal", "active_lag", "slow_active", "hybrid_bound"):
+        point = concepts[name]["at_reference"]
+        assert point is not None, name
+        assert point["wheel_load_ratio_rms"] == pytest.approx(ref["wheel_load_ratio_rms"], rel=1e-3)
+        assert point["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-3)
+        assert point["body_acc_rms"] <= ref["body_acc_rms"]
+        assert point["body_acc_below_0_5Hz_share"] < 0.01
+    a_w = {name: concepts[name]["at_reference"]["body_acc_wk_rms"] for name in concepts}
+    # the ideal force is the least constrained actuator: no concept beats it, the hybrid bound
+    # (more inputs) never loses to slow active
+    for name in ("active_lag", "slow_active", "hybrid_bound"):
+        assert a_w["active_ideal"] <= a_w[name] * (1 + 1e-4)
+    assert a_w["hybrid_bound"] <= a_w["slow_active"] * (1 + 1e-4)
+    # the issue's estimate for this quarter car: an ideal LQ 10-20 % better than passive
+    assert 10.0 <= concepts["active_ideal"]["body_acc_wk_improvement_pct"] <= 20.0
+    assert concepts["active_lag"]["at_reference"]["force_limit_share"] < 0.01
+    # the passive sweep passes through the reference: the passive LQ-free families lie above
+    passive = [p for p in concepts["passive"]["front"] if p["deflection_rms"] <= ref["deflection_rms"]]
+    assert all(p["body_acc_wk_rms"] >= a_w["active_ideal"] for p in passive)
+
+
+def test_cli_bounds_bad_input_is_one_line_and_exit_2(tmp_path):
+    for args in (["--road", "step:0.05"], ["--road", "iso:Q:20"], ["--plot", str(tmp_path / "x.jpg")]):
+        run = subprocess.run([sys.executable, "-m", "hybridsusp_mj.cli", "bounds", *args],
+                             capture_output=True, text=True)
+        assert run.returncode == 2, args
+        assert run.stderr.startswith("hybridsusp: error:") and run.stderr.count("\n") == 1, run.stderr
