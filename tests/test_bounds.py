@@ -17,6 +17,7 @@ from scipy.signal import cont2discrete
 from test_metrics import WK_TABLE
 
 from hybridsusp_mj.analysis.bounds import covariance, cvd_equivalent_damping, linear_bounds, lq_gain
+from hybridsusp_mj.analysis.clipped import simulate_clipped
 from hybridsusp_mj.analysis.linear_models import (
     QuarterCar,
     add_force,
@@ -28,8 +29,9 @@ from hybridsusp_mj.analysis.linear_models import (
     wk_state_space,
 )
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
-from hybridsusp_mj.metrics import wk_analog_response
-from hybridsusp_mj.roads import ISO8608_BAND
+from hybridsusp_mj.metrics import weighted_acceleration, wk_analog_response
+from hybridsusp_mj.roads import ISO8608_BAND, parse_road_spec
+from hybridsusp_mj.simulator import Simulator
 
 INTENSITY = road_velocity_intensity("C", 20.0)
 
@@ -177,6 +179,41 @@ def test_lyapunov_covariance_equals_a_long_time_simulation(car, concept):
         assert value == pytest.approx(expected[name], rel=0.02), name
 
 
+def _hybrid_plant_and_gain(car, damping=6000.0):
+    plant = quarter_car_plant(car, damping)
+    add_series_actuator(plant, car, *ClosedLoopActuatorModel(bandwidth_hz=5.0).matrices())
+    add_force(plant)
+    gain = lq_gain(plant, {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4},
+                   [0.043, car.static_wheel_load])
+    return plant, gain
+
+
+def test_clipped_simulation_without_limits_is_the_covariance(car):
+    """With a feasible set that holds every force the clipped run is the linear closed loop
+    (sampled once per 0.5 ms step: within 2 %)."""
+    plant, gain = _hybrid_plant_and_gain(car)
+    unlimited = simulate_clipped(plant, gain, 6000.0, 1, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
+                                 INTENSITY, chains=128, duration=30.0)
+    expected = covariance(plant, INTENSITY, gain, low_share=False)
+    assert unlimited["damper_clipped_share"] == 0.0
+    for name in ("a_w", "body_acc", "wheel_load", "travel", "stroke"):
+        assert unlimited[f"{name}_se"] < 0.005
+        assert unlimited[name] == pytest.approx(expected[name], rel=0.02), name
+
+
+def test_clipped_simulation_of_a_plain_damper_is_the_passive_car(car):
+    """Series actuator at rest and a feasible set that allows only the linear damper's force:
+    the passive quarter car."""
+    plant, gain = _hybrid_plant_and_gain(car)
+    gain = np.zeros_like(gain)
+    only = lambda v: (6000.0 * v, 6000.0 * v)  # noqa: E731
+    run = simulate_clipped(plant, gain, 6000.0, 1, only, INTENSITY, chains=64, duration=20.0)
+    expected = covariance(quarter_car_plant(car, 6000.0), INTENSITY, low_share=False)
+    assert run["stroke"] < 1e-12
+    for name in ("a_w", "body_acc", "wheel_load", "travel"):
+        assert run[name] == pytest.approx(expected[name], rel=0.02), name
+
+
 # --- optimality and the invariant point -----------------------------------------------------------
 
 def _passive_gain(plant, damping):
@@ -255,6 +292,30 @@ def test_statistical_linearisation_of_a_bilinear_damper(car, rebound, compressio
     assert c == pytest.approx(0.5 * (rebound + compression), rel=1e-6)
 
 
+# --- the rig ------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_passive_linear_bound_equals_the_mujoco_rig(rig, car):
+    """The rig with its linear strut damper (no CVD) on one full period of an ISO road (a sum
+    of sinusoids with the class-mean PSD: its RMS over a period holds no sampling noise) against
+    the Lyapunov figures of the linear quarter car under white road velocity: within 3 %. What
+    remains is the rig's own: link inertia reacting on the chassis, the road's band limits."""
+    road = parse_road_spec("iso:C:20:seed=2,duration=100")
+    rec = Simulator(rig, road=road).run(110.0)
+    t = rec.time
+    keep = (t >= t[0] + 10.0 - 1e-9) & (t < t[0] + 110.0 - 1e-9)
+    acc = rec["body_acc"]
+    measured = {
+        "a_w": np.std(weighted_acceleration(acc, 1.0 / np.mean(np.diff(t)))[keep]),
+        "body_acc": np.std(acc[keep]),
+        "wheel_load": np.std(rec["tire_force"][keep]) / rig.static.tire_force,
+        "travel": np.std(rec["wheel_travel"][keep]),
+    }
+    expected = covariance(quarter_car_plant(car, rig.params.strut_damping), INTENSITY, low_share=False)
+    for name, value in measured.items():
+        assert value == pytest.approx(expected[name], rel=0.03), name
+
+
 # --- the study ------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -273,7 +334,7 @@ def test_bounds_at_the_passive_reference(study):
         assert point["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-3)
         assert point["body_acc_rms"] <= ref["body_acc_rms"]
         assert point["body_acc_below_0_5Hz_share"] < 0.01
-    a_w = {name: concepts[name]["at_reference"]["body_acc_wk_rms"] for name in concepts}
+    a_w = {name: concepts[name]["at_reference"]["body_acc_wk_rms"] for name in concepts if name != "hybrid_clipped"}
     # the ideal force is the least constrained actuator: no concept beats it, the hybrid bound
     # (more inputs) never loses to slow active
     for name in ("active_lag", "slow_active", "hybrid_bound"):
@@ -285,6 +346,8 @@ def test_bounds_at_the_passive_reference(study):
     # the passive sweep passes through the reference: the passive LQ-free families lie above
     passive = [p for p in concepts["passive"]["front"] if p["deflection_rms"] <= ref["deflection_rms"]]
     assert all(p["body_acc_wk_rms"] >= a_w["active_ideal"] for p in passive)
+    clipped = concepts["hybrid_clipped"]["at_reference"]
+    assert 0 < clipped["damper_clipped_share"] < 1 and clipped["body_acc_wk_rms_se"] < 0.01 * clipped["body_acc_wk_rms"]
 
 
 def test_cli_bounds_bad_input_is_one_line_and_exit_2(tmp_path):

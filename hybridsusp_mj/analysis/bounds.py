@@ -16,7 +16,11 @@ linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python
 * ``slow_active``: the series actuator through its seed eq. 14 closed-loop model at 5 Hz, the CVD
   at its current in parallel; the share of time beyond the +-43 mm stroke is reported;
 * ``hybrid_bound``: slow active plus a parallel force free in sign and acting at once, the
-  hybrid's damper without its passivity constraint: an upper bound on the hybrid.
+  hybrid's damper without its passivity constraint: an upper bound on the hybrid;
+* ``hybrid_clipped``: the hybrid bound's LQ laws with the parallel force clipped to the CVD's
+  feasible set at the current strut velocity (:mod:`hybridsusp_mj.analysis.clipped`, a
+  simulation of the linear model: figures with standard errors, at their own wheel load and
+  travel, not matched to the reference's).
 
 An LQ front: the cost ``a_w^2 + q_t (F_dyn/F_stat)^2 + q_s s^2 + r (u/u_ref)^2`` with ``r`` small
 and fixed; for each ``q_t`` the travel weight ``q_s`` is raised until the RMS travel is no worse
@@ -37,6 +41,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import erfc
 
+from hybridsusp_mj.analysis.clipped import simulate_clipped
 from hybridsusp_mj.analysis.linear_models import (
     LinearPlant,
     QuarterCar,
@@ -58,6 +63,7 @@ CONCEPTS = {
     "active_lag": "fully active, 25 Hz lag actuator (LQ with the lag state)",
     "slow_active": "slow active, series actuator eq. 14 at 5 Hz (LQ)",
     "hybrid_bound": "hybrid upper bound: slow active + free parallel force (LQ)",
+    "hybrid_clipped": "hybrid clipped-optimal: the bound's law, CVD force clipped (simulated)",
 }
 
 LOW_FREQUENCY_HZ = 0.5
@@ -74,6 +80,11 @@ BODY_ACC_WEIGHT = 0.1
 the optimum shakes the body above W_k's band (an ideal force is free to), several times the
 passive RMS body acceleration for a few per cent of a_w."""
 _TRAVEL_WEIGHT_RANGE = (1e-4, 1e4)
+CLIP_TABLE_SPEED = 3.0
+"""Strut speed (m/s) up to which the CVD's feasible set is tabulated for the clipped runs (over
+ten times the RMS strut velocity on class C at 20 m/s); beyond it the end forces hold."""
+CLIPPED_FRONT_STRIDE = 3
+"""Every third point of the hybrid bound's front is simulated clipped."""
 
 
 def covariance(plant: LinearPlant, intensity: float, gain: np.ndarray | None = None,
@@ -141,7 +152,7 @@ def _point(rms: dict[str, float], **design) -> dict:
     point = {
         "body_acc_wk_rms": rms["a_w"],
         "body_acc_rms": rms["body_acc"],
-        "body_acc_below_0_5Hz_share": rms["body_acc_low_share"],
+        "body_acc_below_0_5Hz_share": rms.get("body_acc_low_share"),
         "wheel_load_ratio_rms": rms["wheel_load"],
         "deflection_rms": rms["travel"],
     }
@@ -279,6 +290,24 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
         fronts[name] = concept.front(travel)
         at_reference[name] = concept.at_wheel_load(wheel_load, travel)
 
+    say("hybrid_clipped")
+    speeds = np.linspace(-CLIP_TABLE_SPEED, CLIP_TABLE_SPEED, 4001)
+    lowest, highest = dmap.force_range(speeds)
+    hybrid = concepts["hybrid_bound"]
+
+    def clipped(point: dict) -> dict:
+        q_t, q_s = point["wheel_load_weight"], point["travel_weight"]
+        rms = simulate_clipped(hybrid.plant, hybrid.gain(q_t, q_s), c_ref, 1,
+                               lambda v: (np.interp(v, speeds, lowest), np.interp(v, speeds, highest)),
+                               intensity)
+        return _point(rms, body_acc_wk_rms_se=rms["a_w_se"] * rms["a_w"],
+                      stroke_limit_share=_gaussian_exceedance(rms["stroke"], limits["stroke"]),
+                      damper_clipped_share=rms["damper_clipped_share"], wheel_load_weight=q_t, travel_weight=q_s)
+
+    fronts["hybrid_clipped"] = [clipped(p) for p in fronts["hybrid_bound"][::CLIPPED_FRONT_STRIDE]]
+    bound = at_reference["hybrid_bound"]
+    at_reference["hybrid_clipped"] = clipped(bound) if bound is not None else None
+
     result = {
         "road": road,
         "road_velocity_intensity_m2_per_s": intensity,
@@ -308,26 +337,25 @@ def bounds_table(result: dict) -> str:
         f"road {result['road']}: passive reference = CVD at {result['passive_current_A']:g} A "
         f"(linear {ref['damping_Ns_per_m']:.0f} N s/m at the strut): a_w {ref['body_acc_wk_rms']:.3f} m/s^2, "
         f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, travel {1e3 * ref['deflection_rms']:.2f} mm RMS",
-        f"{'concept':<14} {'a_w m/s^2':>10} {'vs passive':>11} {'body acc':>9} {'<0.5 Hz':>8} "
-        f"{'force N':>8} {'>limit':>8} {'stroke mm':>10} {'>stroke':>8}",
+        f"{'concept':<14} {'a_w m/s^2':>10} {'vs passive':>10} {'load %':>7} {'travel mm':>9} "
+        f"{'body acc':>9} {'<0.5Hz %':>8} {'force N':>8} {'>limit':>8} {'stroke mm':>9} {'>stroke':>8}",
     ]
+    columns = (("body_acc_wk_rms", 1.0, "10.3f"), ("improvement", 1.0, "+10.1f"),
+               ("wheel_load_ratio_rms", 100.0, "7.1f"), ("deflection_rms", 1e3, "9.2f"),
+               ("body_acc_rms", 1.0, "9.3f"), ("body_acc_below_0_5Hz_share", 100.0, "8.2f"),
+               ("force_rms_N", 1.0, "8.0f"), ("force_limit_share", 1.0, "8.1e"),
+               ("stroke_rms_m", 1e3, "9.2f"), ("stroke_limit_share", 1.0, "8.1e"))
     for name, concept in result["concepts"].items():
         if name in ("passive", "cvd"):
             continue
         p = concept["at_reference"]
         if p is None:
-            lines.append(f"{name:<14} {'not reached at the reference wheel load and travel':>60}")
+            lines.append(f"{name:<14} not reached at the reference wheel load and travel")
             continue
-
-        def cell(key: str, scale: float = 1.0, fmt: str = "8.3g") -> str:
-            return format(p[key] * scale, fmt) if key in p else f"{'-':>{fmt.split('.')[0]}}"
-
-        lines.append(
-            f"{name:<14} {p['body_acc_wk_rms']:10.3f} {-concept['body_acc_wk_improvement_pct']:+10.1f}% "
-            f"{p['body_acc_rms']:9.3f} {100 * p['body_acc_below_0_5Hz_share']:7.2f}% "
-            f"{cell('force_rms_N', fmt='8.0f')} {cell('force_limit_share', fmt='8.1e')} "
-            f"{cell('stroke_rms_m', 1e3, '10.2f')} {cell('stroke_limit_share', fmt='8.1e')}"
-        )
+        p = {**p, "improvement": -concept["body_acc_wk_improvement_pct"]}
+        cells = [format(p[key] * scale, fmt) if p.get(key) is not None
+                 else format("-", ">" + fmt.lstrip("+").split(".")[0]) for key, scale, fmt in columns]
+        lines.append(f"{name:<14} " + " ".join(cells))
     return "\n".join(lines)
 
 
@@ -343,10 +371,12 @@ def plot_bounds(result: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 5.5))
     for name, concept in result["concepts"].items():
         front = concept["front"]
-        feasible = [p for p in front if p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)]
+        feasible = [p for p in front if p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)
+                    or name == "hybrid_clipped"]  # simulated at its own travel
         style = {"passive": dict(color="0.45"), "cvd": dict(marker="o", ms=4, color="0.1"),
                  "active_ideal": dict(color="C0", lw=3), "active_lag": dict(color="C1"),
-                 "slow_active": dict(color="C2"), "hybrid_bound": dict(color="C3", ls="--")}[name]
+                 "slow_active": dict(color="C2"), "hybrid_bound": dict(color="C3", ls="--"),
+                 "hybrid_clipped": dict(color="C3", marker="s", ms=5, ls="-", lw=1)}[name]
         if len(feasible) < len(front):  # a passive family: the part with more travel dotted
             ax.plot([100 * p["wheel_load_ratio_rms"] for p in front], [p["body_acc_wk_rms"] for p in front],
                     **{**style, "ls": ":", "lw": 1.0})
@@ -366,7 +396,7 @@ def plot_bounds(result: dict, path: Path) -> None:
     ax.set_xlim(0.5 * xr, 1.8 * xr)
     ax.set_ylim(0.6 * ref["body_acc_wk_rms"], 1.6 * ref["body_acc_wk_rms"])
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
