@@ -346,13 +346,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_bounds(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.analysis.bounds import bounds_table, linear_bounds, plot_bounds
+    from hybridsusp_mj.analysis.bounds import bounds_table, linear_bounds
+    from hybridsusp_mj.analysis.bounds_plot import plot_bounds
     from hybridsusp_mj.analysis.linear_models import parse_iso_road
 
     parse_iso_road(args.road)  # bad input fails before any computation
     if args.plot and args.plot.suffix.lower() != ".png":
         raise ValueError(f"--plot {args.plot} must end in .png")
-    result = linear_bounds(args.road)
+    show = not args.quiet and sys.stderr.isatty()
+    result = linear_bounds(args.road, progress=(lambda stage: print(f"bounds: {stage}", file=sys.stderr)) if show else None)
     if args.plot:
         plot_bounds(result, args.plot)
     if args.json:

@@ -350,6 +350,17 @@ def test_bounds_at_the_passive_reference(study):
     assert 0 < clipped["damper_clipped_share"] < 1 and clipped["body_acc_wk_rms_se"] < 0.01 * clipped["body_acc_wk_rms"]
 
 
+@pytest.mark.slow
+def test_bounds_table_and_plot(study, tmp_path):
+    from hybridsusp_mj.analysis.bounds import bounds_table
+    from hybridsusp_mj.analysis.bounds_plot import plot_bounds
+
+    table = bounds_table(study)
+    assert all(name in table for name in ("active_ideal", "active_lag", "slow_active", "hybrid_bound"))
+    plot_bounds(study, tmp_path / "bounds.png")
+    assert (tmp_path / "bounds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_cli_bounds_bad_input_is_one_line_and_exit_2(tmp_path):
     for args in (["--road", "step:0.05"], ["--road", "iso:Q:20"], ["--plot", str(tmp_path / "x.jpg")]):
         run = subprocess.run([sys.executable, "-m", "hybridsusp_mj.cli", "bounds", *args],

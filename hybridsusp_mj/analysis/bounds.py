@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict
-from pathlib import Path
 from typing import Callable
 
 import control
@@ -53,8 +52,7 @@ from hybridsusp_mj.analysis.linear_models import (
     road_velocity_intensity,
 )
 
-__all__ = ["CONCEPTS", "covariance", "lq_gain", "cvd_equivalent_damping", "linear_bounds",
-           "bounds_table", "plot_bounds"]
+__all__ = ["CONCEPTS", "covariance", "lq_gain", "cvd_equivalent_damping", "linear_bounds", "bounds_table"]
 
 CONCEPTS = {
     "passive": "linear strut damper, swept",
@@ -80,6 +78,7 @@ BODY_ACC_WEIGHT = 0.1
 the optimum shakes the body above W_k's band (an ideal force is free to), several times the
 passive RMS body acceleration for a few per cent of a_w."""
 _TRAVEL_WEIGHT_RANGE = (1e-4, 1e4)
+"""Travel weights q_s searched for the travel constraint (normalised cost: order one)."""
 CLIP_TABLE_SPEED = 3.0
 """Strut speed (m/s) up to which the CVD's feasible set is tabulated for the clipped runs (over
 ten times the RMS strut velocity on class C at 20 m/s); beyond it the end forces hold."""
@@ -137,7 +136,7 @@ def cvd_equivalent_damping(car: QuarterCar, intensity: float, current: float, da
     weights = weights / weights.sum()
     damping = float(dmap.dforce_dv(1e-3, current, current))
     for _ in range(200):
-        sigma = covariance(quarter_car_plant(car, damping), intensity)["strut_vel"]
+        sigma = covariance(quarter_car_plant(car, damping), intensity, low_share=False)["strut_vel"]
         v = sigma * nodes
         new = float(np.sum(weights * dmap.force(v, np.full_like(v, current), np.full_like(v, current)) * v)
                     / sigma**2)
@@ -202,7 +201,7 @@ class _LqConcept:
     def point(self, q_t: float, q_s: float) -> dict:
         rms = self.evaluate(q_t, q_s, low_share=True)
         extra = {}
-        if "force" in rms and "force" in self.limits:
+        if "force" in rms:
             extra["force_limit_share"] = _gaussian_exceedance(rms["force"], self.limits["force"])
         if "stroke" in rms:
             extra["stroke_limit_share"] = _gaussian_exceedance(rms["stroke"], self.limits["stroke"])
@@ -357,48 +356,3 @@ def bounds_table(result: dict) -> str:
                  else format("-", ">" + fmt.lstrip("+").split(".")[0]) for key, scale, fmt in columns]
         lines.append(f"{name:<14} " + " ".join(cells))
     return "\n".join(lines)
-
-
-def plot_bounds(result: dict, path: Path) -> None:
-    """a_w against RMS dynamic wheel load: one front per concept, the passive reference marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ref = result["reference"]
-    car = result["quarter_car"]
-    fig, ax = plt.subplots(figsize=(8, 5.5))
-    for name, concept in result["concepts"].items():
-        front = concept["front"]
-        feasible = [p for p in front if p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)
-                    or name == "hybrid_clipped"]  # simulated at its own travel
-        style = {"passive": dict(color="0.45"), "cvd": dict(marker="o", ms=4, color="0.1"),
-                 "active_ideal": dict(color="C0", lw=3), "active_lag": dict(color="C1"),
-                 "slow_active": dict(color="C2"), "hybrid_bound": dict(color="C3", ls="--"),
-                 "hybrid_clipped": dict(color="C3", marker="s", ms=5, ls="-", lw=1)}[name]
-        if len(feasible) < len(front):  # a passive family: the part with more travel dotted
-            ax.plot([100 * p["wheel_load_ratio_rms"] for p in front], [p["body_acc_wk_rms"] for p in front],
-                    **{**style, "ls": ":", "lw": 1.0})
-        if feasible:
-            ax.plot([100 * p["wheel_load_ratio_rms"] for p in feasible], [p["body_acc_wk_rms"] for p in feasible],
-                    label=concept["description"], **style)
-    ax.plot([100 * ref["wheel_load_ratio_rms"]], [ref["body_acc_wk_rms"]], "k*", ms=14,
-            label=f"passive: CVD at {result['passive_current_A']:g} A (RMS travel {1e3 * ref['deflection_rms']:.1f} mm)")
-    ax.set_xlabel("RMS dynamic wheel load / static load (%)")
-    ax.set_ylabel("W_k-weighted RMS body acceleration a_w (m/s$^2$)")
-    ax.set_title(
-        f"Linear covariance bounds, road {result['road']} as white road velocity\n"
-        f"rig quarter car {car['sprung_mass']:.0f} kg / {car['unsprung_mass']:.1f} kg, wheel rate "
-        f"{car['wheel_rate'] / 1e3:.1f} kN/m, tire {car['tire_stiffness'] / 1e3:.0f} kN/m; "
-        "RMS travel <= passive's (dotted: more)", fontsize=9)
-    xr = 100 * ref["wheel_load_ratio_rms"]
-    ax.set_xlim(0.5 * xr, 1.8 * xr)
-    ax.set_ylim(0.6 * ref["body_acc_wk_rms"], 1.6 * ref["body_acc_wk_rms"])
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
