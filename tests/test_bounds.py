@@ -13,6 +13,7 @@ import sys
 import control
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 from scipy.signal import cont2discrete
 from test_metrics import WK_TABLE
 
@@ -127,8 +128,8 @@ def test_low_frequency_share_and_parseval(car):
     body = control.ss(plant.A, plant.B_road[:, None], plant.C["body_acc"][None, :], 0.0)
     f = np.concatenate([np.linspace(0.0, 0.5, 4001), np.geomspace(0.5, 2e4, 40001)[1:]])
     psd = 2 * INTENSITY * np.abs(control.frequency_response(body, 2 * np.pi * f).complex.ravel()) ** 2
-    assert np.trapezoid(psd, f) == pytest.approx(rms["body_acc"] ** 2, rel=1e-3)
-    low = np.trapezoid(psd[:4001], f[:4001])
+    assert trapezoid(psd, f) == pytest.approx(rms["body_acc"] ** 2, rel=1e-3)
+    low = trapezoid(psd[:4001], f[:4001])
     assert rms["body_acc_low_share"] == pytest.approx(low / rms["body_acc"] ** 2, rel=1e-3)
     assert 0 < rms["body_acc_low_share"] < 0.05
 
@@ -157,41 +158,44 @@ def _simulated_rms(plant, gain, outputs, seed=0, chains=400, duration=30.0, sett
     return np.sqrt(mean), 0.5 * se / mean
 
 
-def _lag_plant_and_gain(car):
-    plant = quarter_car_plant(car, 6000.0)
-    add_lagged_force(plant, 25.0)
-    gain = lq_gain(plant, {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4},
-                   [car.static_wheel_load])
-    return plant, gain
+LQ_WEIGHTS = {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4}
+"""An LQ cost of the order of linear_bounds' normalised one (outputs in SI units)."""
 
 
-@pytest.mark.parametrize("concept", ["passive", "active_lag"])
-def test_lyapunov_covariance_equals_a_long_time_simulation(car, concept):
+def _concept_plant_and_gain(car, concept):
+    """A plant of each concept (CVD-like 6000 N s/m in parallel where it has one) and an LQ law."""
+    plant = quarter_car_plant(car, 0.0 if concept == "active_ideal" else 6000.0)
+    scales = []
+    if concept in ("slow_active", "hybrid_bound"):
+        add_series_actuator(plant, car, *ClosedLoopActuatorModel(bandwidth_hz=5.0).matrices())
+        scales.append(0.043)
+    if concept in ("active_ideal", "hybrid_bound"):
+        add_force(plant)
+        scales.append(car.static_wheel_load)
+    if concept == "active_lag":
+        add_lagged_force(plant, 25.0)
+        scales.append(car.static_wheel_load)
     if concept == "passive":
-        plant, gain = quarter_car_plant(car, 6000.0), np.zeros((0, 12))
-    else:
-        plant, gain = _lag_plant_and_gain(car)
-    outputs = ["a_w", "body_acc", "wheel_load", "travel"] + (["force"] if concept != "passive" else [])
-    expected = covariance(plant, INTENSITY, gain if gain.size else None)
+        return plant, None
+    return plant, lq_gain(plant, LQ_WEIGHTS, scales)
+
+
+@pytest.mark.parametrize("concept", ["passive", "active_ideal", "active_lag", "slow_active", "hybrid_bound"])
+def test_lyapunov_covariance_equals_a_long_time_simulation(car, concept):
+    plant, gain = _concept_plant_and_gain(car, concept)
+    outputs = [k for k in ("a_w", "body_acc", "wheel_load", "travel", "force", "stroke") if k in plant.C]
+    expected = covariance(plant, INTENSITY, gain)
+    gain = np.zeros((0, plant.A.shape[0])) if gain is None else gain
     simulated, se = _simulated_rms(plant, gain, outputs)
     assert np.all(se < 0.004)  # 12000 s of road: the 2 % below is five standard errors or more
     for name, value in zip(outputs, simulated):
         assert value == pytest.approx(expected[name], rel=0.02), name
 
 
-def _hybrid_plant_and_gain(car, damping=6000.0):
-    plant = quarter_car_plant(car, damping)
-    add_series_actuator(plant, car, *ClosedLoopActuatorModel(bandwidth_hz=5.0).matrices())
-    add_force(plant)
-    gain = lq_gain(plant, {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4},
-                   [0.043, car.static_wheel_load])
-    return plant, gain
-
-
 def test_clipped_simulation_without_limits_is_the_covariance(car):
     """With a feasible set that holds every force the clipped run is the linear closed loop
     (sampled once per 0.5 ms step: within 2 %)."""
-    plant, gain = _hybrid_plant_and_gain(car)
+    plant, gain = _concept_plant_and_gain(car, "hybrid_bound")
     unlimited = simulate_clipped(plant, gain, 6000.0, 1, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
                                  INTENSITY, chains=128, duration=30.0)
     expected = covariance(plant, INTENSITY, gain, low_share=False)
@@ -204,7 +208,7 @@ def test_clipped_simulation_without_limits_is_the_covariance(car):
 def test_clipped_simulation_of_a_plain_damper_is_the_passive_car(car):
     """Series actuator at rest and a feasible set that allows only the linear damper's force:
     the passive quarter car."""
-    plant, gain = _hybrid_plant_and_gain(car)
+    plant, gain = _concept_plant_and_gain(car, "hybrid_bound")
     gain = np.zeros_like(gain)
     only = lambda v: (6000.0 * v, 6000.0 * v)  # noqa: E731
     run = simulate_clipped(plant, gain, 6000.0, 1, only, INTENSITY, chains=64, duration=20.0)
@@ -257,7 +261,7 @@ def test_invariant_point_holds_for_every_suspension_force(stiff_tire_car):
 
     for damping in (0.0, 2000.0, 8000.0, 30000.0):
         assert body_acc_per_displacement(quarter_car_plant(car, damping)) == pytest.approx(expected, rel=1e-9)
-    weights = {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4}
+    weights = LQ_WEIGHTS
     ideal = quarter_car_plant(car, 0.0)
     add_force(ideal)
     lag = quarter_car_plant(car, 6000.0)

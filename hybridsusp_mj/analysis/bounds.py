@@ -37,6 +37,7 @@ from typing import Callable
 
 import control
 import numpy as np
+from scipy.integrate import trapezoid
 from scipy.optimize import brentq
 from scipy.special import erfc
 
@@ -104,7 +105,7 @@ def covariance(plant: LinearPlant, intensity: float, gain: np.ndarray | None = N
     f = np.linspace(0.0, LOW_FREQUENCY_HZ, 401)
     body = control.ss(A, plant.B_road[:, None], C["body_acc"][None, :], 0.0)
     h = control.frequency_response(body, 2 * np.pi * f).complex.ravel()
-    low = 2 * intensity * np.trapezoid(np.abs(h) ** 2, f)
+    low = 2 * intensity * trapezoid(np.abs(h) ** 2, f)
     out["body_acc_low_share"] = float(low) / out["body_acc"] ** 2
     return out
 
