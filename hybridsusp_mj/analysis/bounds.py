@@ -16,17 +16,19 @@ linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python
 * ``slow_active``: the series actuator through its seed eq. 14 closed-loop model at 5 Hz, the CVD
   at its current in parallel; the share of time beyond the +-43 mm stroke is reported;
 * ``hybrid_bound``: slow active plus a parallel force free in sign and acting at once, the
-  hybrid's damper without its passivity constraint: an upper bound on the hybrid;
+  hybrid's damper without its passivity constraint: an upper bound on the hybrid. A free
+  parallel force is an ideal actuator, so this bound equals ``active_ideal``'s;
 * ``hybrid_clipped``: the hybrid bound's LQ laws with the parallel force clipped to the CVD's
   feasible set at the current strut velocity (:mod:`hybridsusp_mj.analysis.clipped`, a
   simulation of the linear model: figures with standard errors, at their own wheel load and
   travel, not matched to the reference's).
 
-An LQ front: the cost ``a_w^2 + q_t (F_dyn/F_stat)^2 + q_s s^2 + r (u/u_ref)^2`` with ``r`` small
-and fixed; for each ``q_t`` the travel weight ``q_s`` is raised until the RMS travel is no worse
-than the passive reference's. Each point carries the unweighted RMS body acceleration and its
-variance share below 0.5 Hz, so a front cannot buy a_w with a slow float under W_k's 0.4 Hz
-band limit unnoticed.
+An LQ front: the cost ``a_w^2 + 0.1 a^2 + q_t (F_dyn/F_stat)^2 + q_s s^2 + r (u/u_ref)^2``, each
+output normalised by the passive reference's RMS, ``r`` small and fixed; for each ``q_t`` the
+travel weight ``q_s`` is raised until the RMS travel is no worse than the passive reference's.
+The unweighted body acceleration ``a`` in the cost keeps an ideal force from buying a_w with
+body motion above W_k's band; each point carries ``a``'s RMS and its variance share below
+0.5 Hz, so a slow float under W_k's 0.4 Hz band limit would show too.
 """
 
 from __future__ import annotations

@@ -8,8 +8,8 @@ as white noise of intensity ``W`` (``E[w(t) w(t')] = W delta(t - t')``), which i
 ``Gd(n) ~ n^-2`` is in time at a constant speed.
 
 Dynamic wheel load is the tire's elastic force ``k_t d`` over the static load: the damping part
-``c_t (w - v_u)`` holds white road velocity and has no finite variance under this road model (its
-share in the rig, with a road band-limited to 2.83 cycles/m, is below 0.1 %).
+``c_t (w - v_u)`` holds white road velocity and has no finite variance under this road model (in
+the rig, whose road is band-limited to 2.83 cycles/m, it adds below 0.1 % to the variance).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from hybridsusp_mj.roads import ISO8608_N0, ISO8608_WAVINESS, IsoRoad, iso8608_p
 
 __all__ = ["QuarterCar", "LinearPlant", "road_velocity_intensity", "parse_iso_road", "wk_state_space",
            "quarter_car_plant", "add_force", "add_lagged_force", "add_series_actuator"]
+
 
 @dataclass(frozen=True)
 class QuarterCar:
