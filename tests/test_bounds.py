@@ -17,7 +17,7 @@ from scipy.integrate import trapezoid
 from scipy.signal import cont2discrete
 from test_metrics import WK_TABLE
 
-from hybridsusp_mj.analysis.bounds import covariance, cvd_equivalent_damping, linear_bounds, lq_gain
+from hybridsusp_mj.analysis.bounds import covariance, cvd_linearisation, linear_bounds, lq_gain
 from hybridsusp_mj.analysis.clipped import simulate_clipped
 from hybridsusp_mj.analysis.linear_models import (
     QuarterCar,
@@ -291,9 +291,13 @@ class _BilinearDamper:
 
 @pytest.mark.parametrize("rebound, compression", [(5000.0, 5000.0), (9000.0, 3000.0)])
 def test_statistical_linearisation_of_a_bilinear_damper(car, rebound, compression):
-    # E[F v] / E[v^2] of a zero-mean Gaussian v: each half carries half the variance
-    c = cvd_equivalent_damping(car, INTENSITY, 0.6, _BilinearDamper(rebound, compression))
+    """Zero-mean Gaussian v of RMS sigma: E[F v] / E[v^2] = (c_r + c_c) / 2 (each half carries
+    half the variance) and E[F] = (c_r - c_c) E[max(v, 0)] = (c_r - c_c) sigma / sqrt(2 pi)."""
+    c, mean_force = cvd_linearisation(car, INTENSITY, 0.6, _BilinearDamper(rebound, compression))
     assert c == pytest.approx(0.5 * (rebound + compression), rel=1e-6)
+    sigma = covariance(quarter_car_plant(car, c), INTENSITY, low_share=False)["strut_vel"]
+    # sigma from the fixed point, which stops at a relative change of 1e-6
+    assert mean_force == pytest.approx((rebound - compression) * sigma / math.sqrt(2 * math.pi), rel=1e-5, abs=1e-9)
 
 
 # --- the rig ------------------------------------------------------------------------------------

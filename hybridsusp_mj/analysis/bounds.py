@@ -8,7 +8,9 @@ linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python
 * ``passive``: a linear strut damper swept over its coefficient;
 * ``cvd``: the CVD at each fixed current, as the linear damper that dissipates the same mean
   power under Gaussian strut velocity (statistical linearisation: ``c = E[F(v) v] / E[v^2]``,
-  iterated with the strut velocity RMS it gives). Its 0.6 A point is the passive reference;
+  iterated with the strut velocity RMS it gives). Its 0.6 A point is the passive reference.
+  Travel figures are the dynamic travel about the mean; the asymmetric CVD also lowers the mean
+  by ``i E[F] / K_w`` (``deflection_mean_m``), which a rig's RMS deflection adds in;
 * ``active_ideal``: a strut force acting at once, full-state LQ (python-control ``lqr``);
 * ``active_lag``: the scene's force actuator, a 25 Hz first-order lag designed with its state in
   the model, the CVD at the passive current in parallel; the share of time the force would pass
@@ -55,7 +57,7 @@ from hybridsusp_mj.analysis.linear_models import (
     road_velocity_intensity,
 )
 
-__all__ = ["CONCEPTS", "covariance", "lq_gain", "cvd_equivalent_damping", "linear_bounds", "bounds_table"]
+__all__ = ["CONCEPTS", "covariance", "lq_gain", "cvd_linearisation", "linear_bounds", "bounds_table"]
 
 CONCEPTS = {
     "passive": "linear strut damper, swept",
@@ -127,24 +129,28 @@ def lq_gain(plant: LinearPlant, weights: dict[str, float], input_scale: list[flo
     return np.asarray(gain)
 
 
-def cvd_equivalent_damping(car: QuarterCar, intensity: float, current: float, damper_map=None,
-                           tol: float = 1e-6) -> float:
+def cvd_linearisation(car: QuarterCar, intensity: float, current: float, damper_map=None,
+                      tol: float = 1e-6) -> tuple[float, float]:
     """Linear strut damping (N s/m) equivalent to the CVD at ``current`` (both valves) on this
-    road: ``E[F(v) v] / E[v^2]`` under Gaussian strut velocity whose RMS the equivalent damper
-    itself gives (fixed point; Gauss-Hermite quadrature of the expectation)."""
+    road, ``E[F(v) v] / E[v^2]`` under Gaussian strut velocity whose RMS the equivalent damper
+    itself gives (fixed point), and the mean
+    damper force ``E[F(v)]`` (N; > 0 when rebound is the stiffer side) that shifts the mean
+    travel of an asymmetric damper."""
     from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
 
     dmap = damper_map or ParametricDamperMap(DamperMapParams())
-    nodes, weights = np.polynomial.hermite_e.hermegauss(60)
-    weights = weights / weights.sum()
+    # standard normal on a grid with a node at v = 0, where the map has its kink: trapezoidal
+    # sums then converge as h^2 on each smooth side
+    z = np.linspace(-8.0, 8.0, 4001)
+    density = np.exp(-0.5 * z**2) / math.sqrt(2 * math.pi)
     damping = float(dmap.dforce_dv(1e-3, current, current))
     for _ in range(200):
         sigma = covariance(quarter_car_plant(car, damping), intensity, low_share=False)["strut_vel"]
-        v = sigma * nodes
-        new = float(np.sum(weights * dmap.force(v, np.full_like(v, current), np.full_like(v, current)) * v)
-                    / sigma**2)
+        v = sigma * z
+        force = dmap.force(v, np.full_like(v, current), np.full_like(v, current))
+        new = float(trapezoid(force * v * density, z)) / sigma**2
         if abs(new - damping) <= tol * damping:
-            return new
+            return new, float(trapezoid(force * density, z))
         damping = new
     raise RuntimeError(f"CVD linearisation at {current} A did not converge")
 
@@ -252,19 +258,21 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
     dmap = ParametricDamperMap(DamperMapParams())
 
     say("passive and CVD")
-    c_ref = cvd_equivalent_damping(car, intensity, current, dmap)
-    ref_rms = covariance(quarter_car_plant(car, c_ref), intensity)
-    reference = _point(ref_rms, damping_Ns_per_m=c_ref, current_A=current)
+
+    def cvd_point(current: float) -> tuple[float, dict, dict]:
+        damping, mean_force = cvd_linearisation(car, intensity, current, dmap)
+        rms = covariance(quarter_car_plant(car, damping), intensity)
+        # the mean damper force against the wheel rate: the body sits lower by this travel
+        offset = car.transmission_ratio * mean_force / car.wheel_rate
+        return damping, rms, _point(rms, damping_Ns_per_m=damping, current_A=current, deflection_mean_m=offset)
+
+    c_ref, ref_rms, reference = cvd_point(current)
     travel, wheel_load = reference["deflection_rms"], reference["wheel_load_ratio_rms"]
     fronts = {
         "passive": [_point(covariance(quarter_car_plant(car, c), intensity), damping_Ns_per_m=float(c))
                     for c in np.geomspace(*PASSIVE_DAMPING_RANGE, 41)],
-        "cvd": [],
+        "cvd": [cvd_point(float(i))[2] for i in np.linspace(0.0, dmap.i_max, 9)],
     }
-    for i in np.linspace(0.0, dmap.i_max, 9):
-        c = cvd_equivalent_damping(car, intensity, float(i), dmap)
-        fronts["cvd"].append(_point(covariance(quarter_car_plant(car, c), intensity),
-                                    damping_Ns_per_m=c, current_A=float(i)))
 
     stroke = rig.params.hydraulics.stroke
     x0 = rig.params.actuator_operating_point
@@ -338,7 +346,8 @@ def bounds_table(result: dict) -> str:
     lines = [
         f"road {result['road']}: passive reference = CVD at {result['passive_current_A']:g} A "
         f"(linear {ref['damping_Ns_per_m']:.0f} N s/m at the strut): a_w {ref['body_acc_wk_rms']:.3f} m/s^2, "
-        f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, travel {1e3 * ref['deflection_rms']:.2f} mm RMS",
+        f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, travel {1e3 * ref['deflection_rms']:.2f} mm RMS "
+        f"about a mean {1e3 * ref['deflection_mean_m']:.1f} mm in bump (the CVD's asymmetry)",
         f"{'concept':<14} {'a_w m/s^2':>10} {'vs passive':>10} {'load %':>7} {'travel mm':>9} "
         f"{'body acc':>9} {'<0.5Hz %':>8} {'force N':>8} {'>limit':>8} {'stroke mm':>9} {'>stroke':>8}",
     ]
