@@ -37,9 +37,9 @@ def plot_bounds(result: dict, path: Path) -> None:
     ax.set_ylabel("W_k-weighted RMS body acceleration a_w (m/s$^2$)")
     ax.set_title(
         f"Linear covariance bounds, road {result['road']} as white road velocity\n"
-        f"rig quarter car {car['sprung_mass']:.0f} kg / {car['unsprung_mass']:.1f} kg, wheel rate "
-        f"{car['wheel_rate'] / 1e3:.1f} kN/m, tire {car['tire_stiffness'] / 1e3:.0f} kN/m; "
-        "RMS travel <= passive's (dotted: more)", fontsize=9)
+        f"quarter car of the rig: {car['sprung_mass']:.0f} kg / {car['unsprung_mass']:.1f} kg, wheel rate "
+        f"{car['wheel_rate'] / 1e3:.1f} kN/m, tire {car['tire_stiffness'] / 1e3:.0f} kN/m\n"
+        "fronts at RMS travel <= passive's (dotted: more travel)", fontsize=9)
     xr = 100 * ref["wheel_load_ratio_rms"]
     ax.set_xlim(0.5 * xr, 1.8 * xr)
     ax.set_ylim(0.6 * ref["body_acc_wk_rms"], 1.6 * ref["body_acc_wk_rms"])
