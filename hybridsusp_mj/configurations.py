@@ -43,9 +43,7 @@ import numpy as np
 from hybridsusp_mj.compiled.loop import SUSPENSION_STATE
 from hybridsusp_mj.compiled.program import suspension_program
 from hybridsusp_mj.control import (
-    Commands,
     Controller,
-    Measurements,
     RigDescription,
     load_controller,
 )
@@ -61,7 +59,7 @@ from hybridsusp_mj.hydraulics import (
     ClosedLoopActuatorModel,
     HydraulicCylinder,
 )
-from hybridsusp_mj.kinematics import corner_kinematics, travel_limits
+from hybridsusp_mj.kinematics import corner_kinematics, effective_unsprung_mass, travel_limits
 from hybridsusp_mj.records import new_record
 from hybridsusp_mj.rig import Rig
 
@@ -225,10 +223,9 @@ class Suspension:
     def _describe(self) -> RigDescription:
         rig = self.rig
         kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
-        unsprung = float(sum(rig.model.body_mass[1:-1])) - rig.sprung_mass
         return RigDescription(
             sprung_mass=rig.sprung_mass,
-            unsprung_mass=unsprung,
+            unsprung_mass=effective_unsprung_mass(rig),
             wheel_rate=kin.wheel_rate_N_per_m[1],
             tire_stiffness=rig.params.tire_stiffness,
             transmission_ratio=kin.transmission_ratio[1],
