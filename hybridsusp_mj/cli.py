@@ -285,13 +285,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     folder = args.out / args.model
     folder.mkdir(parents=True, exist_ok=True)
     if args.model == "actuator":
+        from hybridsusp_mj.analysis.validate_actuator import run_actuator_validation
         from hybridsusp_mj.rig import build_rig
-        from hybridsusp_mj.validate_actuator import run_actuator_validation
 
         result = run_actuator_validation(folder, quick=args.quick)
         result["equilibrium_pressure_bar"] = build_rig().static.cylinder_pressure / 1e5
     else:
-        from hybridsusp_mj.validate_damper import run_damper_validation
+        from hybridsusp_mj.analysis.validate_damper import run_damper_validation
 
         result = run_damper_validation(folder)
     if args.json:
@@ -303,7 +303,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.compare import (
+    from hybridsusp_mj.analysis.compare import (
         DEFAULT_ROADS,
         comparison_table,
         run_comparison,
@@ -316,7 +316,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             params = json.loads(args.params.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise ValueError(f"--params {args.params}: {exc}") from None
-    from hybridsusp_mj.executors import make_executor
+    from hybridsusp_mj.analysis.executors import make_executor
 
     with make_executor(args.executor) as executor:
         result = run_comparison(
@@ -334,8 +334,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.executors import make_executor
-    from hybridsusp_mj.tuning import tune
+    from hybridsusp_mj.analysis.executors import make_executor
+    from hybridsusp_mj.analysis.tuning import tune
 
     with make_executor(args.executor) as executor:
         result = tune(
@@ -468,7 +468,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     if argv[:1] == ["bench"]:
         # The benchmark has its own argument parser (hybridsusp bench --help).
-        from hybridsusp_mj.bench import main as bench_main
+        from hybridsusp_mj.analysis.bench import main as bench_main
 
         return bench_main(argv[1:])
     args = _parser().parse_args(argv)

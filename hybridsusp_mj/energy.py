@@ -104,65 +104,6 @@ class EnergyAccounting:
         self._spring_outside = lambda L: L < lo or L > hi
         self._sparse = bool(mujoco.mj_isSparse(m))
 
-    def energy_signals(self) -> dict[str, float]:
-        """Stored energies (J) and instantaneous powers (W) of the rig without the prescribed ram,
-        for plots (append to ``signal_sources``). Sampled powers do not close an energy balance
-        (forces of step k against velocities of step k+1, the implicit parts missing): use the
-        exact ledger (``record_energy=True``, :meth:`energy_balance`).
-
-        Stored: ``E_kin``, ``E_grav`` (m g z of every body but the ram), ``E_spring`` (primary
-        spring outside its deadband), ``E_tire`` (tire spring while compressed). Powers into the
-        rig: ``P_ram`` (tire force times ram velocity), ``P_cylinder``, ``P_active``,
-        ``P_support`` (actuator force times joint velocity), ``P_servo`` (actuator-lock
-        constraint force times actuator velocity); dissipated: ``D_damper`` (damper force
-        times strut velocity), ``D_tire`` (tire damping, and the spring energy released while
-        the tire is unloading faster than it can follow), ``D_joints`` (joint damping
-        ``d q'^2``: rod friction ``d_r`` and the pivots) and ``D_constraints`` (work of the
-        soft loop closures and joint limits, taken as dissipation).
-        """
-        m, d = self.model, self.data
-        qvel = d.qvel
-        kin = self.kinetic_energy()
-        grav = GRAVITY * float(np.dot(m.body_mass[self._bodies], d.xipos[self._bodies, 2]))
-        L = float(d.ten_length[self._spring])
-        lo, hi = m.tendon_lengthspring[self._spring]
-        k = float(m.tendon_stiffness[self._spring])
-        stretch = L - lo if L < lo else (L - hi if L > hi else 0.0)
-        spring = 0.5 * k * stretch * stretch
-        tire = self._tire
-        Lt = float(d.actuator_length[tire])
-        Vt = float(d.actuator_velocity[tire])
-        kt = -float(m.actuator_biasprm[tire, 1])
-        ct = -float(m.actuator_biasprm[tire, 2])
-        Ft = float(d.actuator_force[tire])
-        e_tire = 0.5 * kt * Lt * Lt if Lt < 0 else 0.0
-        if Lt >= 0.0:
-            d_tire = 0.0
-        elif Ft > 0.0:
-            d_tire = ct * Vt * Vt
-        else:
-            d_tire = -kt * Lt * Vt
-        af = d.actuator_force
-        act = self._act_dof
-        p = {name: float(af[m.actuator(name).id]) * float(qvel[dof]) for name, dof in act.items()}
-        servo = 0.0
-        if d.eq_active[self._lock]:
-            n = d.nefc
-            rows = (d.efc_id[:n] == self._lock) & (d.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-            servo = float(d.efc_force[:n][rows].sum()) * float(qvel[act["cylinder"]])
-        free = self._free_dofs
-        constraint = float(np.dot(d.qfrc_constraint[free], qvel[free]))
-        joints = float(np.dot(m.dof_damping[free], qvel[free] ** 2))
-        return {
-            "E_kin": kin, "E_grav": grav, "E_spring": spring, "E_tire": e_tire,
-            "P_ram": Ft * self._ram_v,
-            "P_cylinder": p["cylinder"], "P_active": p["active_force"], "P_support": p["strut_support"],
-            "P_servo": servo,
-            "D_damper": -p["damper"], "D_tire": d_tire, "D_joints": joints,
-            "D_constraints": -(constraint - servo),
-        }
-
-
     # -- exact energy ledger -------------------------------------------------------------------
     def start_energy_ledger(self, record: bool = True) -> EnergyLedger:
         """Start (or restart) the exact per-step energy ledger from the current state; with

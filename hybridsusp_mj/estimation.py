@@ -62,7 +62,7 @@ alternative: each accelerometer integrated through a first-order high-pass,
 
 Default linear damping (:data:`DEFAULT_DAMPING`, 4.3 kN s/m at the wheel): the passive damper at
 0.6 A linearised as the mean of its rebound and compression slopes at small speed
-(:func:`hybridsusp_mj.compare.passive_linearisation`: 4284 N s/m).
+(:func:`hybridsusp_mj.analysis.compare.passive_linearisation`: 4284 N s/m).
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ __all__ = [
 
 DEFAULT_DAMPING = 4300.0
 """Linear damping at the wheel (N s/m): passive CVD at 0.6 A, mean of its small-speed slopes
-times i^2 (4284 N s/m, :func:`hybridsusp_mj.compare.passive_linearisation`)."""
+times i^2 (4284 N s/m, :func:`hybridsusp_mj.analysis.compare.passive_linearisation`)."""
 
 ISO_N0 = 0.1
 """ISO 8608 reference spatial frequency (cycles/m)."""

@@ -21,8 +21,8 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
-from hybridsusp_mj.rig import Rig, build_rig
 from hybridsusp_mj.resources import model_path
+from hybridsusp_mj.rig import Rig, build_rig
 
 __all__ = ["LINE_WIDTH", "static_attributes", "write_statics", "stale_statics"]
 

@@ -18,11 +18,11 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from hybridsusp_mj.configurations import Suspension, SuspensionSettings
 from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
 from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
 from hybridsusp_mj.simulator import Recording, SimulationDiverged, Simulator
+from hybridsusp_mj.suspension import Suspension, SuspensionSettings
 
 if TYPE_CHECKING:
     from hybridsusp_mj.render import VideoSettings

@@ -12,7 +12,7 @@ calls MuJoCo's C ``mj_step1``/``mj_step2`` on this simulator's own model and dat
     elements commit              internal states advanced with the new joint state
     ram qpos/qvel <- road(t + h) the prescribed ram, also where mj_step2 moved it
 
-A :class:`~hybridsusp_mj.configurations.Suspension` hands the loop its compiled program
+A :class:`~hybridsusp_mj.suspension.Suspension` hands the loop its compiled program
 (measurement, estimator, built-in controller, damper and cylinder kernels). What is written in
 Python - a controller plug-in, a ``control_tick`` callable, extra force elements, signal
 sources, the energy ledger, a suspension without a compiled program (the eq. 14 servo mode) -

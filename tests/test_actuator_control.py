@@ -7,6 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from hybridsusp_mj.analysis.validate_actuator import (
+    bench_spring,
+    controlled_reference_run,
+    measure_static_gains,
+)
 from hybridsusp_mj.hydraulics import (
     ActuatorControlParams,
     ActuatorPositionController,
@@ -14,11 +19,6 @@ from hybridsusp_mj.hydraulics import (
     PController,
     compensation_comparison,
     compensation_factor,
-)
-from hybridsusp_mj.validate_actuator import (
-    bench_spring,
-    controlled_reference_run,
-    measure_static_gains,
 )
 
 PAR = HydraulicParams()
@@ -130,7 +130,7 @@ def test_static_gains_match_physics_prediction():
 def test_validation_quick_run_writes_plots_and_json(tmp_path):
     import json
 
-    from hybridsusp_mj.validate_actuator import run_actuator_validation
+    from hybridsusp_mj.analysis.validate_actuator import run_actuator_validation
 
     r = run_actuator_validation(tmp_path, quick=True)
     json.dumps(r, allow_nan=False)

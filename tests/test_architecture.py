@@ -52,7 +52,7 @@ def _reach(start: str) -> set[str]:
 
 
 def test_the_module_list_is_real():
-    assert {"hybridsusp_mj.simulator", "hybridsusp_mj.compiled.loop", "hybridsusp_mj.configurations"} <= set(MODULES)
+    assert {"hybridsusp_mj.simulator", "hybridsusp_mj.compiled.loop", "hybridsusp_mj.suspension"} <= set(MODULES)
 
 
 @pytest.mark.parametrize("name", sorted(MODULES))
@@ -68,6 +68,6 @@ def test_no_module_past_600_lines(name):
 
 @pytest.mark.parametrize("engine", ["hybridsusp_mj.simulator", "hybridsusp_mj.compiled.loop"])
 def test_the_engine_imports_nothing_above_it(engine):
-    above = {"hybridsusp_mj.configurations", "hybridsusp_mj.scenario", "hybridsusp_mj.compiled.program",
-             "hybridsusp_mj.cli", "hybridsusp_mj.compare", "hybridsusp_mj.tuning"}
+    above = {"hybridsusp_mj.suspension", "hybridsusp_mj.scenario", "hybridsusp_mj.compiled.program",
+             "hybridsusp_mj.cli", "hybridsusp_mj.analysis.compare", "hybridsusp_mj.analysis.tuning"}
     assert not (_reach(engine) & above), sorted(_reach(engine) & above)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from hybridsusp_mj.bench import paired_ratio
+from hybridsusp_mj.analysis.bench import paired_ratio
 
 
 def test_paired_ratio_takes_the_median_of_back_to_back_pairs():

@@ -9,8 +9,8 @@ from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 
 import pytest
 
-from hybridsusp_mj.executors import SerialExecutor, make_executor
-from hybridsusp_mj.tuning import tune
+from hybridsusp_mj.analysis.executors import SerialExecutor, make_executor
+from hybridsusp_mj.analysis.tuning import tune
 
 TUNE = dict(road="iso:C:20", duration=1.0, budget=2, seed=5)
 

@@ -6,15 +6,13 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from hybridsusp_mj.compare import (
+from hybridsusp_mj.analysis.compare import (
     measured_frequency_response,
     passive_linearisation,
     run_comparison,
     write_comparison,
 )
-from hybridsusp_mj.configurations import CONFIGURATIONS
-from hybridsusp_mj.metrics import quarter_car_response
-from hybridsusp_mj.tuning import (
+from hybridsusp_mj.analysis.tuning import (
     FAILED_OBJECTIVE,
     EvalTask,
     evaluate,
@@ -22,6 +20,8 @@ from hybridsusp_mj.tuning import (
     objective,
     tune,
 )
+from hybridsusp_mj.metrics import quarter_car_response
+from hybridsusp_mj.suspension import CONFIGURATIONS
 
 ROAD = "iso:C:20"
 SHORT = 1.5

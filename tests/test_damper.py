@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hybridsusp_mj.analysis.validate_damper import run_damper_validation
 from hybridsusp_mj.damper import (
     ContinuouslyVariableDamper,
     DamperCommand,
@@ -27,7 +28,6 @@ from hybridsusp_mj.damper import (
     TabulatedDamperMap,
 )
 from hybridsusp_mj.forces import JointForceElement
-from hybridsusp_mj.validate_damper import run_damper_validation
 
 PARAMETRIC = ParametricDamperMap()
 SPEEDS = np.concatenate([np.geomspace(0.005, 0.2, 20, endpoint=False), np.linspace(0.2, 1.5, 20)])

@@ -28,7 +28,6 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hybridsusp_mj.configurations import CONFIGURATIONS, Suspension, SuspensionSettings
 from hybridsusp_mj.control import RigDescription, load_controller
 from hybridsusp_mj.estimation import (
     ROAD_VELOCITY_INTENSITY_C20,
@@ -39,6 +38,7 @@ from hybridsusp_mj.estimation import (
 from hybridsusp_mj.roads import FadeIn
 from hybridsusp_mj.scenario import ROAD_FADE_IN, Scenario
 from hybridsusp_mj.simulator import Simulator
+from hybridsusp_mj.suspension import CONFIGURATIONS, Suspension, SuspensionSettings
 
 NOISE = {"body_acc": 0.05, "wheel_acc": 0.5, "wheel_travel": 5e-4, "strut_vel": 0.005,
          "actuator_pos": 1e-4, "cylinder_pressure": 1e5}

@@ -8,6 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from hybridsusp_mj.analysis.validate_actuator import (
+    BENCH_G_AXIS,
+    bench_spring,
+    make_actuator_bench,
+    nrms,
+    simulate_coupled,
+    validation_reference,
+)
 from hybridsusp_mj.forces import JointForceElement
 from hybridsusp_mj.hydraulics import (
     ClosedLoopActuatorModel,
@@ -20,14 +28,6 @@ from hybridsusp_mj.hydraulics import (
     equilibrium_state,
     simulate_reference,
     valve_flow,
-)
-from hybridsusp_mj.validate_actuator import (
-    BENCH_G_AXIS,
-    bench_spring,
-    make_actuator_bench,
-    nrms,
-    simulate_coupled,
-    validation_reference,
 )
 
 PAR = HydraulicParams()

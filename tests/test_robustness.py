@@ -7,13 +7,13 @@ import warnings
 import numpy as np
 import pytest
 
-from hybridsusp_mj.configurations import SuspensionSettings
 from hybridsusp_mj.damper import DamperDynamicsParams
 from hybridsusp_mj.forces import StepForce
 from hybridsusp_mj.hydraulics import HydraulicParams
 from hybridsusp_mj.rig import RigParams
 from hybridsusp_mj.scenario import Scenario, ride_metrics
 from hybridsusp_mj.simulator import NpyChunkSink, SimulationDiverged, Simulator
+from hybridsusp_mj.suspension import SuspensionSettings
 
 
 def _assert_same(a, b):

@@ -243,10 +243,10 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
                   progress: Callable[[str], None] | None = None) -> dict:
     """Fronts of every concept of :data:`CONCEPTS` on ``road`` (an ISO 8608 spec), their points
     at the passive reference's wheel load and travel, and the improvement of a_w over it (%)."""
-    from hybridsusp_mj.configurations import SuspensionSettings
     from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
     from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
     from hybridsusp_mj.rig import build_rig
+    from hybridsusp_mj.suspension import SuspensionSettings
 
     iso = parse_iso_road(road)
     rig = rig or build_rig()

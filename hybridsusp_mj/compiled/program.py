@@ -1,4 +1,4 @@
-"""A :class:`~hybridsusp_mj.configurations.Suspension` as the run loop's compiled program.
+"""A :class:`~hybridsusp_mj.suspension.Suspension` as the run loop's compiled program.
 
 :func:`suspension_program` gives the loop what it runs of the suspension inside the kernel
 (measurement, sensor noise, estimator, built-in controller, damper inverse, position

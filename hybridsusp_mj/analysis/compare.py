@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridsusp_mj.configurations import CONFIGURATIONS
+from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
     "DEFAULT_ROADS",
@@ -133,9 +133,9 @@ def passive_linearisation(rig=None, v_small: float = 1e-3) -> dict[str, float]:
     the passive current 0.6 A: the damper is asymmetric (rebound about twice as stiff), and the
     first-harmonic equivalent of a bilinear damper is the mean of its two slopes.
     """
-    from hybridsusp_mj.configurations import Suspension, SuspensionSettings
     from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
     from hybridsusp_mj.rig import build_rig
+    from hybridsusp_mj.suspension import Suspension, SuspensionSettings
 
     rig = rig or build_rig()
     desc = Suspension(rig, SuspensionSettings(configuration="passive")).description

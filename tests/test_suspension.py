@@ -25,7 +25,6 @@ from hybridsusp_mj.controllers.builtin import (
     compiled_kind,
 )
 
-from hybridsusp_mj.configurations import CONFIGURATIONS, Suspension, SuspensionSettings
 from hybridsusp_mj.control import (
     ENTRY_POINT_GROUP,
     Commands,
@@ -36,6 +35,7 @@ from hybridsusp_mj.control import (
 )
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicParams
 from hybridsusp_mj.scenario import Scenario, run_scenario
+from hybridsusp_mj.suspension import CONFIGURATIONS, Suspension, SuspensionSettings
 
 DURATION = 1.0
 

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridsusp_mj.configurations import CONFIGURATIONS
+from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
     "SPACES",
