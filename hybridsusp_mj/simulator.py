@@ -166,6 +166,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         self._sensor_adr = {m.sensor(i).name: int(m.sensor_adr[i]) for i in range(m.nsensor)}
         self._road_buf: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
+        self._step_plan: tuple | None = None
         self._energy_setup()
         self._warnings0 = self._instability_warnings()
         self._loop_state = new_record(loop.STATE)
@@ -339,7 +340,11 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
     # -- stepping ----------------------------------------------------------------------------
     def step(self) -> None:
         """Advance one physics step (one step of the loop :meth:`run` runs)."""
-        self._run(1, record=False, sink=None, resume_row=False)
+        key = (self.control_tick, self.energy_ledger is None, tuple(self.signal_sources), tuple(self.elements))
+        cached = self._step_plan
+        if cached is None or cached[0] != key or (cached[1][1] is not None and not cached[1][1].is_current()):
+            cached = self._step_plan = (key, self._plan(), {})
+        self._run(1, record=False, sink=None, resume_row=False, plan=cached[1], entry=cached[2])
 
     def run(self, duration: float, record: bool = True, sink: RecordingSink | None = None) -> Recording:
         """Simulate ``duration`` seconds; returns the signals sampled at each control period.
@@ -353,10 +358,12 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         return self._run(int(round(duration / self._h)), record, sink, resume_row=True)
 
-    def _run(self, n_steps: int, record: bool, sink: RecordingSink | None, resume_row: bool) -> Recording:
+    def _run(self, n_steps: int, record: bool, sink: RecordingSink | None, resume_row: bool,
+             plan: tuple | None = None, entry: dict | None = None) -> Recording:
         """``n_steps`` steps of the loop; ``resume_row``: a run (its first row may come from a
-        checkpoint, its end state is checked), else :meth:`step`."""
-        config, program, python_elements, extra_sources = self._plan()
+        checkpoint, its end state is checked), else :meth:`step` (with its cached ``plan`` and
+        the loop's ``entry`` point for it)."""
+        config, program, python_elements, extra_sources = plan if plan is not None else self._plan()
         c = config[0]
         every = self.control_every
         n_ticks = -(-n_steps // every)
@@ -387,7 +394,8 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         arrays = program.arrays if program is not None else loop.NO_SUSPENSION
         noise_index = program.noise_index if program is not None else loop.NO_NOISE_INDEX
         end = start + n_steps
-        advance = None
+        entry = entry if entry is not None else {}
+        advance = entry.get("advance")
         step_start: tuple[float, np.ndarray, np.ndarray] | None = None
         try:
             pending = self._pending_row
@@ -419,7 +427,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
                 left = steps
                 args = (*views, *road, noise, noise_index, buffer.times, buffer.rows, *arrays)
                 if advance is None:
-                    advance = loop.entry_point((left, *args))
+                    advance = entry["advance"] = loop.entry_point((left, *args))
                 try:
                     while True:
                         status = advance(left, *args)

@@ -489,16 +489,32 @@ def advance(n_steps, config, state, progress, y, commands, info,
     return DONE
 
 
+_ENTRY_POINTS: dict = {}
+
+
+def _layout(a) -> tuple:
+    """What numba's type of an argument depends on, cheaply: an array's dtype, dimensions and
+    contiguity, a scalar's Python type."""
+    if isinstance(a, np.ndarray):
+        return a.dtype, a.ndim, a.flags.c_contiguous, a.flags.f_contiguous, a.flags.writeable
+    return type(a)
+
+
 def entry_point(args: tuple):
     """:func:`advance` compiled for ``args``' types, as its machine-code entry point: calling it
-    skips numba's type dispatch (several microseconds per record argument), which matters where
-    Python calls the loop every step or tick. Plain :func:`advance` under ``NUMBA_DISABLE_JIT``."""
+    skips numba's type dispatch (tens of microseconds for this many record arguments), which
+    matters where Python calls the loop every step or tick. Plain :func:`advance` under
+    ``NUMBA_DISABLE_JIT``."""
     if numba.config.DISABLE_JIT:
         return advance
-    signature = tuple(numba.typeof(a) for a in args)
-    if signature not in advance.overloads:
-        advance.compile(signature)
-    return advance.overloads[signature].entry_point
+    key = tuple(_layout(a) for a in args)
+    found = _ENTRY_POINTS.get(key)
+    if found is None:
+        signature = tuple(numba.typeof(a) for a in args)
+        if signature not in advance.overloads:
+            advance.compile(signature)
+        found = _ENTRY_POINTS[key] = advance.overloads[signature].entry_point
+    return found
 
 
 def _unused(dtype: np.dtype) -> np.ndarray:

@@ -46,6 +46,14 @@ class SuspensionProgram:
     controller: tuple[np.ndarray, np.ndarray]
     noise_index: np.ndarray
     noise_sigma: np.ndarray
+    sources: tuple
+    """The controller, damper map, estimator and integrator the arrays come from."""
+
+    def is_current(self) -> bool:
+        """Whether the suspension still holds the objects whose arrays this program hands over."""
+        sus = self.suspension
+        now = (sus.controller, sus.damper.map, sus.estimator, sus.integrator)
+        return all(a is b for a, b in zip(self.sources, now))
 
     @property
     def elements(self) -> list:
@@ -159,7 +167,8 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
                                      or type(pc) is not ActuatorPositionController):
         return "a subclass of the cylinder or its position controller (its kernels run compiled)"
     if sus.cylinder is not None:
-        sus.cylinder.configure(h)
+        if sus.cylinder.constants["h"][0] != h:
+            sus.cylinder.configure(h)
         cylinder = (sus.cylinder.constants, sus.cylinder.state)
         position_controller = (pc.constants, pc.state)
     else:
@@ -182,4 +191,5 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
         controller=controller,
         noise_index=np.array(sus._noise_index, dtype=np.int64),
         noise_sigma=np.array(sus._noise_sigma, dtype=float),
+        sources=(sus.controller, sus.damper.map, sus.estimator, sus.integrator),
     )
