@@ -5,11 +5,11 @@ Conventions (defined once, here):
 * wheel travel ``s``: vertical displacement of the wheel centre relative to the chassis from
   design height, positive in bump (wheel towards the body);
 * transmission ratio ``i = -dL/ds``: strut compression velocity per relative velocity of wheel
-  and body (the seed's definition, strut over wheel; > 0, about 0.63 here). Some tools quote its
+  and body (the report's definition, strut over wheel; > 0, about 0.63 here). Some tools quote its
   inverse ("motion ratio" wheel over spring): this project never does;
 * wheel rate ``K_w = dF_w/ds`` with ``F_w = i F_s`` the wheel-load share of the primary spring at
   a fixed actuator position: ``K_w = i^2 k + F_s di/ds`` while the spring is compressed (it goes
-  slack near full rebound in the seed's load case, see models/README.md);
+  slack near full rebound in the report's load case, see models/README.md);
 * camber: rotation of the upright about the driving direction from design, negative when the
   top of the wheel leans inboard (the corner sits at +y).
 

@@ -7,7 +7,7 @@ the parameters, solves the static operating point at design height and writes it
 file holds the same values for the default parameters (written by ``hybridsusp statics --write``,
 :mod:`hybridsusp_mj.model_statics`), so that the scenes also rest in plain MuJoCo.
 
-The operating point (see ``models/README.md``): the seed's cylinder pressure ``p_c0 = 67 bar`` on
+The operating point (see ``models/README.md``): the report's cylinder pressure ``p_c0 = 67 bar`` on
 its piston area carries about 3.2 kN, but a 500 kg body on a strut with a transmission ratio of
 0.63 needs about 7.9 kN. By default a constant-force support parallel to the strut (an ideal
 zero-rate element between top and bottom mount, the MJCF actuator ``strut_support``) carries the
@@ -32,7 +32,7 @@ from hybridsusp_mj.resources import model_path
 __all__ = ["RigParams", "Rig", "StaticOperatingPoint", "build_rig", "closure_jacobian", "GRAVITY"]
 
 GRAVITY = 9.81
-"""Gravitational acceleration (m/s^2), seed Table 1."""
+"""Gravitational acceleration (m/s^2), report Table 1."""
 
 
 def _positive(name: str, value: float) -> None:
@@ -44,8 +44,8 @@ def _positive(name: str, value: float) -> None:
 class RigParams:
     """Parameters of the quarter-car rig (SI units). Defaults equal the values in the MJCF.
 
-    Sources: "seed" = the technical report, "assumption" = a plausible value for a BMW 7 series
-    corner where the seed gives none (see models/README.md).
+    Sources: "report" = the technical report, "assumption" = a plausible value for a BMW 7 series
+    corner where the report gives none (see models/README.md).
     """
 
     chassis_mass: float = 487.0
@@ -79,7 +79,7 @@ class RigParams:
     timestep: float = 0.0005
     """Physics step (s)."""
     hydraulics: HydraulicParams = field(default_factory=HydraulicParams)
-    """Hydraulic actuator parameters (seed Table 1); the piston area and p_c0 are used here."""
+    """Hydraulic actuator parameters (report Table 1); the piston area and p_c0 are used here."""
 
     def __post_init__(self) -> None:
         for name in (

@@ -1,4 +1,4 @@
-"""Suspension configurations of the seed's Fig. 1 on the same rig, and the plumbing between a
+"""Suspension configurations of the report's Fig. 1 on the same rig, and the plumbing between a
 controller's commands and the rig's actuators.
 
 =============  ==================  ==========================  ==============================
@@ -11,8 +11,8 @@ hybrid         controlled          controlled                  -
 fully_active   fixed current       locked                      ideal, 25 Hz lag, force limit
 =============  ==================  ==========================  ==============================
 
-The series actuator runs either as the seed's nonlinear hydraulics with its position controller
-(``actuator_mode="hydraulic"``) or as the seed's closed-loop model eq. 14-15 imposed on the joint
+The series actuator runs either as the report's nonlinear hydraulics with its position controller
+(``actuator_mode="hydraulic"``) or as the report's closed-loop model eq. 14-15 imposed on the joint
 (``"servo"``, cheap for long runs).
 
 Velocity estimator (what controllers get as ``body_vel`` and ``wheel_vel``,
@@ -89,9 +89,9 @@ class SuspensionSettings:
 
     configuration: str = "hybrid"
     actuator_mode: str = "hydraulic"
-    """"hydraulic" (seed model + controller) or "servo" (seed eq. 14-15)."""
+    """"hydraulic" (report model + controller) or "servo" (report eq. 14-15)."""
     actuator_bandwidth_hz: float = 5.0
-    """Reference low-pass of the actuator controller (seed default 5 Hz, 1..20 Hz)."""
+    """Reference low-pass of the actuator controller (report default 5 Hz, 1..20 Hz)."""
     passive_current: float = 0.6
     """Damper current (A) of a damper that is not controlled; assumption."""
     active_bandwidth_hz: float = 25.0

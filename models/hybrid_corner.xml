@@ -175,7 +175,7 @@
     <general name="cylinder" class="force_actuator" joint="actuator"/>
     <general name="damper" class="force_actuator" joint="strut"/>
     <general name="active_force" class="force_actuator" joint="strut"/>
-    <!-- Constant parallel support that lets the seed's 67 bar hold the design height. -->
+    <!-- Constant parallel support that lets the report's 67 bar hold the design height. -->
     <general name="strut_support" class="force_actuator" joint="strut"/>
     <!-- Road ram: stiff position servo so the scene stands on its own (its keyframe setpoint
          holds the plate under the static wheel load); the simulator prescribes the ram's

@@ -20,7 +20,7 @@
           conaffinity="0" group="2"/>
     <light name="key" pos="2.0 -1.0 3.0" dir="-0.5 0.4 -1" diffuse="0.7 0.7 0.7" castshadow="true"/>
     <light name="fill" pos="-1.5 1.5 2.5" dir="0.4 -0.4 -1" diffuse="0.3 0.3 0.3" castshadow="false"/>
-    <!-- corner: along the driving direction onto the linkage plane (the seed's front view). -->
+    <!-- corner: along the driving direction onto the linkage plane (the report's front view). -->
     <camera name="corner" pos="2.3 0.55 0.45" xyaxes="0 1 0 0 0 1" fovy="40"/>
     <!-- wheel: close-up of tire, contact patch and ram plate, for wheel hop. -->
     <camera name="wheel" pos="1.2 0.80 0.10" xyaxes="0 1 0 0 0 1" fovy="35"/>

@@ -121,7 +121,7 @@ def test_controlled_actuator_tracks_slow_ramp():
 
 def test_static_gains_match_physics_prediction():
     g = measure_static_gains(PAR, bench_spring(PAR), v_ramp=0.1)
-    # orifice law with friction: pos ~ 8.4 V/(m/s) near the seed's 8.9; neg ~ 12-13 (seed 18.2)
+    # orifice law with friction: pos ~ 8.4 V/(m/s) near the report's 8.9; neg ~ 12-13 (seed 18.2)
     assert 8.0 < g["pos"] < 9.0
     assert 11.5 < g["neg"] < 13.5
     assert g["pos"] / g["neg"] == pytest.approx(math.sqrt(65 / 133), rel=0.08)

@@ -89,13 +89,13 @@ def test_keyframe_is_a_static_equilibrium(compensation):
 
 
 def test_seed_operating_point_and_full_load_case():
-    seed = build_rig()
-    assert seed.static.cylinder_pressure == pytest.approx(67e5)
-    assert seed.static.strut_support > 0
+    report_case = build_rig()
+    assert report_case.static.cylinder_pressure == pytest.approx(67e5)
+    assert report_case.static.strut_support > 0
     full = build_rig(RigParams(strut_support_N=0.0))
     assert full.static.strut_support == 0.0
-    assert full.static.tire_force == pytest.approx(seed.static.tire_force, rel=1e-9)
-    # The whole load on the strut: about 2.3 times the seed's pressure.
+    assert full.static.tire_force == pytest.approx(report_case.static.tire_force, rel=1e-9)
+    # The whole load on the strut: about 2.3 times the report's pressure.
     assert 140e5 < full.static.cylinder_pressure < 180e5
 
 

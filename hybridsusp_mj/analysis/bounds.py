@@ -1,6 +1,6 @@
 """Linear optimal bounds: covariance (H2) fronts of W_k comfort against dynamic wheel load.
 
-Every concept of the seed's Fig. 1 on the rig's linear quarter car
+Every concept of the report's Fig. 1 on the rig's linear quarter car
 (:mod:`hybridsusp_mj.analysis.linear_models`) under white ISO 8608 road velocity. A figure of a
 linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python-control
 ``lyap``), so it holds exactly, with no road sample and no search noise:
@@ -15,7 +15,7 @@ linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python
 * ``active_lag``: the scene's force actuator, a 25 Hz first-order lag designed with its state in
   the model, the CVD at the passive current in parallel; the share of time the force would pass
   the 4 kN limit is reported (Gaussian force);
-* ``slow_active``: the series actuator through its seed eq. 14 closed-loop model at 5 Hz, the CVD
+* ``slow_active``: the series actuator through its report eq. 14 closed-loop model at 5 Hz, the CVD
   at its current in parallel; the share of time beyond the +-43 mm stroke is reported;
 * ``hybrid_bound``: slow active plus a parallel force free in sign and acting at once, the
   hybrid's damper without its passivity constraint: an upper bound on the hybrid. A free

@@ -222,7 +222,7 @@ def add_lagged_force(plant: LinearPlant, bandwidth_hz: float) -> int:
 
 
 def add_series_actuator(plant: LinearPlant, car: QuarterCar, A_hy: np.ndarray, B_hy: np.ndarray) -> int:
-    """The series actuator through its closed-loop model (seed eq. 14: ``(A_hy, B_hy)`` on
+    """The series actuator through its closed-loop model (report eq. 14: ``(A_hy, B_hy)`` on
     ``[x1, x_r]``, input ``x_r*``). Its extension ``x_r`` (from the operating point) compresses the
     spring as bump travel does: a strut force ``k x_r``. Output ``stroke`` (``x_r``, m); its
     column."""

@@ -1,9 +1,9 @@
-"""Validation of the hydraulic actuator models against each other and the seed's numbers.
+"""Validation of the hydraulic actuator models against each other and the report's numbers.
 
 :func:`run_actuator_validation` measures the static valve gains, the closed-loop frequency
-responses of the controlled actuator (nonlinear reference model against seed eq. 14), the
+responses of the controlled actuator (nonlinear reference model against report eq. 14), the
 eq. 14 fit on a random reference, and the in-MuJoCo coupling (:class:`HydraulicCylinder` on a
-small "actuator bench") against :func:`simulate_reference` on the seed's Fig. 9 input. It
+small "actuator bench") against :func:`simulate_reference` on the report's Fig. 9 input. It
 writes PNG plots and returns a JSON-able summary.
 
 Bench load (assumption): ``c_c = 7.8e4 N/m``, rod extending upward against gravity, ``F_c0``
@@ -57,7 +57,7 @@ BENCH_C_C = 7.8e4
 BENCH_G_AXIS = -9.81
 """Gravity along the rod's extension axis on the bench (m/s^2): the rod extends upward."""
 _DT_CTRL = 1e-3
-"""Controller sample period (s), seed validation setting."""
+"""Controller sample period (s), the report's validation setting."""
 
 
 def bench_spring(params: HydraulicParams = HydraulicParams(), g_axis: float = BENCH_G_AXIS) -> LinearSpringLoad:
@@ -178,7 +178,7 @@ def _lowpass(x: np.ndarray, f_c: float, dt: float) -> np.ndarray:
 def validation_reference(
     x_mid: float, seed: int = 0, hold: float = 0.5, noise_std: float = 4e-3, dt: float = _DT_CTRL
 ) -> np.ndarray:
-    """Seed Fig. 9 input, sampled every ``dt``: steps of several amplitudes around ``x_mid``
+    """Report Fig. 9 input, sampled every ``dt``: steps of several amplitudes around ``x_mid``
     (held ``hold`` s each) plus seeded white noise through a first-order 20 Hz low-pass."""
     steps = np.array([0.0, 10.0, -5.0, 20.0, -15.0, 5.0, -25.0, 0.0]) * 1e-3
     n_hold = int(round(hold / dt))
@@ -220,7 +220,7 @@ def controlled_reference_run(
 def measure_static_gains(
     params: HydraulicParams, spring: LinearSpringLoad, g_axis: float = BENCH_G_AXIS, v_ramp: float = 0.05
 ) -> dict[str, float]:
-    """Inverse static velocity gains around the equilibrium, seed-style ramp excitation.
+    """Inverse static velocity gains around the equilibrium, report-style ramp excitation.
 
     The P-controller (k_p = 120) tracks a ramp of ``+-v_ramp`` through mid-stroke, starting at
     rest 20 mm before it; the gain is ``mean(u) / mean(dx_r)`` while ``|x_r - x_mid| < 2 mm``.
@@ -382,7 +382,7 @@ def _plot_fig9(path: Path, ref, runs: dict) -> None:
     ax[1].set_ylabel("p_c (bar)")
     ax[1].set_xlabel("t (s)")
     ax[0].legend(fontsize=8)
-    ax[0].set_title("P-controlled actuator (k_p = 120 V/m), seed Fig. 9 input")
+    ax[0].set_title("P-controlled actuator (k_p = 120 V/m), report Fig. 9 input")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -1,4 +1,4 @@
-"""Validation report of the damper model: the seed's Fig. 6, 13 and 14 analogues plus checks.
+"""Validation report of the damper model: the report's Fig. 6, 13 and 14 analogues plus checks.
 
 Writes PNG figures and returns JSON-able numbers: forces at the assumed operating points,
 passivity on a dense grid, the inverse's round-trip error, tabulated-vs-parametric error and the
