@@ -46,6 +46,7 @@ import mujoco
 import numpy as np
 
 from hybridsusp_mj.scenario import Scenario
+from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = ["run_benchmark", "main"]
 
@@ -103,14 +104,35 @@ def paired_ratio(loaded: Callable[[], float], bare: Callable[[], float], pairs: 
             "ratio_max": max(ratios), "pairs": pairs, "bare_samples_us": bare_us}
 
 
+class PythonPlugin:
+    """A controller plug-in written in Python (called from Python at every control tick) with the
+    law of a built-in: what a user's own controller costs in the loop."""
+
+    def __init__(self, name: str) -> None:
+        from hybridsusp_mj.control import load_controller
+
+        self.inner = load_controller(name)
+
+    def reset(self, rig) -> None:
+        self.inner.reset(rig)
+
+    def update(self, t: float, y):
+        return self.inner.update(t, y)
+
+
 def run_cost(configuration: str, actuator_mode: str, duration: float, bare: Callable[[], float],
-             pairs: int = 5) -> dict:
+             pairs: int = 5, plugin: bool = False) -> dict:
     """Cost per physics step (us) of a full run against the bare step (see :func:`paired_ratio`),
-    the real-time factor at the median cost, and what of it runs in Python. The kernels are
-    loaded (or compiled) before the clock starts; the loaded measurements are successive
-    ``duration`` s stretches of one run on the 100 s class C road."""
+    the real-time factor at the median cost, and what of it runs in Python; with ``plugin`` the
+    configuration's controller is a :class:`PythonPlugin`. The kernels are loaded (or compiled)
+    before the clock starts; the loaded measurements are successive ``duration`` s stretches of
+    one run on the 100 s class C road."""
     scenario = Scenario(configuration=configuration, actuator_mode=actuator_mode, road="iso:C:20:duration=100")
     sim = scenario.make_simulator()
+    if plugin:
+        sus = sim.suspension
+        sus.controller = PythonPlugin(CONFIGURATIONS[configuration])
+        sus.controller.reset(sus.description)
     sim.run(0.01)
     used = _python_parts(sim)
 
@@ -366,6 +388,9 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
             r = run_cost(configuration, mode, duration, bare, pairs)
             bare_samples += r.pop("bare_samples_us")
             runs[f"{configuration}/{mode}"] = r
+    r = run_cost("hybrid", "hydraulic", duration, bare, pairs, plugin=True)
+    bare_samples += r.pop("bare_samples_us")
+    runs["hybrid/hydraulic/Python plug-in"] = r
     result["runs"] = runs
     hyd = hydraulic_element_us(bare, pairs, 10_000 if quick else 50_000)
     bare_samples += hyd.pop("bare_samples_us")
