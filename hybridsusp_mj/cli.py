@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -444,10 +445,6 @@ def _retry_with_osmesa(argv: list[str]) -> int:
     return subprocess.call([sys.executable, "-m", "hybridsusp_mj.cli", *argv], env=env)
 
 
-SIMULATING = ("run", "demo", "render", "validate", "compare", "tune")
-"""Commands that step the simulator (and so compile the run loop on first use)."""
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hybridsusp`` console script."""
     chosen = "MUJOCO_GL" in os.environ
@@ -473,11 +470,10 @@ def main(argv: list[str] | None = None) -> int:
         return bench_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
-        if args.command in SIMULATING and not args.quiet:
-            from hybridsusp_mj.compiled import kernels_cached
-
-            if not kernels_cached():
-                print("hybridsusp: compiling kernels, first run only (about a minute)", file=sys.stderr)
+        if not args.quiet:  # the library's notes (compiling kernels on first use) on stderr
+            handler = logging.StreamHandler(sys.stderr)
+            handler.setFormatter(logging.Formatter("hybridsusp: %(message)s"))
+            logging.getLogger("hybridsusp_mj").addHandler(handler)
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
         print("hybridsusp: interrupted", file=sys.stderr)

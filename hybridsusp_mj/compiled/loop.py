@@ -18,11 +18,13 @@ and, in ``info``, what the simulator needs to raise its error).
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numba
 import numpy as np
 
+from hybridsusp_mj.compiled import kernels_cached
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.controllers.builtin import controller_update
@@ -512,6 +514,8 @@ def entry_point(args: tuple):
     if found is None:
         signature = tuple(numba.typeof(a) for a in args)
         if signature not in advance.overloads:
+            if not kernels_cached():
+                logging.getLogger("hybridsusp_mj").warning("compiling kernels, first run only (about a minute)")
             advance.compile(signature)
         found = _ENTRY_POINTS[key] = advance.overloads[signature].entry_point
     return found
