@@ -28,7 +28,7 @@ from scipy.linalg import null_space
 
 from hybridsusp_mj.rig import Rig, closure_jacobian
 
-__all__ = ["LINKAGE_JOINTS", "CornerKinematics", "pose_at_travel", "linkage_motion", "corner_kinematics",
+__all__ = ["LINKAGE_JOINTS", "CornerKinematics", "DesignPoint", "design_point", "pose_at_travel", "linkage_motion", "corner_kinematics",
            "travel_limits", "tendon_jacobian",
            "effective_unsprung_mass"]
 
@@ -186,3 +186,25 @@ def travel_limits(rig: Rig) -> tuple[float, float]:
         z = data.site("wheel_center").xpos[2] - data.body("chassis").xpos[2]
         limits.append(float(z - rig.design_wheel_height))
     return limits[0], limits[1]
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """The rig as a quarter car at design height: what controllers, estimators and the linear
+    analyses take from it."""
+
+    sprung_mass: float
+    """kg"""
+    unsprung_mass: float
+    """Effective unsprung mass at the wheel centre (kg, :func:`effective_unsprung_mass`)."""
+    wheel_rate: float
+    """N/m at the wheel."""
+    transmission_ratio: float
+    """Strut over wheel travel (-)."""
+
+
+def design_point(rig: Rig) -> DesignPoint:
+    """:class:`DesignPoint` of ``rig`` (kinematics evaluated within +-1 mm of design height)."""
+    kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
+    return DesignPoint(rig.sprung_mass, effective_unsprung_mass(rig), float(kin.wheel_rate_N_per_m[1]),
+                       float(kin.transmission_ratio[1]))

@@ -59,7 +59,7 @@ from hybridsusp_mj.hydraulics import (
     ClosedLoopActuatorModel,
     HydraulicCylinder,
 )
-from hybridsusp_mj.kinematics import corner_kinematics, effective_unsprung_mass, travel_limits
+from hybridsusp_mj.kinematics import design_point, travel_limits
 from hybridsusp_mj.records import new_record
 from hybridsusp_mj.rig import Rig
 
@@ -222,13 +222,13 @@ class Suspension:
 
     def _describe(self) -> RigDescription:
         rig = self.rig
-        kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
+        design = design_point(rig)
         return RigDescription(
-            sprung_mass=rig.sprung_mass,
-            unsprung_mass=effective_unsprung_mass(rig),
-            wheel_rate=kin.wheel_rate_N_per_m[1],
+            sprung_mass=design.sprung_mass,
+            unsprung_mass=design.unsprung_mass,
+            wheel_rate=design.wheel_rate,
             tire_stiffness=rig.params.tire_stiffness,
-            transmission_ratio=kin.transmission_ratio[1],
+            transmission_ratio=design.transmission_ratio,
             static_wheel_load=rig.static.tire_force,
             actuator_operating_point=rig.params.actuator_operating_point,
             actuator_stroke=rig.params.hydraulics.stroke,

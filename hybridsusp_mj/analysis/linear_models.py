@@ -48,15 +48,15 @@ class QuarterCar:
     @classmethod
     def from_rig(cls, rig: Rig) -> "QuarterCar":
         """Masses, wheel rate and ratio from the rig's kinematics at design height."""
-        from hybridsusp_mj.kinematics import corner_kinematics, effective_unsprung_mass
+        from hybridsusp_mj.kinematics import design_point
 
-        kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
+        design = design_point(rig)
         return cls(
-            sprung_mass=rig.sprung_mass,
-            unsprung_mass=effective_unsprung_mass(rig),
-            wheel_rate=kin.wheel_rate_N_per_m[1],
+            sprung_mass=design.sprung_mass,
+            unsprung_mass=design.unsprung_mass,
+            wheel_rate=design.wheel_rate,
             spring_rate=rig.params.spring_rate,
-            transmission_ratio=kin.transmission_ratio[1],
+            transmission_ratio=design.transmission_ratio,
             tire_stiffness=rig.params.tire_stiffness,
             tire_damping=rig.params.tire_damping,
             static_wheel_load=rig.static.tire_force,
