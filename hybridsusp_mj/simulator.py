@@ -275,7 +275,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         config = new_record(loop.CONFIG)
         c = config[0]
         c["step1"], c["step2"] = step_functions()
-        c["model"], c["data"] = m._address, self.data._address
+        c["model_address"], c["data_address"] = m._address, self.data._address
         c["control_every"] = self.control_every
         c["ram_qpos"], c["ram_dof"] = self._ram_qpos, self._ram_dof
         s = self._sensor_adr
@@ -385,7 +385,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         progress = new_record(loop.PROGRESS)
         pr = progress[0]
         pr["step"] = pr["run_start"] = start = self.step_count
-        y, commands, info = np.zeros(loop.Y_SIZE), new_record(COMMAND_RECORD), np.zeros(loop.INFO_SIZE)
+        y, commands, info = new_record(loop.MEASUREMENTS), new_record(COMMAND_RECORD), np.zeros(loop.INFO_SIZE)
         d, m = self.data, self.model
         _, connects, warnings0 = self._engine_config
         views = (config, state, progress, y, commands, info,

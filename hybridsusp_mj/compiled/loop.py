@@ -89,7 +89,7 @@ ESTIMATOR_KALMAN, ESTIMATOR_INTEGRATOR = 0, 1
 
 CONFIG = np.dtype([
     # MuJoCo's C step functions and this simulator's mjModel / mjData (addresses)
-    ("step1", "i8"), ("step2", "i8"), ("model", "i8"), ("data", "i8"),
+    ("step1", "i8"), ("step2", "i8"), ("model_address", "i8"), ("data_address", "i8"),
     ("control_every", "i8"),  # physics steps per control period
     ("record", "i8"),  # 1: rows are recorded
     ("suspension", "i8"),  # 1: the Suspension's measurement, control and elements run here
@@ -141,8 +141,12 @@ PROGRESS = np.dtype([
 """Where a run is (one per run)."""
 
 
-# measurements (``y``, Measurements field order); the commands are a ``control.COMMAND_RECORD``
-Y_SIZE = 10
+MEASUREMENTS = np.dtype([
+    ("body_acc", "f8"), ("wheel_acc", "f8"), ("wheel_travel", "f8"), ("strut_vel", "f8"), ("actuator_pos", "f8"),
+    ("cylinder_pressure", "f8"), ("current_c", "f8"), ("current_r", "f8"), ("body_vel", "f8"), ("wheel_vel", "f8"),
+])
+"""What the controller is given at a tick (:class:`hybridsusp_mj.control.Measurements`), noise
+and estimates included; the commands come back in a ``control.COMMAND_RECORD``."""
 
 SENSOR_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "actuator_pos", "strut_length", "strut_vel",
                   "tire_force", "road")
@@ -247,16 +251,17 @@ def _measure(c, ss, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
     else:
         body_vel = integrator_state[0]["body_vel"]
         wheel_vel = integrator_state[0]["wheel_vel"]
-    y[0] = body_acc
-    y[1] = wheel_acc
-    y[2] = wheel_travel
-    y[3] = strut_vel
-    y[4] = actuator_pos
-    y[5] = cylinder_pressure
-    y[6] = ds[0]["current_c"]
-    y[7] = ds[0]["current_r"]
-    y[8] = body_vel
-    y[9] = wheel_vel
+    m = y[0]
+    m.body_acc = body_acc
+    m.wheel_acc = wheel_acc
+    m.wheel_travel = wheel_travel
+    m.strut_vel = strut_vel
+    m.actuator_pos = actuator_pos
+    m.cylinder_pressure = cylinder_pressure
+    m.current_c = ds[0]["current_c"]
+    m.current_r = ds[0]["current_r"]
+    m.body_vel = body_vel
+    m.wheel_vel = wheel_vel
 
 
 @numba.njit(cache=True)
@@ -282,14 +287,14 @@ def _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds
                 return BAD_COMMAND
             damper_set_command(damper_law, ds, i_c, i_r)
         elif cmd.has_damper_force:
-            i_c, i_r = inverse_currents(damper_law, damper_table, cmd.damper_force, y[3])
+            i_c, i_r = inverse_currents(damper_law, damper_table, cmd.damper_force, y[0].strut_vel)
             damper_set_command(damper_law, ds, i_c, i_r)
     if c.actuator_controlled:
         ref = cmd.actuator_reference if cmd.has_actuator_reference else c.actuator_operating_point
         x_ref = py_min(py_max(ref, 0.0), c.actuator_stroke)
         ss.actuator_reference = x_ref
         if c.has_cylinder:
-            u = position_controller_update(pcp, pcs, x_ref, y[4], y[5], False, 0.0)
+            u = position_controller_update(pcp, pcs, x_ref, y[0].actuator_pos, y[0].cylinder_pressure, False, 0.0)
             ss.valve_voltage = u
             if math.isnan(u):
                 return BAD_VOLTAGE
@@ -383,7 +388,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
     c, s, p = config[0], state[0], progress[0]
     ss = suspension_state[0]
     step1, step2 = c.step1, c.step2
-    m, d = c.model, c.data
+    m, d = c.model_address, c.data_address
     every = c.control_every
     suspension = c.suspension != 0
     python_tick = c.python_tick != 0
@@ -433,8 +438,9 @@ def advance(n_steps, config, state, progress, y, commands, info,
                     if controller_kind < 0:
                         p.phase = PH_COMMANDS
                         return NEED_COMMANDS
-                    controller_update(controller_kind, controller_params, controller_state, y[0], y[1], y[2], y[8],
-                                      y[9], commands)
+                    ym = y[0]
+                    controller_update(controller_kind, controller_params, controller_state, ym.body_acc, ym.wheel_acc,
+                                      ym.wheel_travel, ym.body_vel, ym.wheel_vel, commands)
                     status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs,
                                     pcp, pcs, svc, svs)
                     if status != DONE:

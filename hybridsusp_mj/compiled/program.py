@@ -95,7 +95,7 @@ class SuspensionProgram:
         return self.suspension._rng.standard_normal((ticks, k)) * self.noise_sigma
 
     def _call_controller(self, t: float, y: np.ndarray, commands: np.ndarray) -> None:
-        b = y.tolist()
+        b = y.item()  # loop.MEASUREMENTS, in Measurements' order
         measured = Measurements(b[0], b[1], b[2], b[3], b[4], b[5], (b[6], b[7]), b[8], b[9])
         cmd: Commands = self.suspension.controller.update(t, measured)
         currents = cmd.damper_currents if self.suspension.settings.damper_controlled else None
