@@ -504,7 +504,9 @@ def _layout(a) -> tuple:
     """What numba's type of an argument depends on, cheaply: an array's dtype, dimensions and
     contiguity, a scalar's Python type."""
     if isinstance(a, np.ndarray):
-        return a.dtype, a.ndim, a.flags.c_contiguous, a.flags.f_contiguous, a.flags.writeable
+        flags = a.flags
+        return (a.dtype, a.dtype.isalignedstruct, a.ndim, flags.c_contiguous, flags.f_contiguous, flags.writeable,
+                flags.aligned)
     return type(a)
 
 
