@@ -489,13 +489,30 @@ def advance(n_steps, config, state, progress, y, commands, info,
     return DONE
 
 
+_ARRAY_TYPES: dict[tuple, object] = {}
+"""numba's type of an array by what it depends on: ``numba.typeof`` rebuilds a record dtype's
+type on every call (about 0.2 ms each), the run loop takes dozens of them."""
+
+
+def _numba_type(value):
+    if not isinstance(value, np.ndarray):
+        return numba.typeof(value)
+    flags = value.flags
+    key = (value.dtype, value.dtype.isalignedstruct, value.ndim, flags.c_contiguous, flags.f_contiguous,
+           flags.writeable, flags.aligned)
+    kind = _ARRAY_TYPES.get(key)
+    if kind is None:
+        kind = _ARRAY_TYPES[key] = numba.typeof(value)
+    return kind
+
+
 def entry_point(args: tuple):
     """:func:`advance` compiled for ``args``' types, as its machine-code entry point: calling it
     skips numba's type dispatch (several microseconds per record argument), which matters where
     Python calls the loop every step or tick. Plain :func:`advance` under ``NUMBA_DISABLE_JIT``."""
     if numba.config.DISABLE_JIT:
         return advance
-    signature = tuple(numba.typeof(a) for a in args)
+    signature = tuple(_numba_type(a) for a in args)
     if signature not in advance.overloads:
         advance.compile(signature)
     return advance.overloads[signature].entry_point
