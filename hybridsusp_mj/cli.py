@@ -88,6 +88,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="add live plots (body acc, tire force, actuator stroke) to the right")
     p.add_argument("--configuration", help="override the scene's configuration")
 
+    p = sub.add_parser("view", help="interactive viewer of the full simulation in real time (needs a display)")
+    p.add_argument("scene", help="scene name or MJCF file")
+    p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
+    p.add_argument("--controller", help="controller name or path/to/file.py:Class")
+    p.add_argument("--configuration", help="override the scene's configuration")
+    p.add_argument("--speed", type=_positive_float, default=1.0,
+                   help="simulated seconds per wall-clock second (1; 0.25 = slow motion)")
+    p.add_argument("--camera", default="corner", help="first camera (corner, wheel, strut, wide)")
+    p.add_argument("--duration", type=_positive_float,
+                   help="close the viewer after this many simulated seconds (default: when the window is closed)")
+
     p = sub.add_parser("demo", help="the main job: hybrid suspension next to passive on an ISO road")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
     p.add_argument("--duration", type=_positive_float, default=15.0, help="simulated seconds (15)")
@@ -242,6 +253,21 @@ def _cmd_render(args: argparse.Namespace) -> int:
             return _retry_with_osmesa(sys.argv[1:])
         raise RenderError(f"{exc}. Install EGL (libegl1) or OSMesa (libosmesa6) for offscreen rendering") from exc
     print(f"wrote {frames} frames to {args.out}")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.scenario import Scenario
+    from hybridsusp_mj.viewer import ViewerOptions, view
+
+    scenario = Scenario(scene=args.scene, road=args.road, controller=args.controller,
+                        configuration=args.configuration)
+    sim = scenario.make_simulator()
+    options = ViewerOptions(speed=args.speed, camera=args.camera, duration=args.duration)
+    report = view(sim, options, on_open=lambda: print("viewer open", flush=True))
+    print(f"{report.simulated:.3f} s simulated in {report.wall:.3f} s wall-clock at {args.speed:g}x; "
+          f"{report.late_chunks} of {report.chunks} frames behind real time "
+          f"(max {report.max_lag * 1e3:.0f} ms, {report.time_lost:.3f} s lost)")
     return 0
 
 
@@ -419,6 +445,7 @@ COMMANDS = {
     "kinematics": _cmd_kinematics,
     "run": _cmd_run,
     "render": _cmd_render,
+    "view": _cmd_view,
     "scenes": _cmd_scenes,
     "roads": _cmd_roads,
     "statics": _cmd_statics,
@@ -444,15 +471,17 @@ def _retry_with_osmesa(argv: list[str]) -> int:
     return subprocess.call([sys.executable, "-m", "hybridsusp_mj.cli", *argv], env=env)
 
 
-SIMULATING = ("run", "demo", "render", "validate", "compare", "tune")
+SIMULATING = ("run", "demo", "render", "view", "validate", "compare", "tune")
 """Commands that step the simulator (and so compile the run loop on first use)."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hybridsusp`` console script."""
-    chosen = "MUJOCO_GL" in os.environ
-    os.environ.setdefault("MUJOCO_GL", "egl")
     argv = sys.argv[1:] if argv is None else argv
+    chosen = "MUJOCO_GL" in os.environ
+    if next((a for a in argv if not a.startswith("-")), None) == "view":
+        os.environ["MUJOCO_GL"] = "glfw"  # the viewer's window and context come from GLFW
+    os.environ.setdefault("MUJOCO_GL", "egl")
     problem = _mujoco_import_error()
     if problem is not None:
         backend = os.environ["MUJOCO_GL"]

@@ -66,8 +66,9 @@ class PacingReport:
 class RealTimePacer:
     """Steps ``sim`` paced to ``speed`` x wall-clock time, a chunk every ``period`` wall-clock s.
 
-    ``on_chunk(sim)`` runs after each chunk (drawing, I/O) and counts as part of the chunk's
-    time; ``on_behind(Lag)`` is told of each late chunk. ``clock`` and ``sleep`` are the
+    ``on_chunk(sim, recording)`` runs after each chunk (drawing, I/O) and counts as part of the
+    chunk's time; ``recording`` is the chunk's :class:`~hybridsusp_mj.recording.Recording` with
+    ``record=True``, else None. ``on_behind(Lag)`` is told of each late chunk. ``clock`` and ``sleep`` are the
     wall-clock (``time.perf_counter``, ``time.sleep``).
     """
 
@@ -78,7 +79,8 @@ class RealTimePacer:
         period: float = 1.0 / 30.0,
         *,
         lag_tolerance: float = 0.05,
-        on_chunk: Callable[[object], None] | None = None,
+        record: bool = False,
+        on_chunk: Callable[[object, object], None] | None = None,
         on_behind: Callable[[Lag], None] | None = None,
         clock: Callable[[], float] = time.perf_counter,
         sleep: Callable[[float], None] = time.sleep,
@@ -92,6 +94,7 @@ class RealTimePacer:
         self.speed = speed
         self.steps_per_chunk = max(1, round(speed * period / sim.timestep))
         self.lag_tolerance = lag_tolerance
+        self.record = record
         self.on_chunk = on_chunk
         self.on_behind = on_behind
         self.clock = clock
@@ -111,32 +114,35 @@ class RealTimePacer:
 
     def _reschedule(self) -> None:
         self._anchor_wall = self.clock()
-        self._anchor_sim = self.sim.time
+        self._since_anchor = 0.0  # simulated seconds run since the anchor
 
     def due(self) -> float:
-        """The wall-clock time at which the simulation's present time is due."""
-        return self._anchor_wall + (self.sim.time - self._anchor_sim) / self.speed
+        """The wall-clock time at which the chunks run since the schedule's start are due."""
+        return self._anchor_wall + self._since_anchor / self.speed
 
     def advance(self, duration: float | None = None) -> bool:
         """Run one chunk (or ``duration`` s if shorter), call ``on_chunk``, then sleep until it
-        is due; returns False if it ended behind schedule (the schedule then restarts)."""
+        is due; returns False if it ended behind schedule (the schedule then restarts). The
+        schedule counts the simulated time the chunks ran, so ``on_chunk`` may reset the
+        simulator (then call :meth:`restart`)."""
         start = self.sim.time
         steps = self.steps_per_chunk
         if duration is not None:
             steps = min(steps, round(duration / self.sim.timestep))
-        if steps > 0:
-            self.sim.run(steps * self.sim.timestep, record=False)
-        if self.on_chunk is not None:
-            self.on_chunk(self.sim)
+        recording = self.sim.run(steps * self.sim.timestep, record=self.record) if steps > 0 else None
+        end = self.sim.time
         self.chunks += 1
-        self._simulated += self.sim.time - start
+        self._simulated += end - start
+        self._since_anchor += end - start
+        if self.on_chunk is not None:
+            self.on_chunk(self.sim, recording if self.record else None)
         now = self.clock()
         wait = self.due() - now
         on_time = wait >= -self.lag_tolerance
         if wait > 0:
             self.sleep(wait)
         elif not on_time:
-            lag = Lag(sim_time=self.sim.time, lag=-wait)
+            lag = Lag(sim_time=end, lag=-wait)
             self.lags.append(lag)
             if self.on_behind is not None:
                 self.on_behind(lag)
@@ -167,7 +173,7 @@ def run_realtime(
     **options,
 ) -> PacingReport:
     """Simulate ``duration`` s of ``sim`` paced to ``speed`` x wall-clock time; ``options`` go to
-    :class:`RealTimePacer` (``lag_tolerance``, ``on_chunk``, ``on_behind``)."""
+    :class:`RealTimePacer` (``lag_tolerance``, ``record``, ``on_chunk``, ``on_behind``)."""
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
     pacer = RealTimePacer(sim, speed, period, **options)

@@ -40,7 +40,6 @@ class CountingSim:
         return self.steps * self.timestep
 
     def run(self, duration: float, record: bool = True) -> None:
-        assert record is False
         n = round(duration / self.timestep)
         self.steps += n
         self.clock.now += self.cost * n * self.timestep
@@ -67,7 +66,7 @@ def test_virtual_clock_lateness_within_tolerance_is_made_up():
     sim = CountingSim(clock, cost=0.1)
     delays = iter([0.02] + [0.0] * 100)  # one chunk 20 ms late, within the 50 ms tolerance
     report = run_realtime(sim, 1.0, clock=clock, sleep=clock.sleep,
-                          on_chunk=lambda s: setattr(clock, "now", clock.now + next(delays)))
+                          on_chunk=lambda s, rec: setattr(clock, "now", clock.now + next(delays)))
     assert report.kept_pace
     assert report.wall == pytest.approx(1.0, rel=1e-12)
 
@@ -134,7 +133,7 @@ def test_full_simulation_behind_schedule_with_a_slow_callback(hybrid_sim):
     period = 1.0 / 30.0
     lags = []
     # each chunk takes three periods: two periods (67 ms) late, beyond the 50 ms tolerance
-    report = run_realtime(hybrid_sim, 0.5, period=period, on_chunk=lambda sim: time.sleep(3 * period),
+    report = run_realtime(hybrid_sim, 0.5, period=period, on_chunk=lambda sim, rec: time.sleep(3 * period),
                           on_behind=lags.append)
     assert report.late_chunks == report.chunks == len(lags) == 15
     assert all(x.lag >= 2 * period for x in lags)
