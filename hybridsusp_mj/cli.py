@@ -264,7 +264,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
                         configuration=args.configuration)
     sim = scenario.make_simulator()
     options = ViewerOptions(speed=args.speed, camera=args.camera, duration=args.duration)
-    report = view(sim, options, on_open=lambda: print("viewer open", flush=True))
+    report = view(sim, options, on_event=lambda text: print(f"viewer {text}", flush=True))
     print(f"{report.simulated:.3f} s simulated in {report.wall:.3f} s wall-clock at {args.speed:g}x; "
           f"{report.late_chunks} of {report.chunks} frames behind real time "
           f"(max {report.max_lag * 1e3:.0f} ms, {report.time_lost:.3f} s lost)")

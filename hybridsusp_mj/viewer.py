@@ -13,6 +13,7 @@ The viewer opens a window through GLFW, so it needs a display and ``MUJOCO_GL=gl
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -47,6 +48,12 @@ class ViewerOptions:
     """Close the viewer after this many simulated seconds (None: when the window is closed)."""
     period: float = 1.0 / 30.0
     """Wall-clock seconds between two frames (one chunk of simulation each)."""
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "duration", "period"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"viewer {name} must be a finite number > 0, got {value!r}")
 
 
 def check_display() -> None:
@@ -179,19 +186,21 @@ def _camera_id(model, name: str) -> int:
     return cameras.index(name)
 
 
-def view(sim, options: ViewerOptions = ViewerOptions(), on_open=None) -> PacingReport:
+def view(sim, options: ViewerOptions = ViewerOptions(), on_event=None) -> PacingReport:
     """Show ``sim`` in MuJoCo's passive viewer, paced to ``options.speed`` x wall-clock time,
     until the window is closed or ``options.duration`` simulated seconds have run; returns the
-    pacing of the run (pauses excluded). ``on_open()`` is called once the window is up."""
+    pacing of the run (pauses excluded). ``on_event(text)`` hears "open" once the window is up,
+    then "paused at T s", "resumed" and "restarted at T s"."""
+    tell = on_event if on_event is not None else (lambda text: None)
     camera = _camera_id(sim.model, options.camera) if options.camera is not None else None
     check_display()
-    import mujoco.viewer
+    from mujoco import viewer as mujoco_viewer  # imports GLFW
 
     start = sim.get_checkpoint()
     sim.run(options.period * options.speed, record=True)  # the first call loads the compiled loop
     sim.set_checkpoint(start)
     keys = Keys()
-    status = {"behind": 0, "restart": False}
+    status = {"behind": 0, "restart": None}  # restart: the simulated time at which it was asked
 
     def on_behind(lag) -> None:
         status["behind"] += 1
@@ -206,11 +215,11 @@ def view(sim, options: ViewerOptions = ViewerOptions(), on_open=None) -> PacingR
         # MuJoCo's own reset (backspace, the Reset button) puts the data at qpos0 during sync
         moved = sim.data.time != time_before or not np.array_equal(sim.data.qpos, qpos_before)
         if keys.take_restart() or moved:
-            status["restart"] = True
+            status["restart"] = time_before
 
     before = set(threading.enumerate())
     try:
-        handle = mujoco.viewer.launch_passive(sim.model, sim.data, key_callback=keys, show_right_ui=False)
+        handle = mujoco_viewer.launch_passive(sim.model, sim.data, key_callback=keys, show_right_ui=False)
     except Exception as exc:  # GLFW reports a missing or refused display with several types
         raise RuntimeError(
             f"could not open the viewer window on display {os.environ.get('DISPLAY')!r} ({exc}); "
@@ -225,19 +234,23 @@ def view(sim, options: ViewerOptions = ViewerOptions(), on_open=None) -> PacingR
         pacer = RealTimePacer(sim, options.speed, options.period, record=True,
                               on_chunk=on_chunk, on_behind=on_behind)
         on_chunk(sim, None)
-        if on_open is not None:
-            on_open()
+        tell("open")
         pacer.restart()
         end = sim.time + options.duration if options.duration is not None else None
+        paused = False
         while handle.is_running():
-            if status["restart"]:
-                status["restart"] = False
+            if status["restart"] is not None:
+                tell(f"restarted at {status['restart']:.3f} s")
+                status["restart"] = None
                 sim.set_checkpoint(start)
                 figures.clear()
                 end = sim.time + options.duration if options.duration is not None else None
                 on_chunk(sim, None)
                 pacer.restart()
-            if keys.paused:
+            if keys.paused != paused:
+                paused = keys.paused
+                tell(f"paused at {sim.time:.3f} s" if paused else "resumed")
+            if paused:
                 on_chunk(sim, None)
                 time.sleep(options.period)
                 pacer.restart()

@@ -153,6 +153,13 @@ ERROR_CASES = {
     "non_number_duration": ["run", "passive", "--duration", "abc"],
     "unknown_camera": ["render", "passive", "--out", "v.mp4", "--duration", "0.2", "--camera", "nope"],
     "not_mp4": ["render", "passive", "--out", "x.avi", "--duration", "0.2"],
+    "view_unknown_scene": ["view", "no_such_scene"],
+    "view_unknown_camera": ["view", "passive", "--camera", "nope"],
+    "view_unknown_controller": ["view", "hybrid", "--controller", "no_such_controller"],
+    "view_zero_speed": ["view", "hybrid", "--speed", "0"],
+    "view_negative_speed": ["view", "hybrid", "--speed", "-2"],
+    "view_nan_speed": ["view", "hybrid", "--speed", "nan"],
+    "view_non_number_speed": ["view", "hybrid", "--speed", "fast"],
 }
 
 
@@ -197,9 +204,15 @@ def test_user_mistake_exits_2_with_one_line(error_runs, case):
     if case == "unknown_camera":
         assert "nope" in err and "corner" in err
         assert not (error_runs["_cwd"] / "v.mp4").exists()
+    if case == "view_unknown_camera":
+        assert "nope" in err and "corner" in err
+    if case == "view_unknown_controller":
+        assert "no_such_controller" in err and "skyhook" in err
+    if case.startswith("view_") and case.endswith("_speed"):
+        assert "--speed" in err
     if case == "unknown_road_class":
         assert "Q" in err
-    if case.startswith("unknown_scene"):
+    if case.startswith(("unknown_scene", "view_unknown_scene")):
         assert "no_such_scene" in err
 
 

@@ -75,8 +75,9 @@ def open_view(display: str, cwd, *args: str) -> subprocess.Popen:
     return viewer
 
 
-def finish(viewer: subprocess.Popen) -> tuple[float, float]:
-    """Wait for the viewer to close; its simulated and (pauses excluded) wall-clock seconds."""
+def finish(viewer: subprocess.Popen) -> tuple[float, float, str]:
+    """Wait for the viewer to close; its simulated and (pauses excluded) wall-clock seconds and
+    what it printed."""
     try:
         out, err = viewer.communicate(timeout=120)
     finally:
@@ -86,7 +87,7 @@ def finish(viewer: subprocess.Popen) -> tuple[float, float]:
     assert "Traceback" not in err and "Error" not in err, err
     found = re.search(r"([\d.]+) s simulated in ([\d.]+) s wall-clock", out)
     assert found, out
-    return float(found[1]), float(found[2])
+    return float(found[1]), float(found[2]), out
 
 
 def test_view_keeps_pace_and_its_window_shows_the_rig(virtual_display, tmp_path):
@@ -94,7 +95,7 @@ def test_view_keeps_pace_and_its_window_shows_the_rig(virtual_display, tmp_path)
     time.sleep(1.0)  # half way through the run
     shot = subprocess.run(["xwd", "-root", "-silent", "-display", virtual_display], capture_output=True,
                           timeout=30, check=True).stdout
-    simulated, wall = finish(viewer)
+    simulated, wall, _ = finish(viewer)
     assert simulated == pytest.approx(2.0, abs=1e-3)
     assert wall == pytest.approx(2.0, rel=0.10)
 
@@ -122,8 +123,12 @@ def test_space_pauses_and_backspace_restarts_from_the_keyframe(virtual_display, 
     key("space")
     time.sleep(0.5)
     key("BackSpace")  # the run starts again: 2 s more from the keyframe
-    simulated, wall = finish(viewer)
+    simulated, wall, out = finish(viewer)
     elapsed = time.perf_counter() - opened
-    assert simulated > 2.5, "no restart"
+    events = re.findall(r"viewer (paused at|resumed|restarted at) ?([\d.]*)", out)
+    assert [name for name, _ in events] == ["paused at", "resumed", "restarted at"], out
+    paused_at, restarted_at = float(events[0][1]), float(events[2][1])
+    assert 0.2 < paused_at < restarted_at < 2.0, out
+    assert simulated == pytest.approx(restarted_at + 2.0, abs=0.05), out
     assert wall == pytest.approx(simulated, rel=0.10), "the paced time is the simulated time"
     assert elapsed > wall + 0.9, "the pause did not stop the simulation"
