@@ -92,7 +92,9 @@ class RealTimePacer:
             raise ValueError(f"lag_tolerance must be a finite number >= 0 s, got {lag_tolerance!r}")
         self.sim = sim
         self.speed = speed
-        self.steps_per_chunk = max(1, round(speed * period / sim.timestep))
+        # whole control periods, so that recorded rows stay on the control ticks
+        every = getattr(sim, "control_every", 1)
+        self.steps_per_chunk = every * max(1, round(speed * period / (sim.timestep * every)))
         self.lag_tolerance = lag_tolerance
         self.record = record
         self.on_chunk = on_chunk

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from hybridsusp_mj.realtime import RealTimePacer, run_realtime
@@ -135,7 +136,20 @@ def test_full_simulation_behind_schedule_with_a_slow_callback(hybrid_sim):
     # each chunk takes three periods: two periods (67 ms) late, beyond the 50 ms tolerance
     report = run_realtime(hybrid_sim, 0.5, period=period, on_chunk=lambda sim, rec: time.sleep(3 * period),
                           on_behind=lags.append)
-    assert report.late_chunks == report.chunks == len(lags) == 15
+    assert report.late_chunks == report.chunks == len(lags) >= 15  # chunks of whole control periods
     assert all(x.lag >= 2 * period for x in lags)
     assert report.real_time_factor < 1 / 3
     assert report.time_lost == pytest.approx(sum(x.lag for x in lags))
+
+
+def test_recorded_chunks_join_into_the_run(hybrid_sim):
+    """With record=True each chunk hands over its own rows: together one row per control tick."""
+    pieces = []
+    start = hybrid_sim.time
+    run_realtime(hybrid_sim, 0.5, speed=4.0, record=True, on_chunk=lambda sim, rec: pieces.append(rec))
+    times = np.concatenate([rec.time for rec in pieces])
+    assert len(pieces) == 4  # 0.5 s in chunks of 4 / 30 s
+    assert np.all(np.diff(times) > 0)
+    period = hybrid_sim.suspension.control_period
+    assert times.size == round(0.5 / period)
+    assert times[0] == pytest.approx(start, abs=period) and times[-1] == pytest.approx(start + 0.5, abs=period)
