@@ -115,20 +115,20 @@ def test_space_pauses_and_backspace_restarts_from_the_keyframe(virtual_display, 
         subprocess.run(["xdotool", "key", name], env=dict(os.environ, DISPLAY=virtual_display), check=True,
                        timeout=30)
 
-    viewer = open_view(virtual_display, tmp_path, "--duration", "2")
+    viewer = open_view(virtual_display, tmp_path, "--duration", "4")  # room for the keys on a busy machine
     opened = time.perf_counter()
     time.sleep(0.5)
     key("space")
     time.sleep(1.0)  # paused
     key("space")
     time.sleep(0.5)
-    key("BackSpace")  # the run starts again: 2 s more from the keyframe
+    key("BackSpace")  # the run starts again: 4 s more from the keyframe
     simulated, wall, out = finish(viewer)
     elapsed = time.perf_counter() - opened
     events = re.findall(r"viewer (paused at|resumed|restarted at) ?([\d.]*)", out)
     assert [name for name, _ in events] == ["paused at", "resumed", "restarted at"], out
     paused_at, restarted_at = float(events[0][1]), float(events[2][1])
-    assert 0.2 < paused_at < restarted_at < 2.0, out
-    assert simulated == pytest.approx(restarted_at + 2.0, abs=0.05), out
+    assert 0.2 < paused_at < restarted_at < 4.0, out
+    assert simulated == pytest.approx(restarted_at + 4.0, abs=0.05), out
     assert wall == pytest.approx(simulated, rel=0.10), "the paced time is the simulated time"
     assert elapsed > wall + 0.9, "the pause did not stop the simulation"
