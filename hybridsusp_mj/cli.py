@@ -14,6 +14,8 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from hybridsusp_mj.terminal import headline_metrics, progress_counter, progress_fraction, significant
+
 __all__ = ["main"]
 
 EXIT_USAGE = 2
@@ -73,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--video", action="store_true", help="also render video.mp4 into the result folder")
     p.add_argument("--camera", default="corner", help="video camera (corner, wheel, strut, wide)")
     p.add_argument("--panel", action="store_true", help="video with live plots next to the 3-D view")
+    p.add_argument("--quality", choices=("fast", "high"), default="fast",
+                   help="video quality: fast (about 30 frames/s on a CPU) or high (large shadow map, 8x "
+                        "anti-aliasing; several times slower)")
 
     p = sub.add_parser("render", help="render a scene offscreen to an MP4 video")
     p.add_argument("scene", help="scene name or MJCF file")
@@ -87,6 +92,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--panel", action="store_true",
                    help="add live plots (body acc, tire force, actuator stroke) to the right")
     p.add_argument("--configuration", help="override the scene's configuration")
+    p.add_argument("--quality", choices=("fast", "high"), default="fast",
+                   help="fast (about 30 frames/s on a CPU) or high (large shadow map, 8x anti-aliasing; "
+                        "several times slower)")
 
     p = sub.add_parser("demo", help="the main job: hybrid suspension next to passive on an ISO road")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
@@ -185,28 +193,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.video:
         from hybridsusp_mj.render import VideoSettings
 
-        video = VideoSettings(camera=args.camera, panel=args.panel)
-    result = run_scenario(scenario, out_root=args.out, progress=_progress_bar(args, scenario.scene), video=video)
+        video = VideoSettings(camera=args.camera, panel=args.panel, quality=args.quality)
+    result = run_scenario(scenario, out_root=args.out, progress=progress_fraction(scenario.scene, args.quiet),
+                          video=video)
     if args.json:
         json.dump(result.metrics, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        print(f"results written to {result.folder}")
+        print(f"{scenario.scene}: road {scenario.road}, {result.metrics['duration']:g} s analysed "
+              f"(after {scenario.discard:g} s of start-up)")
+        print(headline_metrics(result.metrics))
+        print(f"results written to {result.folder}" + (" (with video.mp4)" if video is not None else ""))
     return 0
-
-
-def _progress_bar(args: argparse.Namespace, label: str):
-    """A progress bar on stderr when it is a terminal and --quiet is not given, else None."""
-    if args.quiet or not sys.stderr.isatty():
-        return None
-
-    def show(fraction: float) -> None:
-        filled = int(30 * fraction)
-        end = "\n" if fraction >= 1.0 else ""
-        sys.stderr.write(f"\r{label:<12} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f} %{end}")
-        sys.stderr.flush()
-
-    return show
 
 
 def _parse_setting(item: str) -> tuple[str, float | None]:
@@ -223,19 +221,19 @@ def _parse_setting(item: str) -> tuple[str, float | None]:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     from hybridsusp_mj.render import RenderError, VideoSettings, render_video
-    from hybridsusp_mj.scenario import Scenario
+    from hybridsusp_mj.scenario import Scenario, scenario_title
 
-    settings = VideoSettings(
-        camera=args.camera, width=args.width, height=args.height, fps=args.fps, speed=args.speed,
-        panel=args.panel,
-    )
     if args.out.suffix.lower() != ".mp4":
         raise ValueError(f"--out {args.out} must end in .mp4")
-    sim = Scenario(
-        scene=args.scene, road=args.road, duration=args.duration, configuration=args.configuration
-    ).make_simulator()
+    scenario = Scenario(scene=args.scene, road=args.road, duration=args.duration, configuration=args.configuration)
+    sim = scenario.make_simulator()
+    settings = VideoSettings(
+        camera=args.camera, width=args.width, height=args.height, fps=args.fps, speed=args.speed,
+        panel=args.panel, quality=args.quality, title=scenario_title(scenario, sim),
+    )
+    shown = progress_counter("render", settings.frame_count(args.duration), "frame", args.quiet)
     try:
-        frames = render_video(sim, args.duration, args.out, settings)
+        frames = render_video(sim, args.duration, args.out, settings, on_frame=shown)
     except RenderError as exc:
         if os.environ.get("MUJOCO_GL", "egl") == "egl" and not os.environ.get("HYBRIDSUSP_GL_RETRY"):
             print(f"hybridsusp: {exc}; retrying with OSMesa", file=sys.stderr)
@@ -262,9 +260,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     results = {}
     for scene in ("hybrid", "passive"):
         scenario = Scenario(scene=scene, road=args.road, duration=args.duration)
-        results[scene] = run_scenario(scenario, out_root=args.out, progress=_progress_bar(args, scene))
+        results[scene] = run_scenario(scenario, out_root=args.out, progress=progress_fraction(scene, args.quiet))
     compare = args.out / f"demo-{results['hybrid'].folder.name.split('-', 1)[1]}.png"
-    plot_time_histories({k: r.recording for k, r in results.items()}, compare)
+    plot_time_histories({k: r.recording for k, r in results.items()}, compare,
+                        title=f"scenes hybrid (hybrid configuration, its default controller) and passive; "
+                              f"road {args.road}, {args.duration:g} s")
     if args.json:
         json.dump({k: r.metrics for k, r in results.items()}, sys.stdout, indent=1)
         sys.stdout.write("\n")
@@ -273,7 +273,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"{'metric':<24} {'unit':<9} {'hybrid':>10} {'passive':>10}")
     for key, label, unit, scale in DEMO_METRICS:
         row = [results[s].metrics.get(key) for s in ("hybrid", "passive")]
-        cells = [f"{v * scale:10.3g}" if v is not None else f"{'-':>10}" for v in row]
+        cells = [f"{significant(v * scale if v is not None else None):>10}" for v in row]
         print(f"{label:<24} {unit:<9} {cells[0]} {cells[1]}")
     for scene, result in results.items():
         print(f"{scene} results: {result.folder}")

@@ -45,25 +45,36 @@ def plot_kinematics(kin, out: Path) -> None:
 
 
 TIME_SIGNALS = (
-    ("road", 1e3, "ram (mm)"),
-    ("body_acc", 1.0, "body acc (m/s^2)"),
-    ("tire_force", 1e-3, "tire force (kN)"),
-    ("wheel_travel", 1e3, "wheel travel (mm)"),
-    ("actuator_pos", 1e3, "actuator x_r (mm)"),
+    # signal, scale to the unit shown, label, smallest span shown (so a flat signal looks flat)
+    ("road", 1e3, "ram (mm)", 2.0),
+    ("body_acc", 1.0, "body acc (m/s$^2$)", 0.5),
+    ("tire_force", 1e-3, "tire force (kN)", 0.2),
+    ("wheel_travel", 1e3, "wheel travel (mm)", 2.0),
+    ("actuator_pos", 1e3, "actuator $x_r$ (mm)", 2.0),
 )
 
 
-def plot_time_histories(recordings: Mapping[str, object], out: Path) -> None:
-    """Road, body acceleration, tire force, wheel travel and actuator position, one line per run."""
+def plot_time_histories(recordings: Mapping[str, object], out: Path, title: str = "") -> None:
+    """Road, body acceleration, tire force, wheel travel and actuator position, one line per run;
+    ``title`` names the scenario."""
     fig, axes = plt.subplots(len(TIME_SIGNALS), 1, figsize=(10, 9), sharex=True, constrained_layout=True)
-    for label, rec in recordings.items():
-        for ax, (name, scale, ylabel) in zip(axes, TIME_SIGNALS):
+    for ax, (name, scale, ylabel, span) in zip(axes, TIME_SIGNALS):
+        shown = [rec[name] * scale for rec in recordings.values() if name in rec.signals]
+        for label, rec in recordings.items():
             if name in rec.signals:
                 ax.plot(rec.time, rec[name] * scale, label=label, lw=0.8)
-            ax.set_ylabel(ylabel)
-            ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        if shown:
+            lo, hi = min(float(np.min(v)) for v in shown), max(float(np.max(v)) for v in shown)
+            if hi - lo < span:
+                ax.set_ylim(0.5 * (lo + hi) - span, 0.5 * (lo + hi) + span)
+    if len(recordings) > 1:
+        axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.savefig(out, dpi=100)
     plt.close(fig)
 

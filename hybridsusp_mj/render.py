@@ -2,6 +2,11 @@
 
 ``MUJOCO_GL`` must be chosen before :mod:`mujoco` creates a context; :func:`ensure_gl_backend`
 sets EGL unless the user chose otherwise. The CLI retries once with OSMesa when EGL fails.
+
+The scenes' own visual settings (models/stage.xml) are chosen for a CPU renderer (llvmpipe): a
+1024 shadow map and no multisampling render 640x480 at about 30 frames/s on two cores, where
+MuJoCo's 4096 map with 4x multisampling gives about 10. ``quality="high"`` sets a large shadow
+map and 8x multisampling on the model before rendering, for a slow, smooth render.
 """
 
 from __future__ import annotations
@@ -13,7 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["VideoSettings", "ensure_gl_backend", "RenderError", "render_video", "LivePanel"]
+__all__ = ["VideoSettings", "QUALITY", "ensure_gl_backend", "RenderError", "render_video", "LivePanel"]
+
+QUALITY = {"fast": None, "high": {"shadowsize": 4096, "offsamples": 8}}
+"""Render quality: ``fast`` keeps the scene file's settings, ``high`` sets these ``visual/quality``
+fields."""
 
 
 class RenderError(RuntimeError):
@@ -27,7 +36,7 @@ def ensure_gl_backend() -> str:
 
 @dataclass(frozen=True)
 class VideoSettings:
-    """What the video shows and how: camera, size, frame rate and playback speed."""
+    """What the video shows and how: camera, size, frame rate, playback speed and quality."""
 
     camera: str = "corner"
     width: int = 640
@@ -38,6 +47,10 @@ class VideoSettings:
     panel: bool = False
     """Add a panel of live plots (body acceleration, tire force, actuator stroke) to the right;
     the video is then ``width + height`` pixels wide."""
+    quality: str = "fast"
+    """``fast`` (the scene's CPU-friendly settings) or ``high`` (see :data:`QUALITY`)."""
+    title: str = ""
+    """The scenario, shown above the live panel."""
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 1920 and 16 <= self.height <= 1080):
@@ -46,11 +59,25 @@ class VideoSettings:
             raise ValueError(f"fps must lie in 1..240, got {self.fps}")
         if not (0.01 <= self.speed <= 10.0):
             raise ValueError(f"speed must lie in 0.01..10, got {self.speed}")
+        if self.quality not in QUALITY:
+            raise ValueError(f"quality must be one of {', '.join(QUALITY)}, got {self.quality!r}")
 
     @property
     def frame_interval(self) -> float:
         """Simulated seconds between two frames."""
         return self.speed / self.fps
+
+    def frame_count(self, duration: float) -> int:
+        """Frames of a video of ``duration`` simulated seconds."""
+        return int(np.floor(duration / self.frame_interval + 1e-9))
+
+
+def prepare_model(model, settings: VideoSettings) -> None:
+    """Size the model's offscreen buffer to the video and apply the render quality (visual fields
+    only: the physics does not read them)."""
+    model.vis.global_.offwidth, model.vis.global_.offheight = settings.width, settings.height
+    for field, value in (QUALITY[settings.quality] or {}).items():
+        setattr(model.vis.quality, field, value)
 
 
 def render_video(
@@ -61,7 +88,8 @@ def render_video(
     on_frame: Callable[[int], None] | None = None,
 ) -> int:
     """Run ``sim`` for ``duration`` s, rendering a frame every ``settings.frame_interval`` of
-    simulated time, and write an MP4 to ``out``; returns the number of frames."""
+    simulated time, and stream an MP4 to ``out`` (ffmpeg encodes in its own process while the
+    next frame is simulated and rendered); returns the number of frames."""
     ensure_gl_backend()
     import imageio_ffmpeg
     import mediapy
@@ -72,107 +100,125 @@ def render_video(
     if settings.camera not in [model.camera(i).name for i in range(model.ncam)]:
         cams = ", ".join(model.camera(i).name for i in range(model.ncam)) or "none"
         raise ValueError(f"unknown camera {settings.camera!r}; this scene has: {cams}")
-    if settings.width > model.vis.global_.offwidth or settings.height > model.vis.global_.offheight:
-        raise ValueError(
-            f"video size {settings.width}x{settings.height} exceeds the scene's offscreen buffer "
-            f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}"
-        )
-    n_frames = int(np.floor(duration / settings.frame_interval + 1e-9))
-    frames = []
-    panel = LivePanel(sim, settings.height, settings.height) if settings.panel else None
-    sample_every = max(1, int(round(0.004 / sim.timestep)))
+    prepare_model(model, settings)
+    n_frames = settings.frame_count(duration)
+    panel = LivePanel(sim.rig, settings.height, settings.height, title=settings.title) if settings.panel else None
     try:
         renderer = mujoco.Renderer(model, settings.height, settings.width)
     except Exception as exc:  # the GL backend reports failures with several exception types
         raise RenderError(f"offscreen rendering with MUJOCO_GL={os.environ.get('MUJOCO_GL')} failed: {exc}") from exc
-    with renderer:
+    width = settings.width + (settings.height if panel is not None else 0)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with renderer, mediapy.VideoWriter(str(out), shape=(settings.height, width), fps=settings.fps) as writer:
         for i in range(n_frames):
-            target = i * settings.frame_interval
-            while sim.time < target - 0.5 * sim.timestep:
-                sim.step()
-                if panel is not None and sim.step_count % sample_every == 0:
-                    panel.sample(sim)
+            ahead = i * settings.frame_interval - sim.time
+            if ahead > 0.5 * sim.timestep:
+                recording = sim.run(ahead, record=panel is not None)
+                if panel is not None:
+                    panel.add(recording)
             renderer.update_scene(sim.data, camera=settings.camera)
             image = renderer.render()
             if panel is not None:
-                panel.sample(sim)
                 image = np.hstack([image, panel.draw(sim.time)])
-            frames.append(image)
+            writer.add_image(image)
             if on_frame is not None:
                 on_frame(i)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    mediapy.write_video(str(out), frames, fps=settings.fps)
-    return len(frames)
+    return n_frames
+
+
+PANEL_CHANNELS = (
+    # signal, scale to the unit shown, smallest span shown, label, colour
+    ("body_acc", 1.0, 2.0, "body acc (m/s$^2$)", "tab:blue"),
+    ("tire_force", 1e-3, 0.5, "tire force (kN)", "tab:red"),
+    ("actuator_pos", 1e3, 2.0, "actuator $x_r$ (mm)", "tab:green"),
+)
 
 
 class LivePanel:
-    """Scrolling plots drawn into an RGB image next to the 3-D view.
+    """Scrolling plots of the last ``window`` seconds drawn into an RGB image next to the 3-D view.
 
-    The axes, labels and ticks are drawn once with matplotlib; each frame only rasterises the
-    lines of the last ``window`` seconds with numpy, which keeps rendering fast.
+    Matplotlib blitting: the axes, labels and ticks are drawn once into a background; each frame
+    restores it and draws only the three lines. An axis follows its signal: when the signal
+    leaves the axis' range, or fills less than a quarter of it, the limits are set afresh (twice
+    the signal's range, at least the channel's smallest span, so a flat signal shows as flat) and
+    the background is redrawn (about 0.1 s, rare: a clip with a bump redraws a few times).
     """
 
-    def __init__(self, sim, width: int, height: int, window: float = 2.0) -> None:
+    def __init__(self, rig, width: int, height: int, window: float = 2.0, title: str = "",
+                 sample_interval: float = 0.004) -> None:
         import matplotlib
 
         matplotlib.use("Agg")
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        static = sim.rig.static.tire_force
-        stroke = sim.rig.params.hydraulics.stroke
-        self.channels = (
-            ("body_acc", 1.0, (-6.0, 6.0), "body acc (m/s^2)", (31, 119, 180)),
-            ("tire_force", 1e-3, (0.0, 2.5 * static * 1e-3), "tire force (kN)", (214, 39, 40)),
-            ("actuator_pos", 1e3, (0.0, stroke * 1e3), "actuator x_r (mm)", (44, 160, 44)),
-        )
-        self.window = window
+        self.window, self.sample_interval = window, sample_interval
         dpi = 100
-        fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
-        canvas = FigureCanvasAgg(fig)
-        axes = fig.subplots(len(self.channels), 1, sharex=True)
-        for ax, (_, _, limits, label, _) in zip(axes, self.channels):
+        self.figure = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        self.figure.subplots_adjust(left=0.16, right=0.97, bottom=0.09, top=0.93 if title else 0.97, hspace=0.12)
+        self.canvas = FigureCanvasAgg(self.figure)
+        self.axes = self.figure.subplots(len(PANEL_CHANNELS), 1, sharex=True)
+        static = {"body_acc": 0.0, "tire_force": rig.static.tire_force * 1e-3,
+                  "actuator_pos": rig.params.actuator_operating_point * 1e3}
+        self.lines = []
+        for ax, (name, _, span, label, colour) in zip(self.axes, PANEL_CHANNELS):
             ax.set_xlim(-window, 0.0)
-            ax.set_ylim(*limits)
+            ax.set_ylim(static[name] - span, static[name] + span)
             ax.set_ylabel(label, fontsize=7)
             ax.tick_params(labelsize=6)
+            ax.ticklabel_format(axis="y", useOffset=False)
             ax.grid(True, alpha=0.3)
-        axes[-1].set_xlabel("time before now (s)", fontsize=7)
-        fig.tight_layout(pad=0.4)
-        canvas.draw()
-        self.background = np.asarray(canvas.buffer_rgba())[..., :3].copy()
-        self.height = self.background.shape[0]
-        self.transforms = [ax.transData for ax in axes]
-        self.times: list[float] = []
-        self.values: list[tuple[float, ...]] = []
+            self.lines.append(ax.plot([], [], color=colour, lw=1.0, animated=True)[0])
+        self.axes[-1].set_xlabel("time before now (s)", fontsize=7)
+        if title:
+            self.figure.suptitle(title, fontsize=7)
+        self.times = np.empty(0)
+        self.values = np.empty((0, len(PANEL_CHANNELS)))
+        self.redraws = 0
+        self._draw_background()
 
-    def sample(self, sim) -> None:
-        y = sim.measurements()
-        self.times.append(sim.time)
-        self.values.append(tuple(y[name] * scale for name, scale, *_ in self.channels))
+    def _draw_background(self) -> None:
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.figure.bbox)
+        self.redraws += 1
+
+    def add(self, recording) -> None:
+        """Append a recording's samples, thinned to about one per ``sample_interval``."""
+        t = recording.time
+        if t.size == 0:
+            return
+        step = max(1, int(round(self.sample_interval / max(np.median(np.diff(t)), 1e-12)))) if t.size > 1 else 1
+        pick = slice(None, None, step)
+        new = np.column_stack([recording[name][pick] * scale for name, scale, *_ in PANEL_CHANNELS])
+        self.times = np.concatenate([self.times, t[pick]])
+        self.values = np.concatenate([self.values, new])
+        keep = self.times >= self.times[-1] - self.window - 0.1
+        self.times, self.values = self.times[keep], self.values[keep]
 
     def draw(self, now: float) -> np.ndarray:
-        image = self.background.copy()
-        t = np.asarray(self.times)
-        keep = t >= now - self.window
-        if keep.sum() < 2:
-            return image
-        values = np.asarray(self.values)[keep]
-        for k, (transform, channel) in enumerate(zip(self.transforms, self.channels)):
-            lo, hi = channel[2]
-            data = np.column_stack([t[keep] - now, np.clip(values[:, k], lo, hi)])
-            pixels = transform.transform(data)
-            self._polyline(image, pixels[:, 0], self.height - 1 - pixels[:, 1], channel[4])
-        return image
+        """The panel at simulated time ``now`` as an RGB image."""
+        keep = self.times >= now - self.window
+        t, values = self.times[keep] - now, self.values[keep]
+        if t.size >= 2 and self._follow(values):
+            self._draw_background()
+        self.canvas.restore_region(self.background)
+        for ax, line, k in zip(self.axes, self.lines, range(values.shape[1])):
+            line.set_data(t, values[:, k])
+            ax.draw_artist(line)
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
-    @staticmethod
-    def _polyline(image: np.ndarray, x: np.ndarray, y: np.ndarray, color: tuple[int, int, int]) -> None:
-        n = np.maximum(np.abs(np.diff(x)), np.abs(np.diff(y))).astype(int) + 1
-        steps = np.concatenate([np.linspace(0.0, 1.0, m, endpoint=False) for m in n])
-        index = np.repeat(np.arange(len(n)), n)
-        px = np.rint(x[index] + steps * np.diff(x)[index]).astype(int)
-        py = np.rint(y[index] + steps * np.diff(y)[index]).astype(int)
-        h, w = image.shape[:2]
-        for dy in (0, 1):
-            inside = (px >= 0) & (px < w) & (py + dy >= 0) & (py + dy < h)
-            image[py[inside] + dy, px[inside]] = color
+    def _follow(self, values: np.ndarray) -> bool:
+        """Set new limits where a signal left its axis or fills too little of it; True if any."""
+        from matplotlib.ticker import MaxNLocator
+
+        changed = False
+        for ax, (_, _, span, *_), lo, hi in zip(self.axes, PANEL_CHANNELS, values.min(0), values.max(0)):
+            bottom, top = ax.get_ylim()
+            needed = max(hi - lo, span)
+            if bottom <= lo and hi <= top and top - bottom <= 4.0 * needed:
+                continue
+            centre, half = 0.5 * (lo + hi), needed
+            ticks = MaxNLocator(5).tick_values(centre - half, centre + half)
+            ax.set_ylim(ticks[0], ticks[-1])
+            changed = True
+        return changed

@@ -27,7 +27,7 @@ from hybridsusp_mj.suspension import Suspension, SuspensionSettings
 if TYPE_CHECKING:
     from hybridsusp_mj.render import VideoSettings
 
-__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals"]
+__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals", "scenario_title"]
 
 
 ROAD_FADE_IN = 0.5
@@ -147,6 +147,15 @@ class Scenario:
         return self.duration if self.duration is not None else float(self.make_road().duration)
 
 
+def scenario_title(scenario: Scenario, sim: Simulator) -> str:
+    """One line naming what ran: scene, road, configuration, controller (for figure titles)."""
+    suspension = sim.suspension
+    configuration = suspension.settings.configuration if suspension is not None else "none"
+    controller = type(suspension.controller).__name__ if suspension is not None and suspension.controller else "none"
+    return (f"scene {Path(scenario.scene).stem}, road {scenario.road}, configuration {configuration}, "
+            f"controller {controller}, {scenario.actuator_mode} actuator")
+
+
 @dataclass(frozen=True)
 class RunResult:
     folder: Path
@@ -259,10 +268,14 @@ def run_scenario(
         (partial / "metrics.json").write_text(json.dumps(metrics, indent=1))
         from hybridsusp_mj.plots import plot_time_histories
 
-        plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png")
+        title = scenario_title(scenario, sim)
+        plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png", title=title)
         if video is not None:
+            from dataclasses import replace
+
             from hybridsusp_mj.render import render_video
 
-            render_video(scenario.make_simulator(), scenario.run_duration(), partial / "video.mp4", video)
+            render_video(scenario.make_simulator(), scenario.run_duration(), partial / "video.mp4",
+                         replace(video, title=video.title or title))
         partial.rename(folder)
     return RunResult(folder=folder, recording=recording, metrics=metrics)

@@ -1,9 +1,12 @@
 <mujoco model="stage">
   <!-- Floor, lights, cameras and offscreen buffer shared by the scenes in scenes/. -->
   <visual>
-    <global offwidth="1920" offheight="1080" azimuth="0" elevation="-10"/>
+    <!-- Chosen for a CPU renderer (llvmpipe): 640x480 offscreen buffer, 1024 shadow map, no
+         multisampling; `hybridsusp render --quality high` raises them for a slow, smooth render
+         (hybridsusp_mj/render.py), and the renderer sizes the buffer to the video. -->
+    <global offwidth="640" offheight="480" azimuth="0" elevation="-10"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
-    <quality shadowsize="4096"/>
+    <quality shadowsize="1024" offsamples="0"/>
     <map znear="0.01"/>
   </visual>
 
@@ -16,7 +19,7 @@
   </asset>
 
   <worldbody>
-    <geom name="floor" type="plane" pos="0 0 -0.36" size="4 4 0.05" material="floor" contype="0"
+    <geom name="floor" type="plane" pos="0 0 -0.36" size="4 4 0.5" material="floor" contype="0"
           conaffinity="0" group="2"/>
     <light name="key" pos="2.0 -1.0 3.0" dir="-0.5 0.4 -1" diffuse="0.7 0.7 0.7" castshadow="true"/>
     <light name="fill" pos="-1.5 1.5 2.5" dir="0.4 -0.4 -1" diffuse="0.3 0.3 0.3" castshadow="false"/>

@@ -15,7 +15,8 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
   temporary folder: the kernels compile) and warm start (a second fresh process on that cache):
   wall time from launch to the end of a first short hybrid run, and its parts;
 * ``render_fps``: offscreen frames per second at 640x480 (``MUJOCO_GL=egl``, run in a child
-  process because the GL backend is chosen at import);
+  process because the GL backend is chosen at import): the renderer alone, a video as ``render``
+  writes it, and that video with the live panel;
 * ``hydraulic_element_us``: ``HydraulicCylinder.prepare + commit`` alone, and its ratio (paired
   like the runs);
 * ``sweep``: runs per second of a parameter sweep with 1 worker and with all cores
@@ -183,32 +184,45 @@ def start_times() -> dict:
 
 
 _RENDER = r"""
-import json, os, time, sys
+import json, os, sys, tempfile, time
+from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
+from hybridsusp_mj.render import VideoSettings, render_video
 from hybridsusp_mj.scenario import Scenario
-sim = Scenario(scene="hybrid", configuration="hybrid").make_simulator()
+n = int(sys.argv[1])
+scenario = Scenario(scene="hybrid", configuration="hybrid", road="bump:height=0.05,length=0.5,speed=5")
+sim = scenario.make_simulator()
 with mujoco.Renderer(sim.model, 480, 640) as r:
-    n = int(sys.argv[1])
     for _ in range(3):
         r.update_scene(sim.data, camera="corner"); r.render()
     t0 = time.perf_counter()
     for _ in range(n):
-        sim.step()
         r.update_scene(sim.data, camera="corner"); r.render()
-    print(json.dumps({"fps": n / (time.perf_counter() - t0)}))
+    out = {"fps": n / (time.perf_counter() - t0)}
+with tempfile.TemporaryDirectory() as tmp:
+    for panel in (False, True):
+        stamps = []
+        settings = VideoSettings(panel=panel)
+        render_video(scenario.make_simulator(), (n + 5) * settings.frame_interval, Path(tmp) / "v.mp4", settings,
+                     on_frame=lambda i: stamps.append(time.perf_counter()))
+        out["video_panel_fps" if panel else "video_fps"] = (len(stamps) - 5) / (stamps[-1] - stamps[4])
+print(json.dumps(out))
 """
 
 
 def render_fps(frames: int = 30) -> dict:
-    """Offscreen frames per second at 640x480 (EGL; reports the error where there is no GL)."""
+    """Offscreen frames per second at 640x480 (EGL; reports the error where there is no GL), one
+    child process: the renderer alone (``fps``), a video as ``render`` writes it (simulation,
+    rendering and encoding: ``video_fps``) and that video with the live panel
+    (``video_panel_fps``), the hybrid rig over a bump, after five frames of warm-up."""
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
     try:
         out = subprocess.run([sys.executable, "-c", _RENDER, str(frames)], env=env, capture_output=True,
-                             text=True, timeout=300)
+                             text=True, timeout=600)
         if out.returncode == 0:
-            return {"fps": json.loads(out.stdout.strip().splitlines()[-1])["fps"], "backend": env["MUJOCO_GL"]}
+            return {**json.loads(out.stdout.strip().splitlines()[-1]), "backend": env["MUJOCO_GL"]}
         return {"fps": None, "backend": env["MUJOCO_GL"], "error": out.stderr.strip().splitlines()[-1:]}
     except Exception as exc:  # noqa: BLE001
         return {"fps": None, "backend": env["MUJOCO_GL"], "error": str(exc)}
@@ -401,7 +415,9 @@ def format_table(r: dict) -> str:
                         if k["wall_s"] is not None else f"failed: {k['error']}"))
     rend = r["render"]
     lines.append(f"render 640x480 ({rend.get('backend')})      "
-                 + (f"{rend['fps']:.1f} fps" if rend.get("fps") else f"n/a {rend.get('error', '')}"))
+                 + (f"{rend['fps']:.1f} fps renderer alone, video {rend['video_fps']:.1f} fps, with live panel "
+                    f"{rend['video_panel_fps']:.1f} fps ({rend['video_panel_fps'] / rend['video_fps']:.2f} x video)"
+                    if rend.get("fps") else f"n/a {rend.get('error', '')}"))
     s = r["sweep"]
     all_cores = s["runs_per_s_" + str(s["cores"])]
     raw_all = s["runs_per_s_" + str(s["cores"]) + "_raw"]

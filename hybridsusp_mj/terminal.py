@@ -1,0 +1,76 @@
+"""What the commands show on a terminal: progress bars (tqdm, on stderr and only when it is a
+terminal), numbers with significant digits, and a run's headline metrics."""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Mapping
+
+__all__ = ["progress_fraction", "progress_counter", "significant", "headline_metrics"]
+
+
+def _showing(quiet: bool) -> bool:
+    return not quiet and sys.stderr.isatty()
+
+
+def progress_fraction(label: str, quiet: bool = False) -> Callable[[float], None] | None:
+    """A bar for work reported as the fraction done (0..1), with elapsed and remaining time;
+    None off a terminal or with ``quiet``. The bar closes at 1."""
+    if not _showing(quiet):
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=1000, desc=label, unit="", file=sys.stderr, leave=True,
+               bar_format="{desc:<12} {percentage:5.1f}% |{bar}| {elapsed}<{remaining}")
+
+    def show(fraction: float) -> None:
+        bar.update(round(1000 * min(max(fraction, 0.0), 1.0)) - bar.n)
+        if fraction >= 1.0:
+            bar.close()
+
+    return show
+
+
+def progress_counter(label: str, total: int, unit: str, quiet: bool = False) -> Callable[[int], None] | None:
+    """A bar over ``total`` items (``unit``) showing items per second and the time left, for a
+    callback given the index of the item just done; None off a terminal or with ``quiet``."""
+    if not _showing(quiet):
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=label, unit=unit, file=sys.stderr, leave=True)
+
+    def show(index: int) -> None:
+        bar.update(index + 1 - bar.n)
+        if index + 1 >= total:
+            bar.close()
+
+    return show
+
+
+def significant(value: float | None, digits: int = 3) -> str:
+    """``value`` with ``digits`` significant digits (0.45 W stays 0.45, not 0); '-' for None."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return f"{value:.0f}" if abs(value) >= 10 ** digits else f"{value:.{digits}g}"
+
+
+HEADLINE_METRICS = (
+    ("body_acc_wk_rms", "body acc W_k RMS (a_w)", "m/s^2", 1.0),
+    ("body_acc_rms", "body acc RMS", "m/s^2", 1.0),
+    ("wheel_load_ratio_rms", "dyn. wheel load RMS", "% static", 100.0),
+    ("deflection_rms", "wheel travel RMS", "mm", 1e3),
+    ("deflection_peak", "wheel travel peak", "mm", 1e3),
+    ("lift_off_share", "wheel lift-off", "% of time", 100.0),
+    ("actuator_stroke_used", "actuator stroke used", "mm", 1e3),
+    ("hydraulic_mean_power", "hydraulic supply power", "W", 1.0),
+    ("active_mean_power", "active power", "W", 1.0),
+)
+"""Metric key, label, unit shown and scale to it: what ``run`` prints."""
+
+
+def headline_metrics(metrics: Mapping[str, float]) -> str:
+    """The headline metrics present in ``metrics``, one per line with its unit."""
+    return "\n".join(f"{label:<26} {significant(metrics[key] * scale):>10} {unit}"
+                     for key, label, unit, scale in HEADLINE_METRICS if key in metrics)
