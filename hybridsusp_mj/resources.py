@@ -22,6 +22,15 @@ def list_scenes() -> list[str]:
     return sorted(p.stem for p in _folder("hybridsusp_mj.scenes").glob("*.xml"))
 
 
+def scene_texts(scene: str) -> dict[str, str]:
+    """The ``<custom><text>`` entries of a scene file (configuration, description), read from the
+    XML without compiling the model."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(scene_path(scene)).getroot()
+    return {t.get("name"): t.get("data", "") for t in root.iter("text")}
+
+
 def scene_path(scene: str) -> Path:
     """Resolve a scene name (``hybrid``) or an MJCF file path to a path; ValueError if unknown."""
     candidate = Path(scene)

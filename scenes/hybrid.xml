@@ -4,5 +4,6 @@
   <include file="../models/stage.xml"/>
   <custom>
     <text name="configuration" data="hybrid"/>
+    <text name="description" data="skyhook/groundhook damper and the series actuator's body control together (the main job)"/>
   </custom>
 </mujoco>

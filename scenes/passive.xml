@@ -4,5 +4,6 @@
   <include file="../models/stage.xml"/>
   <custom>
     <text name="configuration" data="passive"/>
+    <text name="description" data="damper at a fixed 0.6 A, series actuator locked: the baseline"/>
   </custom>
 </mujoco>

@@ -4,5 +4,6 @@
   <include file="../models/stage.xml"/>
   <custom>
     <text name="configuration" data="semi_active"/>
+    <text name="description" data="skyhook damper current through the inverse damper map, actuator locked"/>
   </custom>
 </mujoco>

@@ -9,5 +9,6 @@
   </worldbody>
   <custom>
     <text name="configuration" data="hybrid"/>
+    <text name="description" data="the hybrid rig with extra cameras for presentations (rear_quarter, top, low)"/>
   </custom>
 </mujoco>

@@ -4,5 +4,6 @@
   <include file="../models/stage.xml"/>
   <custom>
     <text name="configuration" data="slow_active"/>
+    <text name="description" data="fixed damper, the slow series actuator does skyhook body control"/>
   </custom>
 </mujoco>

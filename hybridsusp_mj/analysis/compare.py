@@ -56,6 +56,9 @@ SERIES_SIGNALS = ("road", "body_acc", "tire_force", "wheel_travel", "actuator_po
 SERIES_DECIMATE = 5
 """Time histories kept every 5th control tick (200 Hz at the 1 ms control period)."""
 FRF_NPERSEG = 4096
+FRF_MIN_COHERENCE = 0.5
+"""Frequency responses are drawn only where the ordinary coherence reaches this: below it the
+ram explains less than half the output's power there, and the H1 estimate is noise."""
 
 
 @dataclass(frozen=True)
@@ -237,8 +240,8 @@ COLUMNS = (
     ("deflection_rms", "deflection RMS (mm)", "{:.1f}"),
     ("deflection_peak", "deflection peak (mm)", "{:.1f}"),
     ("stop_share", "stop share (-)", "{:.3f}"),
-    ("hydraulic_mean_power", "hydraulic power (W)", "{:.0f}"),
-    ("active_mean_power", "active power (W)", "{:.0f}"),
+    ("hydraulic_mean_power", "hydraulic power (W)", "{:.3g}"),
+    ("active_mean_power", "active power (W)", "{:.3g}"),
 )
 
 
@@ -312,13 +315,14 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
                 continue
             s = runs[c]
             t = np.asarray(s["time"])
-            for ax, (name, scale, ylabel) in zip(axes, TIME_SIGNALS):
+            for ax, (name, scale, ylabel, _) in zip(axes, TIME_SIGNALS):
                 if name in s:
                     ax.plot(t, np.asarray(s[name]) * scale, label=c, lw=0.7)
                 ax.set_ylabel(ylabel)
                 ax.grid(True, alpha=0.3)
         axes[0].legend(loc="upper right", fontsize=8, ncol=5)
-        axes[0].set_title(f"time histories on {series['time_histories']['road']}")
+        fig.suptitle(f"every configuration on road {series['time_histories']['road']}, {meta['duration']} s, "
+                     f"{meta['actuator_mode']} actuator, default controllers unless --params")
         axes[-1].set_xlabel("time (s)")
         paths["time_histories"] = out / "time_histories.png"
         fig.savefig(paths["time_histories"], dpi=100)
@@ -342,10 +346,13 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
             sel = f >= 0.3
             for k, (name, label) in enumerate(names):
                 h = np.asarray(fr[name]["re"]) + 1j * np.asarray(fr[name]["im"])
-                axes[0, k].loglog(f[sel], np.abs(h[sel]), label=c, lw=0.9)
-                axes[1, k].semilogx(f[sel], np.asarray(fr["coherence"][name])[sel], lw=0.7)
+                coherence = np.asarray(fr["coherence"][name])
+                trusted = np.where(coherence >= FRF_MIN_COHERENCE, np.abs(h), np.nan)
+                line, = axes[0, k].loglog(f[sel], trusted[sel], label=c, lw=0.9)
+                axes[1, k].semilogx(f[sel], coherence[sel], lw=0.7, color=line.get_color())
                 axes[0, k].set_ylabel(label)
-                axes[1, k].set_ylabel("coherence")
+                axes[1, k].set_ylabel("coherence (-)")
+                axes[1, k].set_ylim(0.0, 1.02)
                 axes[1, k].set_xlabel("frequency (Hz)")
         if qc:
             f = np.logspace(np.log10(0.3), np.log10(30), 400)
@@ -353,11 +360,15 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
             for k, (name, _) in enumerate(names):
                 axes[0, k].loglog(f, np.abs(getattr(ana, name)), "k--", lw=1.2,
                                   label=f"linear quarter car (c={qc['cs']:.0f} N s/m)")
+        for ax in axes[1]:
+            ax.axhline(FRF_MIN_COHERENCE, color="k", lw=0.8, ls=":", label=f"threshold {FRF_MIN_COHERENCE:g}")
         for ax in axes.flat:
             ax.grid(True, which="both", alpha=0.3)
         axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"measured H1 per road velocity on {meta['frequency_road']} "
-                     f"({meta['frequency_duration']} s), analytic passive quarter car dashed")
+        axes[1, 0].legend(fontsize=7, loc="lower left")
+        fig.suptitle(f"measured H1 per road velocity on {meta['frequency_road']} ({meta['frequency_duration']} s, "
+                     f"{meta['actuator_mode']} actuator), drawn where the coherence is at least "
+                     f"{FRF_MIN_COHERENCE:g}; analytic passive quarter car dashed")
         paths["frequency_response"] = out / "frequency_response.png"
         fig.savefig(paths["frequency_response"], dpi=100)
         plt.close(fig)
@@ -378,6 +389,8 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
     ax.set_ylabel("W_k-weighted RMS body acc (m/s^2)  [comfort: lower is better]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
+    ax.set_title(f"comfort against road holding, {meta['duration']} s per road, {meta['actuator_mode']} actuator",
+                 fontsize=9)
     paths["tradeoff"] = out / "tradeoff.png"
     fig.savefig(paths["tradeoff"], dpi=100)
     plt.close(fig)

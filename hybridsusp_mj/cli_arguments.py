@@ -1,0 +1,144 @@
+"""The ``hybridsusp`` command line's arguments: every command, option and its help text."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["parser"]
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def parser() -> argparse.ArgumentParser:
+    """The parser of every command but ``bench`` (which has its own)."""
+    parser = argparse.ArgumentParser(
+        prog="hybridsusp",
+        description=(
+            "Simulate the hybrid suspension quarter-car test rig (MuJoCo): a continuously "
+            "variable damper and a slow hydraulic actuator in series with the spring."
+        ),
+        epilog="Start with 'hybridsusp demo'. Each command has its own --help.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("kinematics", help="transmission ratio, wheel rate, camber over wheel travel")
+    p.add_argument("--json", action="store_true", help="print the curves as JSON to stdout")
+    p.add_argument("--points", type=_positive_int, default=33, help="number of travel points (33)")
+    p.add_argument("--plot", type=Path, help="also write a PNG plot of the curves here")
+
+    p = sub.add_parser("run", help="run a scene and write its result folder")
+    p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
+    p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (see 'hybridsusp roads'; "
+                                  "default iso:C:20)")
+    p.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the road's)")
+    p.add_argument("--scenario", type=Path, help="TOML file with Scenario fields; options override it")
+    p.add_argument("--controller", help="controller name or path/to/file.py:Class")
+    p.add_argument("--configuration", help="override the scene's configuration (passive, hybrid, ...)")
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), help="series actuator model")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a rig parameter, e.g. --set spring_rate=90000 (repeatable)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+    p.add_argument("--video", action="store_true", help="also render video.mp4 into the result folder")
+    p.add_argument("--camera", default="corner", help="video camera (corner, wheel, strut, wide)")
+    p.add_argument("--panel", action="store_true", help="video with live plots next to the 3-D view")
+    p.add_argument("--quality", choices=("fast", "high"), default="fast",
+                   help="video quality: fast (about 30 frames/s on a CPU) or high (large shadow map, 8x "
+                        "anti-aliasing; several times slower)")
+
+    p = sub.add_parser("render", help="render a scene offscreen to an MP4 video")
+    p.add_argument("scene", help="scene name or MJCF file")
+    p.add_argument("--out", type=Path, required=True, help="video file (.mp4)")
+    p.add_argument("--road", default="bump:height=0.05,length=0.5,speed=5", help="road spec")
+    p.add_argument("--duration", type=_positive_float, default=2.0, help="simulated seconds (2)")
+    p.add_argument("--camera", default="corner", help="camera name (corner, wheel, strut, wide)")
+    p.add_argument("--fps", type=_positive_float, default=30.0, help="frames per second (30)")
+    p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed, <1 = slow motion")
+    p.add_argument("--width", type=_positive_int, default=640)
+    p.add_argument("--height", type=_positive_int, default=480)
+    p.add_argument("--panel", action="store_true",
+                   help="add live plots (body acc, tire force, actuator stroke) to the right")
+    p.add_argument("--configuration", help="override the scene's configuration")
+    p.add_argument("--quality", choices=("fast", "high"), default="fast",
+                   help="fast (about 30 frames/s on a CPU) or high (large shadow map, 8x anti-aliasing; "
+                        "several times slower)")
+
+    p = sub.add_parser("demo", help="the main job: hybrid suspension next to passive on an ISO road")
+    p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
+    p.add_argument("--duration", type=_positive_float, default=15.0, help="simulated seconds (15)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+
+    p = sub.add_parser("validate", help="validate the actuator or damper models, write plots")
+    p.add_argument("model", choices=("actuator", "damper"), help="which model to validate")
+    p.add_argument("--out", type=Path, default=Path("results/validation"), help="plot folder")
+    p.add_argument("--json", action="store_true", help="print the numbers as JSON to stdout")
+    p.add_argument("--quick", action="store_true", help="shorter runs (actuator only)")
+
+    p = sub.add_parser("compare", help="every configuration on the same roads: table, JSON, plots")
+    p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
+                   help="road spec (repeatable; default iso:C:20, iso:D:20 and a bump). Each configuration "
+                        "also runs 20 s on the broadband road noise:rms=0.002,fmax=25 for the frequency "
+                        "responses, unless --no-frequency")
+    p.add_argument("--no-frequency", action="store_true",
+                   help="skip the broadband run and the frequency-response plot")
+    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
+    p.add_argument("--params", type=Path, help='JSON {configuration: {"controller": name (optional), parameter: value}}')
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
+    p.add_argument("--executor", metavar="SPEC", default=None,
+                   help="where runs go: processes (default, one per core), processes:N, threads:N, "
+                        "serial, dask (a local Dask cluster), dask:ADDRESS (needs hybridsusp-mj[cluster])")
+    p.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
+
+    p = sub.add_parser("tune", help="seeded search of a configuration's controller parameters")
+    p.add_argument("configuration", help="semi_active, slow_active, hybrid or fully_active")
+    p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
+    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
+    p.add_argument("--budget", type=_positive_int, default=12, help="controller evaluations (12)")
+    p.add_argument("--controller", help="tune this controller instead of the configuration's default")
+    p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    p.add_argument("--executor", metavar="SPEC", default=None,
+                   help="where runs go: processes (default, one per core), processes:N, threads:N, "
+                        "serial, dask (a local Dask cluster), dask:ADDRESS (needs hybridsusp-mj[cluster])")
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
+    p.add_argument("--out", type=Path, default=Path("results/tune"),
+                   help="folder of CONFIGURATION.json, the result (feeds compare --params as it is)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
+
+    p = sub.add_parser("bounds", help="linear optimal bounds: covariance fronts of every concept")
+    p.add_argument("--road", default="iso:C:20", help="ISO 8608 road spec (iso:C:20: class C at 20 m/s)")
+    p.add_argument("--json", action="store_true", help="print the fronts as JSON to stdout")
+    p.add_argument("--plot", type=Path, help="also write a PNG of the fronts here")
+
+    sub.add_parser("bench", help="speed figures measured side by side in one run (own --help)")
+
+    p = sub.add_parser("statics", help="the rig's static operating point and the model file that holds it")
+    p.add_argument("--write", action="store_true",
+                   help="write it into models/hybrid_corner.xml (spring preload, ram plate, keyframe 'static')")
+    p.add_argument("--json", action="store_true", help="print it as JSON to stdout")
+
+    sub.add_parser("scenes", help="list the runnable scenes: configuration, default controller, what each shows")
+    sub.add_parser("roads", help="list the road kinds and their spec grammar")
+    return parser
