@@ -156,21 +156,49 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     folder = args.out / args.model
     folder.mkdir(parents=True, exist_ok=True)
+
+    def say(stage: str) -> None:
+        if not args.quiet:
+            print(f"validate {args.model}: {stage}", file=sys.stderr, flush=True)
+
     if args.model == "actuator":
         from hybridsusp_mj.analysis.validate_actuator import run_actuator_validation
         from hybridsusp_mj.rig import build_rig
 
-        result = run_actuator_validation(folder, quick=args.quick)
+        result = run_actuator_validation(folder, quick=args.quick, progress=say)
         result["equilibrium_pressure_bar"] = build_rig().static.cylinder_pressure / 1e5
+        lines = [f"static flow gain {significant(result['static_gain_pos_V_per_mps'])} V/(m/s) extending, "
+                 f"{significant(result['static_gain_neg_V_per_mps'])} retracting"]
+        lines += [f"closed loop at {name}: -3 dB at "
+                  + (f"{significant(d['f_3db_hz'])} Hz" if d["f_3db_hz"] else f"above {max(d['freq_hz']):g} Hz")
+                  + f" (eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)" for name, d in result["closed_loop"].items()]
+        fit = result["eq14_fit"]
+        lines.append(f"eq. 14 against the nonlinear loop: NRMS {significant(fit['nrms_x_r_linear_compensation'])} "
+                     f"(linear compensation), {significant(fit['nrms_x_r_orifice_compensation'])} (orifice)")
+        lines += [f"coupled MuJoCo vs reference, {h}: NRMS x_r {significant(d['nrms_x_r'])}, "
+                  f"p_c {significant(d['nrms_p_c'])}" for h, d in result["coupled_vs_reference"].items()]
     else:
         from hybridsusp_mj.analysis.validate_damper import run_damper_validation
 
+        say("maps, step responses, inverse round trip and passivity")
         result = run_damper_validation(folder)
+        force, times = result["force_at_0p5_mps_N"], result["time_constants_s"]
+        lines = [f"force at 0.5 m/s: rebound {significant(force['rebound_hard_0A'])} N at 0 A, "
+                 f"{significant(force['rebound_soft_1p6A'])} N at 1.6 A; compression "
+                 f"{significant(force['compression_hard_0A'])} N, {significant(force['compression_soft_1p6A'])} N",
+                 f"time constants: T_el {significant(times['T_el_measured'] * 1e3)} ms (given "
+                 f"{significant(times['T_el_given'] * 1e3)}), T_mech {significant(times['T_mech_measured'] * 1e3)} "
+                 f"ms (given {significant(times['T_mech_given'] * 1e3)})",
+                 "passivity violations: " + ", ".join(f"{k} {v}" for k, v in result["passivity_violations"].items()
+                                                      if k != "points_per_map")
+                 + f" of {result['passivity_violations']['points_per_map']} points",
+                 f"tabulated vs parametric: max {significant(result['tabulated_vs_parametric']['max_abs_N'])} N"]
     if args.json:
         json.dump(result, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        print(f"{args.model} validation plots in {folder}; use --json for the numbers")
+        print("\n".join(lines))
+        print(f"{args.model} validation plots in {folder}; use --json for every number")
     return 0
 
 

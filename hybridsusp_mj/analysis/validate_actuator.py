@@ -298,7 +298,8 @@ def _f_3db(freqs: np.ndarray, mag: np.ndarray) -> float | None:
     return float(np.exp(lf))
 
 
-def run_actuator_validation(outdir: Path, quick: bool = False) -> dict:
+def run_actuator_validation(outdir: Path, quick: bool = False,
+                            progress: Callable[[str], None] | None = None) -> dict:
     """Run all checks, write the plots into ``outdir`` and return the summary dict.
 
     ``quick`` shortens every run (for tests); the numbers are then less precise.
@@ -309,6 +310,8 @@ def run_actuator_validation(outdir: Path, quick: bool = False) -> dict:
     spring = bench_spring(par)
     x_mid = 0.5 * par.stroke
     result: dict = {}
+    say = progress or (lambda _: None)
+    say("static flow gains (ramps through mid-stroke)")
 
     gains = measure_static_gains(par, spring, v_ramp=0.1 if quick else 0.05)
     result["static_gain_pos_V_per_mps"] = gains["pos"]
@@ -324,6 +327,7 @@ def run_actuator_validation(outdir: Path, quick: bool = False) -> dict:
         freqs = np.array([1.0, 5.0, 10.0, 20.0])
     closed = {}
     for bw in (2.0, 5.0, 10.0):
+        say(f"closed-loop frequency response at {bw:g} Hz bandwidth ({freqs.size} sines)")
         closed[f"{bw:g}Hz"] = measure_closed_loop(par, spring, bw, freqs)
     result["closed_loop"] = closed
 
@@ -333,6 +337,7 @@ def run_actuator_validation(outdir: Path, quick: bool = False) -> dict:
     x14 = np.array([w[0]] + [eq14.step(wk, _DT_CTRL)[0] for wk in w[:-1]])
     result["eq14_fit"] = {"bandwidth_hz": 5.0, "duration_s": t_fit, "reference_rms_m": float(np.std(w))}
     fits = {}
+    say(f"eq. 14 against the nonlinear closed loop on a {t_fit:g} s random reference")
     for mode in ("linear", "orifice"):
         cp = ActuatorControlParams.from_hydraulics(par, compensation=mode)
         fits[mode] = controlled_reference_run(w, par, spring, cp).x[:, 0]
@@ -348,6 +353,7 @@ def run_actuator_validation(outdir: Path, quick: bool = False) -> dict:
     )
     coupled = {}
     runs = {}
+    say("coupled MuJoCo actuator against the solve_ivp reference (seed Fig. 9 input)")
     for h in (5e-4, 1e-3):
         model = make_actuator_bench(par, spring, BENCH_G_AXIS, h)
         cyl = HydraulicCylinder.equilibrium(x_mid, spring.force(x_mid) - par.m_r * BENCH_G_AXIS, par)
@@ -396,6 +402,8 @@ def _plot_fig12(path: Path, t, w, fits: dict, x14) -> None:
     ax.plot(t, x14 * 1e3, "r--", lw=1, label="eq. 14 model")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("x_r (mm)")
+    ax.set_title("Actuator on a random reference: eq. 14 first-order model against the nonlinear "
+                 "closed loop (seed Fig. 12)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -410,8 +418,10 @@ def _plot_bode(path: Path, closed: dict) -> None:
         ax[0].semilogx(d["freq_hz"], d["eq14_mag_db"], "--", color=col, label=f"eq. 14, {name}")
         ax[1].semilogx(d["freq_hz"], d["phase_deg"], "o-", color=col)
         ax[1].semilogx(d["freq_hz"], d["eq14_phase_deg"], "--", color=col)
-    ax[0].axhline(-3.0, color="0.5", lw=0.5)
+    ax[0].axhline(-3.0, color="0.5", lw=0.8, ls=":", label="-3 dB (bandwidth)")
     ax[0].set_ylabel("|x_r / x_r*| (dB)")
+    ax[0].set_title("Closed-loop actuator x_r / x_r* at three reference bandwidths: nonlinear model "
+                    "(markers) and eq. 14 (dashed)", fontsize=9)
     ax[1].set_ylabel("phase (deg)")
     ax[1].set_xlabel("f (Hz)")
     ax[0].legend(fontsize=7)
@@ -427,9 +437,11 @@ def _plot_compensation(path: Path, comp: dict) -> None:
     ax.plot(p, comp["linear_neg"], "C1-", label="linear (eq. 13), u < 0")
     ax.plot(p, comp["orifice_pos"], "C0--", label="orifice (eq. 4), u >= 0")
     ax.plot(p, comp["orifice_neg"], "C1--", label="orifice (eq. 4), u < 0")
-    ax.axvline(67.0, color="0.5", lw=0.5)
+    ax.axvline(67.0, color="0.5", lw=0.8, ls=":", label="67 bar (mid-stroke equilibrium)")
     ax.set_xlabel("p_c (bar)")
     ax.set_ylabel("flow factor f (-)")
+    ax.set_title("Pressure compensation of the valve command: linear (eq. 13) and orifice (eq. 4)",
+                 fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -147,17 +147,19 @@ def run_damper_validation(outdir: Path) -> dict:
     vg, ig = np.meshgrid(np.concatenate([-np.geomspace(2, 1e-3, 100), np.geomspace(1e-3, 2, 100)]),
                          np.linspace(0.0, par.i_max, 81))
     round_trip = {name: _round_trip(m, vg, ig) for name, m in maps.items()}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True, layout="constrained")
     for ax, (name, m) in zip(axes, maps.items()):
         f = m.force(vg, ig, ig)
         cmd = m.inverse(f, vg)
         err = np.abs(m.force(vg, cmd.i_c, cmd.i_r) - f)
         im = ax.pcolormesh(vg, ig, np.log10(np.maximum(err, 1e-16)), shading="auto",
                            vmin=-16, vmax=-8)
-        ax.set_xscale("symlog", linthresh=1e-3)
-        ax.set(xlabel="v (m/s)", title=f"{name}: log10 |F(inv(F)) - F| (N)")
+        ax.set_xscale("symlog", linthresh=1e-3, linscale=0.5)
+        ax.set_xticks([-1, -1e-2, 0, 1e-2, 1], labels=["-1", "-0.01", "0", "0.01", "1"])
+        ax.set(xlabel="strut velocity v (m/s), symmetric log scale", title=f"{name} map")
     axes[0].set_ylabel("valve current (A)")
-    fig.colorbar(im, ax=axes)
+    fig.colorbar(im, ax=axes, label="log10 |F(inverse(F)) - F| (N)")
+    fig.suptitle("Damper inverse map round trip: force error of the current found for each (v, i)")
     fig.savefig(outdir / "damper_inverse_error.png", dpi=120)
     plt.close(fig)
 
