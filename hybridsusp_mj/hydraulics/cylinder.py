@@ -9,6 +9,7 @@ kernels below on them, and the compiled run loop calls the same kernels on the s
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
@@ -222,9 +223,11 @@ def state_finite(state):
     return math.isfinite(total)
 
 
+@functools.lru_cache(maxsize=64)
 def _spool_matrices(h: float, par: HydraulicParams) -> tuple[float, float, float, float, float, float]:
     """Exact zero-order-hold discretisation of the spool (report eq. 2, rows 6-7) over ``h``:
-    ``(phi_xx, phi_xv, phi_vx, phi_vv, gamma_x, gamma_v)``."""
+    ``(phi_xx, phi_xv, phi_vx, phi_vv, gamma_x, gamma_v)``. Cached: every run of a simulator
+    configures its cylinder again, and the matrix exponential (about 10 ms) is most of that."""
     M = np.zeros((3, 3))
     M[0, 1] = 1.0
     M[1, 0] = -1.0 / par.T_v**2
