@@ -245,6 +245,15 @@ COLUMNS = (
 )
 
 
+def _controllers(meta: dict[str, Any]) -> str:
+    """Each configuration's controller, marked where --params set its parameters."""
+    names = []
+    for c, p in meta["params"].items():
+        tuned = " (given parameters)" if any(k != "controller" for k in p) else ""
+        names.append(f"{c} {p.get('controller', CONFIGURATIONS[c])}{tuned}")
+    return ", ".join(names)
+
+
 def _configs(result: dict[str, Any]) -> list[str]:
     return [k for k in result if not k.startswith("_")]
 
@@ -322,7 +331,7 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
                 ax.grid(True, alpha=0.3)
         axes[0].legend(loc="upper right", fontsize=8, ncol=5)
         fig.suptitle(f"every configuration on road {series['time_histories']['road']}, {meta['duration']} s, "
-                     f"{meta['actuator_mode']} actuator, default controllers unless --params")
+                     f"{meta['actuator_mode']} actuator\ncontrollers: {_controllers(meta)}", fontsize=10)
         axes[-1].set_xlabel("time (s)")
         paths["time_histories"] = out / "time_histories.png"
         fig.savefig(paths["time_histories"], dpi=100)
