@@ -12,6 +12,7 @@ map and 8x multisampling on the model before rendering, for a slow, smooth rende
 from __future__ import annotations
 
 import os
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,10 @@ __all__ = ["VideoSettings", "QUALITY", "ensure_gl_backend", "RenderError", "rend
 QUALITY = {"fast": None, "high": {"shadowsize": 4096, "offsamples": 8}}
 """Render quality: ``fast`` keeps the scene file's settings, ``high`` sets these ``visual/quality``
 fields."""
+ENCODER_PRESET = {"fast": "ultrafast", "high": "slow"}
+"""The H.264 encoder's speed preset for each quality. At the same quantiser the image is the same
+and the file differs: ultrafast encodes the panel video about 1.3x faster than x264's default
+(medium) into a file about twice as large (about 150 kB per second of 1120x480 video)."""
 
 
 class RenderError(RuntimeError):
@@ -109,7 +114,9 @@ def render_video(
         raise RenderError(f"offscreen rendering with MUJOCO_GL={os.environ.get('MUJOCO_GL')} failed: {exc}") from exc
     width = settings.width + (settings.height if panel is not None else 0)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with renderer, mediapy.VideoWriter(str(out), shape=(settings.height, width), fps=settings.fps) as writer:
+    writer = mediapy.VideoWriter(str(out), shape=(settings.height, width), fps=settings.fps, qp=20,
+                                 ffmpeg_args=["-preset", ENCODER_PRESET[settings.quality]])
+    with renderer, writer:
         for i in range(n_frames):
             ahead = i * settings.frame_interval - sim.time
             if ahead > 0.5 * sim.timestep:
@@ -139,7 +146,7 @@ class LivePanel:
 
     Matplotlib blitting: the axes, labels and ticks are drawn once into a background; each frame
     restores it and draws only the three lines. An axis follows its signal: when the signal
-    leaves the axis' range, or fills less than a quarter of it, the limits are set afresh (twice
+    leaves the axis' range, or fills less than a quarter of it, the limits are set afresh (1.5 times
     the signal's range, at least the channel's smallest span, so a flat signal shows as flat) and
     the background is redrawn (about 0.1 s, rare: a clip with a bump redraws a few times).
     """
@@ -155,7 +162,9 @@ class LivePanel:
         self.window, self.sample_interval = window, sample_interval
         dpi = 100
         self.figure = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
-        self.figure.subplots_adjust(left=0.16, right=0.97, bottom=0.09, top=0.93 if title else 0.97, hspace=0.12)
+        title = textwrap.fill(title, width=int(width / 5.5))
+        lines = title.count("\n") + 1 if title else 0
+        self.figure.subplots_adjust(left=0.16, right=0.97, bottom=0.09, top=0.98 - lines * 14 / height, hspace=0.12)
         self.canvas = FigureCanvasAgg(self.figure)
         self.axes = self.figure.subplots(len(PANEL_CHANNELS), 1, sharex=True)
         static = {"body_acc": 0.0, "tire_force": rig.static.tire_force * 1e-3,
@@ -171,7 +180,7 @@ class LivePanel:
             self.lines.append(ax.plot([], [], color=colour, lw=1.0, animated=True)[0])
         self.axes[-1].set_xlabel("time before now (s)", fontsize=7)
         if title:
-            self.figure.suptitle(title, fontsize=7)
+            self.figure.suptitle(title, fontsize=7, y=0.995, va="top")
         self.times = np.empty(0)
         self.values = np.empty((0, len(PANEL_CHANNELS)))
         self.redraws = 0
@@ -217,7 +226,7 @@ class LivePanel:
             needed = max(hi - lo, span)
             if bottom <= lo and hi <= top and top - bottom <= 4.0 * needed:
                 continue
-            centre, half = 0.5 * (lo + hi), needed
+            centre, half = 0.5 * (lo + hi), 0.75 * needed
             ticks = MaxNLocator(5).tick_values(centre - half, centre + half)
             ax.set_ylim(ticks[0], ticks[-1])
             changed = True
