@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["VideoSettings", "QUALITY", "ensure_gl_backend", "RenderError", "render_video", "LivePanel"]
+__all__ = ["QUALITY", "LivePanel", "RenderError", "VideoSettings", "ensure_gl_backend", "prepare_model", "render_video"]
 
 QUALITY = {"fast": None, "high": {"shadowsize": 4096, "offsamples": 8}}
 """Render quality: ``fast`` keeps the scene file's settings, ``high`` sets these ``visual/quality``
@@ -196,7 +196,7 @@ class LivePanel:
         t = recording.time
         if t.size == 0:
             return
-        step = max(1, int(round(self.sample_interval / max(np.median(np.diff(t)), 1e-12)))) if t.size > 1 else 1
+        step = max(1, round(float(self.sample_interval / max(np.median(np.diff(t)), 1e-12)))) if t.size > 1 else 1
         pick = slice(None, None, step)
         new = np.column_stack([recording[name][pick] * scale for name, scale, *_ in PANEL_CHANNELS])
         self.times = np.concatenate([self.times, t[pick]])

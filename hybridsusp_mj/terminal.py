@@ -7,7 +7,7 @@ import math
 import sys
 from collections.abc import Callable, Mapping
 
-__all__ = ["progress_fraction", "progress_counter", "significant", "headline_metrics"]
+__all__ = ["headline_metrics", "progress_counter", "progress_fraction", "significant"]
 
 
 def _showing(quiet: bool) -> bool:

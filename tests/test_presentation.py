@@ -20,7 +20,7 @@ ENV = dict(os.environ, MUJOCO_GL="egl")
 
 def cli(*args: str, cwd) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hybridsusp_mj.cli", *args], cwd=cwd, env=ENV,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, check=False)
 
 
 def panel_recording(t: np.ndarray, body_acc: np.ndarray, tire_force: np.ndarray, actuator_pos: np.ndarray):
