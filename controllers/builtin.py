@@ -89,6 +89,8 @@ class _Builtin:
     """Records built at :meth:`reset`, ``update`` through :func:`controller_update`."""
 
     kind = KIND_PASSIVE
+    outputs: tuple[str, ...] = ()
+    """The :class:`Commands` fields it sets (checked against the configuration before a run)."""
     rig: RigDescription
     _fields: tuple[str, ...] = ()
     """The dataclass fields that go into the params record as they are."""
@@ -128,6 +130,7 @@ class SkyhookDamper(_Builtin):
     """Semi-active skyhook: demand ``c_sky`` times body velocity, through the inverse map."""
 
     kind = KIND_SKYHOOK
+    outputs = ("damper_force",)
     _fields = ("c_sky", "c_ground")
 
     c_sky: float = 4000.0
@@ -153,6 +156,7 @@ class ActuatorSkyhook(_Builtin):
     """
 
     kind = KIND_ACTUATOR_SKYHOOK
+    outputs = ("actuator_reference",)
     _fields = ("c_sky", "k_comp", "margin")
 
     c_sky: float = 6000.0
@@ -168,6 +172,7 @@ class HybridSkyhook(ActuatorSkyhook):
     (an adaptive blend in the spirit of the report's references [4, 5])."""
 
     kind = KIND_HYBRID_SKYHOOK
+    outputs = ("actuator_reference", "damper_force")
     _fields = ("c_sky", "k_comp", "margin", "c_sky_damper", "c_ground", "c_ground_comfort",
                "travel_threshold", "load_threshold")
 
@@ -195,6 +200,7 @@ class ActiveSkyhook(_Builtin):
     by the rig)."""
 
     kind = KIND_ACTIVE_SKYHOOK
+    outputs = ("active_force",)
     _fields = ("c_sky", "c_ground")
 
     c_sky: float = 6000.0
@@ -214,6 +220,7 @@ class ActiveLQR(_Builtin):
     """
 
     kind = KIND_ACTIVE_LQR
+    outputs = ("active_force",)
 
     q_deflection: float = 2.0e3
     """Weight on suspension stroke ((m/s^2)^2 per m^2)."""
@@ -260,6 +267,7 @@ class HybridLQR(ActiveLQR):
     parallel damping: the CVD is the damping."""
 
     kind = KIND_HYBRID_LQR
+    outputs = ("actuator_reference", "damper_force")
 
     model_damping: float = 0.0
     split_hz: float = 2.0

@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 from dataclasses import asdict
 from pathlib import Path
 
@@ -39,8 +41,31 @@ def _positive_int(text: str) -> int:
     return value
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, ``hybridsusp: error: ...``, and exit 2."""
+
+    def error(self, message: str):
+        sys.stderr.write(f"hybridsusp: error: {self.prog}: {' '.join(message.split())} (see {self.prog} --help)\n")
+        sys.exit(EXIT_USAGE)
+
+
+MAX_POINTS = 10_001
+"""Most travel points ``kinematics --points`` computes (each is a MuJoCo solve)."""
+
+
+def _points(text: str) -> int:
+    value = _positive_int(text)
+    if not 2 <= value <= MAX_POINTS:
+        raise argparse.ArgumentTypeError(f"{text!r} must lie in 2..{MAX_POINTS}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    # --debug and --quiet are accepted before and after the command; after it they only switch on.
+    common = OneLineParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
+    common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bar")
+    parser = OneLineParser(
         prog="hybridsusp",
         description=(
             "Simulate the hybrid suspension quarter-car test rig (MuJoCo): a continuously "
@@ -52,12 +77,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("kinematics", help="transmission ratio, wheel rate, camber over wheel travel")
+    p = sub.add_parser("kinematics", parents=[common], help="transmission ratio, wheel rate, camber over wheel travel")
     p.add_argument("--json", action="store_true", help="print the curves as JSON to stdout")
-    p.add_argument("--points", type=_positive_int, default=33, help="number of travel points (33)")
+    p.add_argument("--points", type=_points, default=33, help=f"number of travel points (33; 2..{MAX_POINTS})")
     p.add_argument("--plot", type=Path, help="also write a PNG plot of the curves here")
 
-    p = sub.add_parser("run", help="run a scene and write its result folder")
+    p = sub.add_parser("run", parents=[common], help="run a scene and write its result folder")
     p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
     p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (see 'hybridsusp roads'; "
                                   "default iso:C:20)")
@@ -74,7 +99,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="corner", help="video camera (corner, wheel, strut, wide)")
     p.add_argument("--panel", action="store_true", help="video with live plots next to the 3-D view")
 
-    p = sub.add_parser("render", help="render a scene offscreen to an MP4 video")
+    p = sub.add_parser("render", parents=[common], help="render a scene offscreen to an MP4 video")
     p.add_argument("scene", help="scene name or MJCF file")
     p.add_argument("--out", type=Path, required=True, help="video file (.mp4)")
     p.add_argument("--road", default="bump:height=0.05,length=0.5,speed=5", help="road spec")
@@ -88,19 +113,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="add live plots (body acc, tire force, actuator stroke) to the right")
     p.add_argument("--configuration", help="override the scene's configuration")
 
-    p = sub.add_parser("demo", help="the main job: hybrid suspension next to passive on an ISO road")
+    p = sub.add_parser("demo", parents=[common], help="the main job: hybrid suspension next to passive on an ISO road")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
     p.add_argument("--duration", type=_positive_float, default=15.0, help="simulated seconds (15)")
     p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
-    p = sub.add_parser("validate", help="validate the actuator or damper models, write plots")
+    p = sub.add_parser("validate", parents=[common], help="validate the actuator or damper models, write plots")
     p.add_argument("model", choices=("actuator", "damper"), help="which model to validate")
     p.add_argument("--out", type=Path, default=Path("results/validation"), help="plot folder")
     p.add_argument("--json", action="store_true", help="print the numbers as JSON to stdout")
     p.add_argument("--quick", action="store_true", help="shorter runs (actuator only)")
 
-    p = sub.add_parser("compare", help="every configuration on the same roads: table, JSON, plots")
+    p = sub.add_parser("compare", parents=[common], help="every configuration on the same roads: table, JSON, plots")
     p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
                    help="road spec (repeatable; default iso:C:20, iso:D:20 and a bump)")
     p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
@@ -112,7 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
-    p = sub.add_parser("tune", help="seeded search of a configuration's controller parameters")
+    p = sub.add_parser("tune", parents=[common], help="seeded search of a configuration's controller parameters")
     p.add_argument("configuration", help="semi_active, slow_active, hybrid or fully_active")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
     p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
@@ -125,20 +150,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
     p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
 
-    p = sub.add_parser("bounds", help="linear optimal bounds: covariance fronts of every concept")
+    p = sub.add_parser("bounds", parents=[common], help="linear optimal bounds: covariance fronts of every concept")
     p.add_argument("--road", default="iso:C:20", help="ISO 8608 road spec (iso:C:20: class C at 20 m/s)")
     p.add_argument("--json", action="store_true", help="print the fronts as JSON to stdout")
     p.add_argument("--plot", type=Path, help="also write a PNG of the fronts here")
 
-    sub.add_parser("bench", help="speed figures measured side by side in one run (own --help)")
+    sub.add_parser("bench", parents=[common], help="speed figures measured side by side in one run (own --help)")
 
-    p = sub.add_parser("statics", help="the rig's static operating point and the model file that holds it")
+    p = sub.add_parser("statics", parents=[common], help="the rig's static operating point and the model file that holds it")
     p.add_argument("--write", action="store_true",
                    help="write it into models/hybrid_corner.xml (spring preload, ram plate, keyframe 'static')")
     p.add_argument("--json", action="store_true", help="print it as JSON to stdout")
 
-    sub.add_parser("scenes", help="list the runnable scenes")
-    sub.add_parser("roads", help="list the road kinds and their spec grammar")
+    sub.add_parser("scenes", parents=[common], help="list the runnable scenes")
+    sub.add_parser("roads", parents=[common], help="list the road kinds and their spec grammar")
     return parser
 
 
@@ -305,6 +330,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.compare import (
         DEFAULT_ROADS,
+        check_params,
         comparison_table,
         run_comparison,
         write_comparison,
@@ -313,12 +339,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     params = None
     if args.params:
         try:
-            params = json.loads(args.params.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+            params = json.loads(args.params.read_text(encoding="utf-8-sig"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"--params {args.params}: {exc}") from None
-    from hybridsusp_mj.analysis.executors import make_executor
+        check_params(params, f"--params {args.params}")
+    from hybridsusp_mj.analysis.executors import executor_scope
 
-    with make_executor(args.executor) as executor:
+    with executor_scope(args.executor) as executor:
         result = run_comparison(
             roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
             actuator_mode=args.actuator_mode, executor=executor,
@@ -334,10 +361,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.analysis.executors import make_executor
+    from hybridsusp_mj.analysis.executors import executor_scope
     from hybridsusp_mj.analysis.tuning import tune
 
-    with make_executor(args.executor) as executor:
+    with executor_scope(args.executor) as executor:
         result = tune(
             args.configuration, road=args.road, duration=args.duration, budget=args.budget,
             seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
@@ -430,6 +457,14 @@ COMMANDS = {
 }
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: raised in the main thread so that pools and result folders are closed."""
+
+
+def _terminated(signum, frame) -> None:
+    raise Terminated()
+
+
 def _mujoco_import_error() -> str | None:
     """MuJoCo loads its OpenGL backend (MUJOCO_GL) at import; say why that failed, if it did."""
     try:
@@ -472,6 +507,8 @@ def main(argv: list[str] | None = None) -> int:
 
         return bench_main(argv[1:])
     args = _parser().parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
         if args.command in SIMULATING and not args.quiet:
             from hybridsusp_mj.compiled import kernels_cached
@@ -480,14 +517,17 @@ def main(argv: list[str] | None = None) -> int:
                 print("hybridsusp: compiling kernels, first run only (about a minute)", file=sys.stderr)
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
-        print("hybridsusp: interrupted", file=sys.stderr)
+        print("hybridsusp: error: interrupted (Ctrl-C); nothing written for the unfinished part", file=sys.stderr)
         return 130
+    except Terminated:
+        print("hybridsusp: error: terminated (SIGTERM); nothing written for the unfinished part", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except BrokenPipeError:
         # The reader went away (`hybridsusp kinematics | head`): stop quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except (ValueError, KeyError, OSError, RuntimeError) as exc:
-        # User mistakes, missing files, diverging simulations, rendering: one line each.
+        # User mistakes, missing files, diverging simulations, controllers' errors, rendering: one line each.
         if args.debug:
             raise
         from hybridsusp_mj.simulator import SimulationDiverged
@@ -497,6 +537,15 @@ def main(argv: list[str] | None = None) -> int:
         one_line = " ".join(str(message).split())  # MuJoCo's XML errors span several lines
         print(f"hybridsusp: {kind}: {one_line}", file=sys.stderr)
         return EXIT_USAGE
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a defect or a plug-in's exit: still one line
+        if args.debug:
+            raise
+        one_line = " ".join(str(exc).split())
+        print(f"hybridsusp: error: unexpected {type(exc).__name__}: {one_line} (--debug shows where)", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

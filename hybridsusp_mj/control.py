@@ -33,11 +33,16 @@ __all__ = [
     "Commands",
     "Controller",
     "COMMAND_RECORD",
+    "COMMAND_NAMES",
     "commands_from_record",
     "BUILTIN",
     "ENTRY_POINT_GROUP",
     "load_controller",
     "available_controllers",
+    "ControllerError",
+    "controller_label",
+    "reset_controller",
+    "update_controller",
 ]
 
 ENTRY_POINT_GROUP = "hybridsusp_mj.controllers"
@@ -127,6 +132,9 @@ class Commands:
                 raise ValueError(f"controller command {name} is {value}")
 
 
+COMMAND_NAMES = ("actuator_reference", "damper_force", "damper_currents", "active_force")
+"""The fields of :class:`Commands`."""
+
 COMMAND_RECORD = np.dtype([
     ("actuator_reference", "f8"), ("damper_force", "f8"), ("damper_current_c", "f8"),
     ("damper_current_r", "f8"), ("active_force", "f8"),
@@ -170,6 +178,40 @@ BUILTIN = {
 """Built-in controllers by name, as lazy ``module:Class`` strings."""
 
 
+class ControllerError(RuntimeError):
+    """A controller's ``reset`` or ``update`` raised (any exception, ``SystemExit`` included) or
+    returned something that is not :class:`Commands`; the message names the controller, the call
+    and the time."""
+
+
+def controller_label(controller) -> str:
+    """The controller's class name, for messages."""
+    return type(controller).__name__
+
+
+def reset_controller(controller, rig: RigDescription) -> None:
+    """``controller.reset(rig)``; whatever it raises becomes a one-line :class:`ControllerError`."""
+    try:
+        controller.reset(rig)
+    except (Exception, SystemExit) as exc:
+        raise ControllerError(
+            f"controller {controller_label(controller)} raised {type(exc).__name__} in reset: {exc}") from exc
+
+
+def update_controller(controller, t: float, y: Measurements) -> Commands:
+    """``controller.update(t, y)``, checked: whatever it raises, or a result that is not
+    :class:`Commands` (None, a dict, a tuple), becomes a one-line :class:`ControllerError`."""
+    try:
+        cmd = controller.update(t, y)
+    except (Exception, SystemExit) as exc:
+        raise ControllerError(f"controller {controller_label(controller)} raised {type(exc).__name__} "
+                              f"in update at t={t:.4f} s: {exc}") from exc
+    if not isinstance(cmd, Commands):
+        raise ControllerError(f"controller {controller_label(controller)} update at t={t:.4f} s returned "
+                              f"{type(cmd).__name__} {cmd!r:.60}, not Commands")
+    return cmd
+
+
 def _import_target(target: str):
     module_name, _, attr = target.partition(":")
     return getattr(importlib.import_module(module_name), attr)
@@ -182,7 +224,12 @@ def _load_from_file(spec: str):
         raise ValueError(f"controller file {path} does not exist")
     module_spec = importlib.util.spec_from_file_location(f"hybridsusp_user_{path.stem}", path)
     module = importlib.util.module_from_spec(module_spec)
-    module_spec.loader.exec_module(module)
+    try:
+        module_spec.loader.exec_module(module)
+    except SyntaxError as exc:
+        raise ValueError(f"controller file {path} line {exc.lineno}: syntax error: {exc.msg}") from None
+    except (Exception, SystemExit) as exc:  # a plug-in's own module code: any failure is its user's to fix
+        raise ValueError(f"controller file {path} failed to load: {type(exc).__name__}: {exc}") from None
     try:
         return getattr(module, cls_name)
     except AttributeError:
@@ -213,6 +260,8 @@ def load_controller(name: str, **params: object) -> Controller:
         controller = cls(**params)
     except TypeError as exc:
         raise ValueError(f"controller {name!r}: bad parameters {sorted(params)}: {exc}") from None
+    except (Exception, SystemExit) as exc:
+        raise ValueError(f"controller {name!r} raised {type(exc).__name__} when built: {exc}") from None
     if not isinstance(controller, Controller):
         raise ValueError(f"controller {name!r} lacks reset(rig) and update(t, measurements)")
     return controller

@@ -35,6 +35,10 @@ GRAVITY = 9.81
 """Gravitational acceleration (m/s^2), seed Table 1."""
 
 
+MIN_TIMESTEP = 1e-5
+"""Finest physics step (s) a rig may ask for (50 times finer than the default)."""
+
+
 def _positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ValueError(f"rig parameter {name} must be a finite number > 0, got {value!r}")
@@ -82,6 +86,22 @@ class RigParams:
     """Hydraulic actuator parameters (seed Table 1); the piston area and p_c0 are used here."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.hydraulics, dict):
+            unknown = sorted(set(self.hydraulics) - set(HydraulicParams.__dataclass_fields__))
+            if unknown:
+                raise ValueError(f"unknown rig parameter(s) hydraulics.{unknown}; known: "
+                                 f"{sorted(HydraulicParams.__dataclass_fields__)}")
+            for key, value in self.hydraulics.items():
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ValueError(f"rig parameter hydraulics.{key} must be a number, got {value!r}")
+            object.__setattr__(self, "hydraulics", replace(HydraulicParams(), **self.hydraulics))
+        if not isinstance(self.hydraulics, HydraulicParams):
+            raise ValueError(f"rig parameter hydraulics is a group of parameters (HydraulicParams): give a "
+                             f"table of its fields (TOML [rig.hydraulics]), got {self.hydraulics!r}")
+        for name, value in vars(self).items():
+            if name != "hydraulics" and not (value is None and name == "strut_support_N") and (
+                    isinstance(value, bool) or not isinstance(value, (int, float))):
+                raise ValueError(f"rig parameter {name} must be a number, got {value!r}")
         for name in (
             "chassis_mass",
             "upright_mass",
@@ -108,8 +128,8 @@ class RigParams:
         w = self.strut_support_N
         if w is not None and not (math.isfinite(w) and w >= 0):
             raise ValueError(f"rig parameter strut_support_N must be None or >= 0, got {w!r}")
-        if self.timestep > 0.002:
-            raise ValueError(f"rig parameter timestep must be <= 0.002 s, got {self.timestep!r}")
+        if not MIN_TIMESTEP <= self.timestep <= 0.002:
+            raise ValueError(f"rig parameter timestep must lie in {MIN_TIMESTEP:g}..0.002 s, got {self.timestep!r}")
 
     def with_overrides(self, **overrides: object) -> "RigParams":
         """A copy with some fields replaced; unknown names raise ValueError."""
@@ -243,10 +263,36 @@ def _solve_statics(model: mujoco.MjModel, p: RigParams) -> StaticOperatingPoint:
     )
 
 
+RIG_ELEMENTS = {
+    "body": ("chassis", "upright", "lower_arm", "upper_arm", "strut_housing", "damper_tube", "actuator_rod",
+             "ram_plate"),
+    "joint": ("heave", "ram", "actuator", "strut", "lower_arm_pivot"),
+    "site": ("contact_patch", "wheel_center", "ram_plate_top"),
+    "actuator": ("tire", "cylinder", "strut_support", "ram", "damper", "active_force"),
+    "tendon": ("primary_spring", "strut_axis"),
+    "equality": ("actuator_lock",),
+    "sensor": ("body_acc", "wheel_acc", "wheel_rel_pos", "actuator_pos", "strut_length", "strut_vel",
+               "tire_force", "body_vel", "wheel_vel"),
+}
+"""The named MJCF elements the rig's code addresses (kind -> names)."""
+
+
+def _check_elements(spec: mujoco.MjSpec, source: str) -> None:
+    """ValueError naming every element of :data:`RIG_ELEMENTS` the model lacks."""
+    missing = []
+    for kind, names in RIG_ELEMENTS.items():
+        have = {element.name for element in getattr(spec, {"body": "bodies", "equality": "equalities"}.get(kind, f"{kind}s"))}
+        missing += [f"{kind} {name!r}" for name in names if name not in have]
+    if missing:
+        raise ValueError(f"model {source} is not the rig: it lacks {', '.join(missing)}")
+
+
 def build_rig(params: RigParams | None = None, xml: Path | None = None) -> Rig:
     """Load the rig MJCF, apply ``params`` and set up its static operating point."""
     p = params or RigParams()
-    spec = mujoco.MjSpec.from_file(str(xml or model_path("hybrid_corner.xml")))
+    source = str(xml or model_path("hybrid_corner.xml"))
+    spec = mujoco.MjSpec.from_file(source)
+    _check_elements(spec, source)
     _apply_params(spec, p)
     for key in list(spec.keys):
         spec.delete(key)

@@ -33,6 +33,17 @@ __all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signa
 ROAD_FADE_IN = 0.5
 """Seconds over which a road fades in from the rig's rest position (no jolt at t = 0)."""
 
+SETTLING_DISCARD = 1.0
+"""Initial transient (s) the metrics leave out on a road that is not an event road."""
+
+MAX_RUN_STEPS = 20_000_000
+"""Most physics steps one run may ask for (10^4 s at the 0.5 ms step; its recording at the
+1 ms control period then takes some GiB): checked before anything is built."""
+
+ROAD_NYQUIST_SHARE = 0.2
+"""Highest road frequency, as a share of the physics step's Nyquist rate 1/(2 h): at least ten
+steps per period of the road's content (sine, sweep, noise)."""
+
 
 def scene_configuration(rig: Rig) -> str:
     """The suspension configuration a scene declares in its ``<custom><text name="configuration">``."""
@@ -68,12 +79,15 @@ class Scenario:
     """Standard deviation (SI units) of the noise on each measured signal the controller reads."""
     noise_seed: int = 0
     control_period: float = 0.001
-    discard: float = 1.0
-    """Initial transient (s) left out of the metrics."""
+    discard: float | None = None
+    """Initial transient (s) left out of the metrics; None: the fade-in on an event road (a step,
+    bump or pothole starts right after it), :data:`SETTLING_DISCARD` on any other."""
 
     def __post_init__(self) -> None:
         for name in ("control_period", "discard"):
             value = getattr(self, name)
+            if value is None and name == "discard":
+                continue
             if not (math.isfinite(value) and value >= 0) or (name == "control_period" and value == 0):
                 raise ValueError(f"scenario {name} must be a finite number > 0 s, got {value!r}")
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
@@ -91,8 +105,12 @@ class Scenario:
             data = json.loads(text) if Path(path).suffix == ".json" else tomllib.loads(text)
         except FileNotFoundError:
             raise ValueError(f"scenario file {path} does not exist") from None
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"scenario file {path} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"scenario file {path} is not valid {Path(path).suffix[1:].upper() or 'TOML'}: {exc}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"scenario file {path}: expected a table of Scenario fields, got {type(data).__name__}")
         data.update({k: v for k, v in overrides.items() if v is not None})
         return cls.from_dict(data, source=str(path))
 
@@ -107,7 +125,7 @@ class Scenario:
                     "rig": dict, "controller_params": dict, "estimator": str, "sensor_noise": dict,
                     "noise_seed": int}
         for key, value in data.items():
-            if value is None and key in ("configuration", "controller", "duration"):
+            if value is None and key in ("configuration", "controller", "duration", "discard"):
                 continue
             kind = expected.get(key)
             if kind is not None and not isinstance(value, kind):
@@ -127,6 +145,13 @@ class Scenario:
     def make_simulator(self) -> Simulator:
         """The scenario's simulator."""
         rig = self.make_rig()
+        road = self.make_road()
+        highest = getattr(road, "highest_frequency", None)
+        limit = ROAD_NYQUIST_SHARE / (2.0 * rig.params.timestep)
+        if highest is not None and highest > limit:
+            raise ValueError(f"road {self.road!r} has content up to {highest:g} Hz; the physics step "
+                             f"{rig.params.timestep:g} s resolves up to {limit:g} Hz "
+                             f"({ROAD_NYQUIST_SHARE:g} of its Nyquist rate)")
         settings = SuspensionSettings(
             configuration=self.configuration or scene_configuration(rig),
             actuator_mode=self.actuator_mode,
@@ -141,10 +166,22 @@ class Scenario:
             controller_params=self.controller_params,
             control_period=self.control_period,
         )
-        return Simulator(rig, road=FadeIn(self.make_road(), ROAD_FADE_IN), suspension=suspension)
+        return Simulator(rig, road=FadeIn(road, ROAD_FADE_IN), suspension=suspension)
 
     def run_duration(self) -> float:
-        return self.duration if self.duration is not None else float(self.make_road().duration)
+        """Simulated seconds; ValueError if they ask for more than :data:`MAX_RUN_STEPS` steps."""
+        duration = self.duration if self.duration is not None else float(self.make_road().duration)
+        timestep = self.rig.get("timestep", RigParams.timestep)
+        if isinstance(timestep, (int, float)) and timestep > 0 and duration / timestep > MAX_RUN_STEPS:
+            raise ValueError(f"scenario duration {duration:g} s asks for {duration / timestep:.3g} physics steps "
+                             f"of {timestep:g} s; the limit is {MAX_RUN_STEPS} steps")
+        return duration
+
+    def metrics_discard(self) -> float:
+        """Seconds the metrics leave out (:attr:`discard`, or the road's default)."""
+        if self.discard is not None:
+            return self.discard
+        return ROAD_FADE_IN if self.make_road().transient else SETTLING_DISCARD
 
 
 @dataclass(frozen=True)
@@ -201,8 +238,8 @@ def _concatenate(pieces: list[Recording]) -> Recording:
 
 
 def _simulate(sim: Simulator, duration: float, progress: Callable[[float], None] | None) -> Recording:
-    """Run ``duration`` s in pieces (for progress); on divergence the exception's recording holds
-    everything recorded so far."""
+    """Run ``duration`` s in pieces (for progress); on divergence or a controller's error the
+    exception's recording holds everything recorded so far."""
     n_steps = int(round(duration / sim.timestep))
     chunks = PROGRESS_CHUNKS if progress is not None else 1
     bounds = np.linspace(0, n_steps, chunks + 1).round().astype(int)
@@ -213,8 +250,8 @@ def _simulate(sim: Simulator, duration: float, progress: Callable[[float], None]
         if b > a:
             try:
                 pieces.append(sim.run((b - a) * sim.timestep))
-            except SimulationDiverged as exc:
-                exc.recording = _concatenate([*pieces, exc.recording])
+            except Exception as exc:  # the simulator attaches the rows of the failed piece
+                exc.recording = _concatenate([*pieces, getattr(exc, "recording", None)])
                 raise
         if progress is not None:
             progress(b / n_steps)
@@ -230,6 +267,10 @@ def run_scenario(
     """Run a scenario; with ``out_root`` also write its result folder. ``progress`` is called
     with the fraction done (0..1) as the run advances. With ``video`` (and ``out_root``) the
     folder also gets ``video.mp4``, rendered from a second, identical simulation."""
+    duration = scenario.run_duration()
+    discard = scenario.metrics_discard()
+    if scenario.discard is not None and discard >= duration:
+        raise ValueError(f"scenario discard {discard:g} s leaves nothing of the {duration:g} s run for the metrics")
     sim = scenario.make_simulator()
     folder = None
     if out_root is not None:
@@ -244,16 +285,18 @@ def run_scenario(
         partial.mkdir(parents=True)
         (partial / "scenario.json").write_text(json.dumps(asdict(scenario), indent=1))
     try:
-        recording = _simulate(sim, scenario.run_duration(), progress)
-    except SimulationDiverged as exc:
+        recording = _simulate(sim, duration, progress)
+    except Exception as exc:  # divergence, a controller's error
         if folder is not None:
-            # Keep what was computed, clearly marked: the folder stays NAME.partial.
-            if exc.recording is not None and exc.recording.time.size:
-                write_signals(exc.recording, partial)
-            (partial / "DIVERGED.txt").write_text(f"{exc}\n")
+            # Keep what was computed, clearly marked: the folder stays NAME.partial, the reason beside it.
+            partial_recording = getattr(exc, "recording", None)
+            if partial_recording is not None and partial_recording.time.size:
+                write_signals(partial_recording, partial)
+            reason = "DIVERGED.txt" if isinstance(exc, SimulationDiverged) else "ERROR.txt"
+            (partial / reason).write_text(f"{exc}\n")
             exc.args = (f"{exc} (partial results in {partial})",)
         raise
-    metrics = ride_metrics(recording, sim.rig, scenario.discard)
+    metrics = ride_metrics(recording, sim.rig, discard)
     if folder is not None:
         write_signals(recording, partial)
         (partial / "metrics.json").write_text(json.dumps(metrics, indent=1))
@@ -263,6 +306,6 @@ def run_scenario(
         if video is not None:
             from hybridsusp_mj.render import render_video
 
-            render_video(scenario.make_simulator(), scenario.run_duration(), partial / "video.mp4", video)
+            render_video(scenario.make_simulator(), duration, partial / "video.mp4", video)
         partial.rename(folder)
     return RunResult(folder=folder, recording=recording, metrics=metrics)

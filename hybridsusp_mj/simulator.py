@@ -28,7 +28,8 @@ Robustness:
   in ``qpos/qvel/qacc`` or in an element's state, loop-closure violation, kinetic energy of the
   rig beyond :data:`KINETIC_ENERGY_LIMIT`). :class:`SimulationDiverged` names the time, the
   element and the values, and carries the partial :class:`Recording` (also kept as
-  ``Simulator.last_recording``).
+  ``Simulator.last_recording``); so does any other exception raised inside the loop (a
+  controller's error), as ``exc.recording``.
 * Checkpoints: :meth:`Simulator.get_checkpoint` / :meth:`Simulator.set_checkpoint` save and
   restore MuJoCo's full physics state, the model/data fields the simulator mutates, the elements'
   and the suspension's states; a resumed run repeats the uninterrupted one bit for bit.
@@ -448,7 +449,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
                     buffer.flushed_ahead = False
             if resume_row and n_steps > 0:
                 self._check_after_run()
-        except SimulationDiverged as exc:
+        except Exception as exc:  # divergence, a controller's error: the rows up to it go with it
             exc.recording = buffer.close(int(pr["row"]))
             self.last_recording = exc.recording
             raise

@@ -44,8 +44,11 @@ from hybridsusp_mj.compiled.loop import SUSPENSION_STATE
 from hybridsusp_mj.compiled.program import suspension_program
 from hybridsusp_mj.control import (
     Controller,
+    ControllerError,
     RigDescription,
+    controller_label,
     load_controller,
+    reset_controller,
 )
 from hybridsusp_mj.damper import (
     ContinuouslyVariableDamper,
@@ -157,6 +160,29 @@ class SuspensionSettings:
         return self.configuration in ("slow_active", "hybrid")
 
 
+@dataclass(frozen=True)
+class AcceptedCommands:
+    """Which :class:`~hybridsusp_mj.control.Commands` a configuration has hardware for."""
+
+    actuator_reference: bool
+    damper_force: bool
+    """Also ``damper_currents``."""
+    active_force: bool
+
+    @classmethod
+    def of(cls, settings: SuspensionSettings) -> "AcceptedCommands":
+        return cls(settings.actuator_controlled, settings.damper_controlled, settings.configuration == "fully_active")
+
+
+COMMAND_HARDWARE = {
+    "actuator_reference": ("actuator_reference", "the controlled series actuator (slow_active, hybrid)"),
+    "damper_force": ("damper_force", "the controlled damper (semi_active, hybrid)"),
+    "damper_currents": ("damper_force", "the controlled damper (semi_active, hybrid)"),
+    "active_force": ("active_force", "the parallel force actuator (fully_active)"),
+}
+"""Command -> the :class:`AcceptedCommands` flag that allows it, and the hardware it needs."""
+
+
 class Suspension:
     """A configuration's force elements, estimators and controller, run at each control tick by
     the simulator's loop (:meth:`compiled_program`: they all are kernels on their own records)."""
@@ -197,8 +223,13 @@ class Suspension:
             self.controller = load_controller(name, **(controller_params or {}))
         else:
             self.controller = name
+        self.accepts = AcceptedCommands.of(settings)
+        """The commands this configuration has hardware for; a controller commanding others is an
+        error (its declared ``outputs`` are checked here, the commands of a controller called
+        from Python at each tick)."""
+        self.check_commands(getattr(self.controller, "outputs", ()))
         self.description = self._describe()
-        self.controller.reset(self.description)
+        reset_controller(self.controller, self.description)
         self.integrator = LeakyIntegrator(ESTIMATOR_CUTOFF_HZ, control_period)
         self.estimator: KalmanEstimator | None = None
         if settings.estimator == "kalman":
@@ -219,6 +250,15 @@ class Suspension:
         self._p_static = rig.static.cylinder_pressure
         self._noise_index = [NOISY_SIGNALS.index(k) for k, _ in self._noise]
         self._sim = None
+
+    def check_commands(self, names) -> None:
+        """ControllerError if the controller commands something this configuration lacks."""
+        missing = [n for n in names if not getattr(self.accepts, COMMAND_HARDWARE[n][0])]
+        if missing:
+            needs = "; ".join(dict.fromkeys(f"{n} needs {COMMAND_HARDWARE[n][1]}" for n in missing))
+            raise ControllerError(f"controller {controller_label(self.controller)} commands "
+                                  f"{', '.join(missing)}, which the {self.settings.configuration} "
+                                  f"configuration does not have: {needs}")
 
     def _describe(self) -> RigDescription:
         rig = self.rig

@@ -419,11 +419,27 @@ def format_table(r: dict) -> str:
     return "\n".join(lines)
 
 
+MAX_SOAK_HOURS = 24.0
+"""Longest soak ``--soak-hours`` runs."""
+
+
+def _hours(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= MAX_SOAK_HOURS:
+        raise argparse.ArgumentTypeError(f"{text!r} must lie in 0..{MAX_SOAK_HOURS:g} hours")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hybridsusp bench", description=__doc__.splitlines()[0])
+    from hybridsusp_mj.cli import OneLineParser
+
+    parser = OneLineParser(prog="hybridsusp bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--full", action="store_true", help="longer runs and more repeats")
-    parser.add_argument("--soak-hours", type=float, default=0.0, help="also run an ISO E soak this long")
+    parser.add_argument("--soak-hours", type=_hours, default=0.0, help="also run an ISO E soak this long")
     parser.add_argument("--no-render", action="store_true", help="skip the render measurement")
     args = parser.parse_args(argv)
     r = run_benchmark(quick=not args.full, soak_hours=args.soak_hours, render=not args.no_render)

@@ -39,6 +39,7 @@ import numpy as np
 from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
+    "check_params",
     "DEFAULT_ROADS",
     "FREQUENCY_ROAD",
     "RunTask",
@@ -155,6 +156,30 @@ def passive_linearisation(rig=None, v_small: float = 1e-3) -> dict[str, float]:
         "damper_slope_rebound": k_reb,
         "damper_slope_compression": k_comp,
     }
+
+
+def check_params(params: Any, source: str = "params") -> None:
+    """ValueError (one line, naming ``source``) unless ``params`` is ``{configuration:
+    {"controller": name (optional), parameter: value}}`` with known configurations and the
+    parameters of each configuration's controller (built once to check)."""
+    from hybridsusp_mj.control import load_controller
+
+    if not isinstance(params, dict):
+        raise ValueError(f"{source}: expected a table {{configuration: {{parameter: value}}}}, got "
+                         f"{type(params).__name__}")
+    for configuration, values in params.items():
+        if configuration not in CONFIGURATIONS:
+            raise ValueError(f"{source}: unknown configuration {configuration!r}; one of {', '.join(CONFIGURATIONS)}")
+        if not isinstance(values, dict):
+            raise ValueError(f"{source}: {configuration} must be a table of controller parameters, got {values!r}")
+        values = dict(values)
+        controller = values.pop("controller", CONFIGURATIONS[configuration])
+        if not isinstance(controller, str):
+            raise ValueError(f"{source}: {configuration}.controller must be a controller name, got {controller!r}")
+        try:
+            load_controller(controller, **values)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {configuration}: {exc}") from None
 
 
 def run_comparison(

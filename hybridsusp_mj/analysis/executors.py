@@ -24,10 +24,33 @@ for ``dask`` specs that also closes the client and any LocalCluster it started.
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
+import sys
+from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from contextlib import contextmanager
 
-__all__ = ["SerialExecutor", "make_executor", "EXECUTOR_SPECS"]
+__all__ = ["SerialExecutor", "make_executor", "executor_scope", "EXECUTOR_SPECS"]
+
+WORKER_STOP_TIMEOUT = 5.0
+"""Seconds a terminated pool worker gets to exit before it is killed."""
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _worker_init() -> None:
+    """In each pool worker: Ctrl-C is the parent's to handle (it stops the pool), and on Linux
+    the worker gets SIGTERM when its parent dies, however it died (no orphan workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        except (OSError, AttributeError):
+            pass  # no prctl: the parent's executor_scope still stops its workers
+        if os.getppid() == 1:  # the parent died before prctl took effect
+            os._exit(1)
 
 EXECUTOR_SPECS = "processes, processes:N, threads:N, serial, dask, dask:ADDRESS"
 
@@ -124,9 +147,38 @@ def make_executor(spec: str | None = None) -> Executor:
         if kind == "threads" and not sep:
             raise ValueError("executor threads: give the number of threads, e.g. threads:4")
         n = _count(kind, arg) if sep else (os.cpu_count() or 1)
-        return ProcessPoolExecutor(max_workers=n) if kind == "processes" else ThreadPoolExecutor(max_workers=n)
+        if kind == "processes":
+            return ProcessPoolExecutor(max_workers=n, initializer=_worker_init)
+        return ThreadPoolExecutor(max_workers=n)
     if kind == "serial":
         if sep:
             raise ValueError(f"executor {spec!r}: 'serial' takes no argument")
         return SerialExecutor()
     raise ValueError(f"unknown executor {spec!r}; one of {EXECUTOR_SPECS}")
+
+
+def stop_now(executor: Executor) -> None:
+    """Cancel what has not started and end a process pool's workers now (terminate, then kill
+    after :data:`WORKER_STOP_TIMEOUT`)."""
+    processes = list((getattr(executor, "_processes", None) or {}).values())  # ProcessPoolExecutor's own
+    for process in processes:
+        process.terminate()
+    executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(WORKER_STOP_TIMEOUT)
+        if process.is_alive():
+            process.kill()
+            process.join(WORKER_STOP_TIMEOUT)
+
+
+@contextmanager
+def executor_scope(spec: str | None = None) -> Iterator[Executor]:
+    """:func:`make_executor` for a ``with`` block: closed normally at its end, stopped at once
+    (:func:`stop_now`) when the block raises, a KeyboardInterrupt or a signal's exception included."""
+    executor = make_executor(spec)
+    try:
+        yield executor
+    except BaseException:
+        stop_now(executor)
+        raise
+    executor.shutdown()

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hybridsusp_mj.compiled import loop
-from hybridsusp_mj.control import Commands, Measurements
+from hybridsusp_mj.control import COMMAND_NAMES, Commands, ControllerError, Measurements, controller_label, update_controller
 from hybridsusp_mj.controllers.builtin import compiled_kind
 from hybridsusp_mj.damper import ContinuouslyVariableDamper
 from hybridsusp_mj.estimation import KalmanEstimator, LeakyIntegrator
@@ -89,14 +89,24 @@ class SuspensionProgram:
     def _call_controller(self, t: float, y: np.ndarray, commands: np.ndarray) -> None:
         b = y.tolist()
         measured = Measurements(b[0], b[1], b[2], b[3], b[4], b[5], (b[6], b[7]), b[8], b[9])
-        cmd: Commands = self.suspension.controller.update(t, measured)
-        currents = cmd.damper_currents if self.suspension.settings.damper_controlled else None
-        commands[0] = (
-            _value(cmd.actuator_reference), _value(cmd.damper_force),
-            *(currents if currents is not None else (0.0, 0.0)), _value(cmd.active_force),
-            cmd.actuator_reference is not None, cmd.damper_force is not None, currents is not None,
-            cmd.active_force is not None,
-        )
+        sus = self.suspension
+        cmd: Commands = update_controller(sus.controller, t, measured)
+        currents = cmd.damper_currents
+        accepts = sus.accepts
+        if ((cmd.actuator_reference is not None and not accepts.actuator_reference)
+                or ((cmd.damper_force is not None or currents is not None) and not accepts.damper_force)
+                or (cmd.active_force is not None and not accepts.active_force)):
+            sus.check_commands(name for name in COMMAND_NAMES if getattr(cmd, name) is not None)
+        try:
+            commands[0] = (
+                _value(cmd.actuator_reference), _value(cmd.damper_force),
+                *(currents if currents is not None else (0.0, 0.0)), _value(cmd.active_force),
+                cmd.actuator_reference is not None, cmd.damper_force is not None, currents is not None,
+                cmd.active_force is not None,
+            )
+        except (TypeError, ValueError) as exc:
+            raise ControllerError(f"controller {controller_label(sus.controller)} update at t={t:.4f} s: "
+                                  f"commands are not numbers ({exc})") from None
 
     def raise_error(self, status: int, info: np.ndarray) -> None:
         """The error of a suspension status of the kernel."""

@@ -73,6 +73,9 @@ class Road(ABC):
     """Spec keyword of the road kind (``step``, ``iso`` ...)."""
     duration: float
     """Suggested simulation length (s) that covers the road's content (a field or a property)."""
+    transient: ClassVar[bool] = False
+    """An event road (step, bump, pothole): its content starts right after the fade-in, so the
+    metrics of a run leave out only the fade-in."""
 
     def displacement(self, t: float | np.ndarray) -> float | np.ndarray:
         """Ram displacement (m) at time(s) ``t`` (s); a float for a scalar ``t``."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from hybridsusp_mj.roads.base import check, check_positive, check_seed, number_text
 from hybridsusp_mj.roads.registry import Key, road_kind
-from hybridsusp_mj.roads.spectral import PeriodicRoad, periodic_spline
+from hybridsusp_mj.roads.spectral import PeriodicRoad, check_spline_size, periodic_spline
 
 __all__ = [
     "IsoRoad",
@@ -93,6 +93,7 @@ class IsoRoad(PeriodicRoad):
         check_seed(self.seed)
         n_lo, n_hi = ISO8608_BAND
         length = max(self.speed * self.duration, MIN_LINES_PER_LOWEST_BAND / n_lo)
+        check_spline_size(n_hi * self.speed, length / self.speed)
         k = np.arange(math.ceil(n_lo * length), math.floor(n_hi * length) + 1)
         amplitudes = np.sqrt(2.0 * iso8608_psd(k / length, self.road_class) / length)
         rng = np.random.default_rng(self.seed)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,10 @@ from scipy.interpolate import PchipInterpolator
 from hybridsusp_mj.roads.base import Road, check, check_positive, number_text
 from hybridsusp_mj.roads.registry import Key, road_kind
 
-__all__ = ["ProfileRoad"]
+__all__ = ["ProfileRoad", "MAX_CSV_BYTES"]
+
+MAX_CSV_BYTES = 64 * 2**20
+"""Largest road CSV file read (64 MiB, some million rows): checked by size before reading."""
 
 
 def _read_csv(kind, rest: str) -> dict[str, Any]:
@@ -65,9 +69,17 @@ class ProfileRoad(Road):
         """Load ``time_s,displacement_m`` or ``distance_m,displacement_m`` (then ``speed`` m/s)."""
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            info = path.stat()
+            if not stat.S_ISREG(info.st_mode):
+                raise ValueError(f"csv profile {str(path)!r} is not a regular file")
+            if info.st_size > MAX_CSV_BYTES:
+                raise ValueError(f"csv profile {str(path)!r} has {info.st_size} bytes; the limit is "
+                                 f"{MAX_CSV_BYTES} bytes")
+            text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is no part of the header
         except OSError as exc:
             raise ValueError(f"csv profile {str(path)!r} cannot be read: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"csv profile {str(path)!r} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
         header = [c.strip() for c in rows[0]] if rows else []
         forms = "header 'time_s,displacement_m' or 'distance_m,displacement_m'"

@@ -64,6 +64,8 @@ class Step(Road):
     real ram's would be.
     """
 
+    transient = True
+
     height: float
     time: float = 0.5
     rise_time: float = 0.05
@@ -116,6 +118,8 @@ class StepSequence(Road):
     """Staircase: at each ``(time, height)`` the ram moves to ``height`` (m) with a half-cosine
     rise of ``rise_time`` (s), starting from zero. Times must be increasing and at least one
     rise time apart, so the rises do not overlap."""
+
+    transient = True
 
     steps: tuple[tuple[float, float], ...]
     rise_time: float = 0.05
@@ -172,6 +176,8 @@ class CosineBump(Road):
     Use :meth:`at_speed` for a bump of a given length (m) driven over at a speed (m/s).
     """
 
+    transient = True
+
     height: float
     bump_duration: float
     start: float = 0.5
@@ -221,6 +227,8 @@ class Pothole(Road):
     edge of ``edge`` s down (default a quarter of the pothole), a flat bottom, a half-cosine edge
     back up. ``edge = duration/2`` is a cosine dip. Use :meth:`at_speed` for a width (m) passed at
     a speed (m/s)."""
+
+    transient = True
 
     depth: float
     pothole_duration: float
@@ -286,6 +294,11 @@ class Sine(Road):
         check_finite("phase", self.phase)
         check_positive("duration", self.duration)
 
+    @property
+    def highest_frequency(self) -> float:
+        """Highest frequency (Hz) in the road's content."""
+        return self.frequency
+
     def spec(self) -> str:
         return (f"sine:amp={number_text(self.amplitude)},freq={number_text(self.frequency)},"
                 f"phase={number_text(self.phase)},duration={number_text(self.duration)}")
@@ -341,6 +354,11 @@ class SineSweep(Road):
         check_nonnegative("fade", self.fade)
         check(self.fade <= 0.5 * self.duration, "fade", f"<= duration/2 ({0.5 * self.duration})",
                self.fade)
+
+    @property
+    def highest_frequency(self) -> float:
+        """Highest frequency (Hz) in the road's content."""
+        return max(self.f0, self.f1)
 
     def spec(self) -> str:
         return (f"sweep:{number_text(self.f0)}:{number_text(self.f1)}:{number_text(self.duration)}:"

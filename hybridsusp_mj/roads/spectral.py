@@ -27,11 +27,25 @@ from hybridsusp_mj.roads.base import (
 )
 from hybridsusp_mj.roads.registry import Key, road_kind
 
-__all__ = ["PeriodicRoad", "BandLimitedWhiteNoise", "periodic_spline", "road_psd"]
+__all__ = ["PeriodicRoad", "BandLimitedWhiteNoise", "periodic_spline", "check_spline_size", "MAX_SPLINE_KNOTS", "road_psd"]
 
 SAMPLES_PER_PERIOD = 16
 """Spline knots per period of the highest generated frequency: the interpolant's velocity is then
 within about 0.3 % of the spectral sum's (assumption, checked in the tests)."""
+
+
+MAX_SPLINE_KNOTS = 2**24
+"""Most knots a generated road's spline may have (a road of hours at 20 m/s; its coefficients
+then take about 0.5 GiB): checked before anything is allocated."""
+
+
+def check_spline_size(f_hi: float, period: float) -> None:
+    """ValueError if a periodic spline of ``f_hi`` over ``period`` needs more than
+    :data:`MAX_SPLINE_KNOTS` knots."""
+    knots = SAMPLES_PER_PERIOD * f_hi * period
+    check(knots <= MAX_SPLINE_KNOTS, "duration",
+          f"short enough for at most {MAX_SPLINE_KNOTS} spline knots ({SAMPLES_PER_PERIOD} per period of "
+          f"{f_hi:g} Hz; this asks for {knots:.3g})", period)
 
 
 def periodic_spline(amplitudes: np.ndarray, k_lo: int, period: float, f_hi: float,
@@ -98,12 +112,18 @@ class BandLimitedWhiteNoise(PeriodicRoad):
         check_positive("duration", self.duration)
         check_seed(self.seed)
         T = self.duration
+        check_spline_size(self.f_hi, T)
         k_lo, k_hi = max(1, math.ceil(self.f_lo * T)), math.floor(self.f_hi * T)
         check(k_hi >= k_lo, "duration", ">= 1/(fmax - fmin) to hold one spectral line", T)
         n = k_hi - k_lo + 1
         amplitudes = np.full(n, self.rms * math.sqrt(2.0 / n))
         rng = np.random.default_rng(self.seed)
         object.__setattr__(self, "_spline", periodic_spline(amplitudes, k_lo, T, self.f_hi, rng))
+
+    @property
+    def highest_frequency(self) -> float:
+        """Highest frequency (Hz) in the road's content."""
+        return self.f_hi
 
     def spec(self) -> str:
         return (f"noise:rms={number_text(self.rms)},fmax={number_text(self.f_hi)},"
