@@ -1,0 +1,392 @@
+"""Bad input on the command line: every case ends in exactly one line ``hybridsusp: error: ...``
+on stderr and exit code 2, with no traceback; a controller's failure mid-run keeps the signals up
+to it and the reason beside them; a signal stops a pooled command and every one of its workers."""
+
+import contextlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridsusp_mj.cli import main
+
+ENV = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+
+CONTROLLERS = '''
+import sys
+from hybridsusp_mj.control import Commands
+
+
+class Base:
+    def reset(self, rig):
+        pass
+
+    def update(self, t, y):
+        return Commands()
+
+
+class ResetTypeError(Base):
+    def reset(self, rig):
+        raise TypeError("bad reset")
+
+
+class UpdateZeroDivision(Base):
+    def update(self, t, y):
+        return 1 / 0
+
+
+class UpdateKeyErrorLate(Base):
+    def update(self, t, y):
+        if t >= 0.2:
+            raise KeyError("k")
+        return Commands()
+
+
+class ReturnsNone(Base):
+    def update(self, t, y):
+        return None
+
+
+class ReturnsDict(Base):
+    def update(self, t, y):
+        return {"damper_force": 1.0}
+
+
+class ReturnsTuple(Base):
+    def update(self, t, y):
+        return (1.0, 2.0)
+
+
+class NanLate(Base):
+    def update(self, t, y):
+        return Commands(damper_force=float("nan") if t >= 0.3 else 0.0)
+
+
+class InfReference(Base):
+    def update(self, t, y):
+        return Commands(actuator_reference=float("inf"))
+
+
+class StringForce(Base):
+    def update(self, t, y):
+        return Commands(damper_force="3")
+
+
+class ExitInUpdate(Base):
+    def update(self, t, y):
+        sys.exit(3)
+
+
+class ExitInReset(Base):
+    def reset(self, rig):
+        raise SystemExit(0)
+
+
+class ActiveForce(Base):
+    def update(self, t, y):
+        return Commands(active_force=100.0)
+
+
+class SeriesActuator(Base):
+    def update(self, t, y):
+        return Commands(actuator_reference=y.actuator_pos)
+
+
+class DamperForce(Base):
+    def update(self, t, y):
+        return Commands(damper_force=100.0)
+
+
+class DeclaresActive(Base):
+    outputs = ("active_force",)
+'''
+
+NOT_THE_RIG = '<mujoco><worldbody><body name="b"><freejoint/><geom size="0.1"/></body></worldbody></mujoco>\n'
+
+FILES = {
+    "ctl.py": CONTROLLERS,
+    "ctl_syntax.py": "class C(\n",
+    "ctl_import.py": "import not_a_module_xyz\nclass C: pass\n",
+    "ctl_exit.py": "import sys\nsys.exit(1)\n",
+    "not_the_rig.xml": NOT_THE_RIG,
+    "toml_list.toml": "rig = [1, 2]\n",
+    "toml_duration_string.toml": 'duration = "3"\n',
+    "toml_rig_string.toml": '[rig]\nspring_rate = "abc"\n',
+    "toml_rig_table.toml": "[rig]\nspring_rate = {a = 1}\n",
+    "toml_rig_list.toml": "[rig]\nspring_rate = [1, 2]\n",
+    "toml_hydraulics_number.toml": "[rig]\nhydraulics = 3\n",
+    "toml_hydraulics_string_field.toml": '[rig.hydraulics]\nd_r = "x"\n',
+    "toml_hydraulics_unknown_field.toml": "[rig.hydraulics]\nnope = 1.0\n",
+    "toml_discard_beyond.toml": "duration = 0.5\ndiscard = 2.0\n",
+    "toml_discard_at.toml": "duration = 0.5\ndiscard = 0.5\n",
+    "toml_unknown_key.toml": "speed = 3\n",
+    "params_list.json": "[1, 2]\n",
+    "params_number.json": '{"hybrid": 3}\n',
+    "params_unknown_configuration.json": '{"nonsense": {}}\n',
+    "params_unknown_key.json": '{"hybrid": {"gain_xyz": 1}}\n',
+    "params_controller_number.json": '{"hybrid": {"controller": 5}}\n',
+    "params_unknown_controller.json": '{"hybrid": {"controller": "nope"}}\n',
+    "params_broken.json": '{"hybrid": \n',
+    "road_no_header.csv": "1,2\n3,4\n",
+}
+BINARY_FILES = {"binary.toml": b"\x00\x01\xff\xfe", "binary.csv": b"\xff\xfe\x00\x01"}
+
+RUN = ["--quiet", "run", "hybrid", "--duration", "0.5", "--out", "out"]
+PASSIVE = ["--quiet", "run", "passive", "--duration", "0.5", "--out", "out"]
+COMPARE = ["--quiet", "compare", "--duration", "0.5", "--executor", "serial", "--params"]
+
+CASES = {
+    # wrong types from --set, TOML, JSON
+    "set_string": (PASSIVE + ["--set", "spring_rate=abc"], "not a number"),
+    "set_no_value": (PASSIVE + ["--set", "spring_rate"], "NAME=VALUE"),
+    "set_group_as_number": (PASSIVE + ["--set", "hydraulics=3"], "hydraulics is a group"),
+    "set_unknown": (PASSIVE + ["--set", "nope=3"], "unknown rig parameter"),
+    "set_timestep_too_small": (PASSIVE + ["--set", "timestep=1e-7"], "timestep must lie in"),
+    "set_timestep_too_large": (PASSIVE + ["--set", "timestep=0.01"], "timestep must lie in"),
+    "toml_top_level_list": (["--quiet", "run", "passive", "--scenario", "toml_list.toml"], "rig must be a dict"),
+    "toml_duration_string": (["--quiet", "run", "passive", "--scenario", "toml_duration_string.toml"], "duration"),
+    "toml_rig_string": (["--quiet", "run", "passive", "--scenario", "toml_rig_string.toml"], "spring_rate must be a number"),
+    "toml_rig_table": (["--quiet", "run", "passive", "--scenario", "toml_rig_table.toml"], "spring_rate must be a number"),
+    "toml_rig_list": (["--quiet", "run", "passive", "--scenario", "toml_rig_list.toml"], "spring_rate must be a number"),
+    "toml_hydraulics_number": (["--quiet", "run", "passive", "--scenario", "toml_hydraulics_number.toml"],
+                               "hydraulics is a group"),
+    "toml_hydraulics_string_field": (["--quiet", "run", "passive", "--scenario", "toml_hydraulics_string_field.toml"],
+                                     "hydraulics.d_r must be a number"),
+    "toml_hydraulics_unknown_field": (["--quiet", "run", "passive", "--scenario",
+                                       "toml_hydraulics_unknown_field.toml"], "hydraulics."),
+    "toml_binary": (["--quiet", "run", "passive", "--scenario", "binary.toml"], "binary.toml"),
+    "toml_missing": (["--quiet", "run", "passive", "--scenario", "missing.toml"], "does not exist"),
+    "toml_unknown_key": (["--quiet", "run", "passive", "--scenario", "toml_unknown_key.toml"], "unknown key"),
+    "params_top_level_list": (COMPARE + ["params_list.json"], "expected a table"),
+    "params_configuration_number": (COMPARE + ["params_number.json"], "hybrid must be a table"),
+    "params_unknown_configuration": (COMPARE + ["params_unknown_configuration.json"], "unknown configuration 'nonsense'"),
+    "params_unknown_key": (COMPARE + ["params_unknown_key.json"], "gain_xyz"),
+    "params_controller_number": (COMPARE + ["params_controller_number.json"], "controller name"),
+    "params_unknown_controller": (COMPARE + ["params_unknown_controller.json"], "unknown controller 'nope'"),
+    "params_broken_json": (COMPARE + ["params_broken.json"], "params_broken.json"),
+    "params_missing": (COMPARE + ["missing.json"], "missing.json"),
+    # models and controller files
+    "mjcf_not_the_rig": (["--quiet", "run", "not_the_rig.xml", "--duration", "0.1"], "lacks body 'chassis'"),
+    "controller_syntax_error": (RUN + ["--controller", "ctl_syntax.py:C"], "syntax error"),
+    "controller_missing_import": (RUN + ["--controller", "ctl_import.py:C"], "not_a_module_xyz"),
+    "controller_module_exits": (RUN + ["--controller", "ctl_exit.py:C"], "SystemExit"),
+    "controller_missing_class": (RUN + ["--controller", "ctl.py:Nope"], "defines no 'Nope'"),
+    "controller_missing_file": (RUN + ["--controller", "nothing.py:C"], "does not exist"),
+    "controller_unknown_name": (RUN + ["--controller", "nope"], "unknown controller"),
+    # exceptions and bad returns of a controller
+    "reset_type_error": (RUN + ["--controller", "ctl.py:ResetTypeError"],
+                         "controller ResetTypeError raised TypeError in reset: bad reset"),
+    "update_zero_division": (RUN + ["--controller", "ctl.py:UpdateZeroDivision"],
+                             "raised ZeroDivisionError in update at t=0.0000 s"),
+    "update_key_error_late": (RUN + ["--controller", "ctl.py:UpdateKeyErrorLate"], "raised KeyError in update at t=0.2000 s"),
+    "update_returns_none": (RUN + ["--controller", "ctl.py:ReturnsNone"], "returned NoneType None, not Commands"),
+    "update_returns_dict": (RUN + ["--controller", "ctl.py:ReturnsDict"], "returned dict"),
+    "update_returns_tuple": (RUN + ["--controller", "ctl.py:ReturnsTuple"], "returned tuple"),
+    "update_nan_late": (RUN + ["--controller", "ctl.py:NanLate"], "damper_force is nan"),
+    "update_inf_reference": (RUN + ["--controller", "ctl.py:InfReference"], "actuator_reference is inf"),
+    "update_string_force": (RUN + ["--controller", "ctl.py:StringForce"], "raised TypeError in update"),
+    "update_system_exit": (RUN + ["--controller", "ctl.py:ExitInUpdate"], "raised SystemExit in update"),
+    "reset_system_exit": (RUN + ["--controller", "ctl.py:ExitInReset"], "raised SystemExit in reset"),
+    # commands the configuration has no hardware for
+    "active_force_in_passive": (PASSIVE + ["--controller", "ctl.py:ActiveForce"],
+                                "active_force, which the passive configuration does not have"),
+    "series_actuator_in_semi_active": (PASSIVE + ["--configuration", "semi_active", "--controller",
+                                                  "ctl.py:SeriesActuator"], "actuator_reference"),
+    "damper_in_slow_active": (PASSIVE + ["--configuration", "slow_active", "--controller", "ctl.py:DamperForce"],
+                              "damper_force needs the controlled damper"),
+    "declared_active_in_hybrid": (RUN + ["--controller", "ctl.py:DeclaresActive"], "active_force"),
+    "active_lqr_in_semi_active": (PASSIVE + ["--configuration", "semi_active", "--controller", "active-lqr"],
+                                  "ActiveLQR commands active_force"),
+    "skyhook_in_passive": (PASSIVE + ["--controller", "skyhook"], "SkyhookDamper commands damper_force"),
+    "hybrid_skyhook_in_fully_active": (PASSIVE + ["--configuration", "fully_active", "--controller",
+                                                  "hybrid-skyhook"], "actuator_reference, damper_force"),
+    "unknown_configuration": (PASSIVE + ["--configuration", "sporty"], "unknown configuration 'sporty'"),
+    # runaways and unresolvable roads
+    "duration_1e12_samples": (["--quiet", "run", "passive", "--duration", "1e9"], "the limit is 20000000 steps"),
+    "road_speed_1e12_samples": (["--quiet", "run", "passive", "--road", "bump:height=0.05,length=0.5,speed=1e-9"],
+                                "the limit is 20000000 steps"),
+    "iso_road_too_long": (["--quiet", "run", "passive", "--road", "iso:C:20:duration=1e9", "--duration", "1"],
+                          "spline knots"),
+    "noise_road_too_long": (["--quiet", "run", "passive", "--road", "noise:0.01:50:duration=1e9", "--duration", "1"],
+                            "spline knots"),
+    "sine_above_resolution": (PASSIVE + ["--road", "sine:0.01:400"], "resolves up to 200 Hz"),
+    "sweep_above_resolution": (PASSIVE + ["--road", "sweep:1:600:2"], "resolves up to 200 Hz"),
+    "noise_above_resolution": (PASSIVE + ["--road", "noise:0.01:600"], "resolves up to 200 Hz"),
+    "sine_above_resolution_of_coarse_step": (PASSIVE + ["--road", "sine:0.01:150", "--set", "timestep=0.001"],
+                                             "resolves up to 100 Hz"),
+    "csv_device": (PASSIVE + ["--road", "csv:/dev/zero"], "not a regular file"),
+    "csv_binary": (PASSIVE + ["--road", "csv:binary.csv"], "not UTF-8"),
+    "csv_no_header": (PASSIVE + ["--road", "csv:road_no_header.csv"], "header"),
+    "discard_beyond_duration": (["--quiet", "run", "passive", "--scenario", "toml_discard_beyond.toml", "--out", "out"],
+                                "discard 2 s leaves nothing"),
+    "discard_at_duration": (["--quiet", "run", "passive", "--scenario", "toml_discard_at.toml", "--out", "out"],
+                            "discard 0.5 s leaves nothing"),
+    "kinematics_one_point": (["kinematics", "--points", "1"], "must lie in 2..10001"),
+    "kinematics_huge_points": (["kinematics", "--points", "100000000"], "must lie in 2..10001"),
+    "kinematics_points_not_a_number": (["kinematics", "--points", "many"], "not a whole number"),
+    "negative_soak_hours": (["bench", "--soak-hours", "-1"], "must lie in 0..24"),
+    "soak_hours_not_a_number": (["bench", "--soak-hours", "x"], "not a number"),
+    "negative_duration": (["run", "passive", "--duration", "-1"], "must be a finite number > 0"),
+    "quiet_after_command_with_bad_road": (["run", "passive", "--quiet", "--road", "iso:Q:20"], "iso:Q:20"),
+    "unknown_executor": (["--quiet", "compare", "--duration", "0.5", "--executor", "gpu"], "unknown executor"),
+    "unknown_option": (["run", "passive", "--bogus"], "unrecognized arguments: --bogus"),
+}
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bad_input")
+    for name, text in FILES.items():
+        (folder / name).write_text(text)
+    for name, data in BINARY_FILES.items():
+        (folder / name).write_bytes(data)
+    return folder
+
+
+def _run_cli(argv, cwd: Path) -> tuple[int, str, str]:
+    """``main(argv)`` in this process, from ``cwd``: exit code (SystemExit counts), stdout, stderr."""
+    err, out = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            try:
+                code = main(list(argv))
+            except SystemExit as exc:  # argparse's exit
+                code = exc.code
+    finally:
+        os.chdir(here)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bad_input_is_one_line_error_with_exit_2(workdir, case):
+    argv, expected = CASES[case]
+    code, _, err = _run_cli(argv, workdir)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert "Traceback" not in err, err
+    assert code == 2, (code, err)
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("hybridsusp: error: "), lines[0]
+    assert expected in lines[0], lines[0]
+
+
+def test_controller_error_mid_run_keeps_the_signals_up_to_it_and_the_reason(workdir):
+    code, _, err = _run_cli(RUN + ["--out", "late", "--controller", "ctl.py:UpdateKeyErrorLate"], workdir)
+    assert code == 2
+    (folder,) = (workdir / "late").iterdir()
+    assert folder.name.endswith(".partial")
+    assert str(folder.name) in err
+    reason = (folder / "ERROR.txt").read_text()
+    assert "raised KeyError in update at t=0.2000 s" in reason
+    with np.load(folder / "signals.npz") as signals:
+        time_ = signals["time"]
+        assert np.all(np.isfinite(signals["body_acc"]))
+    # every control tick up to the failing one (1 ms control period), none after
+    assert time_.size == 200 and time_[-1] == pytest.approx(0.199)
+
+
+def test_non_finite_command_mid_run_keeps_the_signals_up_to_it(workdir):
+    code, _, err = _run_cli(RUN + ["--out", "nan", "--controller", "ctl.py:NanLate"], workdir)
+    assert code == 2
+    (folder,) = (workdir / "nan").iterdir()
+    assert "damper_force is nan" in (folder / "ERROR.txt").read_text()
+    with np.load(folder / "signals.npz") as signals:
+        assert signals["time"][-1] == pytest.approx(0.299)
+
+
+def test_commands_the_configuration_lacks_of_a_builtin_are_refused_before_any_folder(workdir):
+    code, _, _ = _run_cli(PASSIVE + ["--out", "lqr", "--configuration", "semi_active", "--controller", "active-lqr"],
+                          workdir)
+    assert code == 2 and not (workdir / "lqr").exists()
+
+
+def test_valid_declared_outputs_run(workdir):
+    code, out, err = _run_cli(["--quiet", "run", "fully_active", "--duration", "0.3", "--out", "ok", "--json",
+                               "--controller", "ctl.py:DeclaresActive"], workdir)
+    assert code == 0, err
+    assert "body_acc_rms" in json.loads(out)
+
+
+def test_pothole_run_metrics_cover_the_event(workdir):
+    """The pothole starts at 0.5 s, right after the fade-in: the default discard of an event road
+    is the fade-in, so the metrics report the lift-off and the peak travel the signals show."""
+    code, out, err = _run_cli(["--quiet", "run", "passive", "--road", "pothole:depth=0.05,width=0.5,speed=8",
+                               "--json", "--out", "pothole"], workdir)
+    assert code == 0, err
+    metrics = json.loads(out)
+    (folder,) = (workdir / "pothole").iterdir()
+    with np.load(folder / "signals.npz") as signals:
+        time_, tire, travel = signals["time"], signals["tire_force"], signals["wheel_travel"]
+    lifted = tire <= 0.0
+    assert lifted.any() and time_[lifted].min() >= 0.5  # the tire leaves the plate in the event
+    window = time_ >= time_[0] + 0.5 - 0.5 * np.diff(time_).mean()  # the metrics' window after 0.5 s
+    assert metrics["lift_off_share"] == pytest.approx(lifted[window].mean(), rel=1e-12)
+    assert metrics["lift_off_share"] > 0
+    assert metrics["deflection_peak"] == pytest.approx(np.abs(travel[window]).max(), rel=1e-6)
+    assert metrics["deflection_peak"] > 0.05
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def _alive_in_group(group: int) -> list[int]:
+    alive = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == group and fields[0] != "Z":
+                alive.append(int(entry.name))
+    return alive
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_signal_during_compare_ends_every_worker(tmp_path, signum):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hybridsusp_mj.cli", "--quiet", "compare", "--duration", "20",
+         "--executor", "processes:2", "--out", str(tmp_path / "compare")],
+        cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert len(_children(proc.pid)) >= 2, "the pool never started"
+        time.sleep(2.0)
+        proc.send_signal(signum)  # to the command only: it must stop its own workers
+        _, err = proc.communicate(timeout=15)
+        deadline = time.monotonic() + 10
+        while _alive_in_group(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert _alive_in_group(proc.pid) == []
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode != 0
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("hybridsusp: error: "), err
+    assert "Traceback" not in err
+    assert not (tmp_path / "compare" / "comparison.json").exists()
