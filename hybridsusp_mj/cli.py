@@ -157,7 +157,8 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("bench", parents=[common], help="speed figures measured side by side in one run (own --help)")
 
-    p = sub.add_parser("statics", parents=[common], help="the rig's static operating point and the model file that holds it")
+    p = sub.add_parser("statics", parents=[common],
+                       help="the rig's static operating point and the model file that holds it")
     p.add_argument("--write", action="store_true",
                    help="write it into models/hybrid_corner.xml (spring preload, ram plate, keyframe 'static')")
     p.add_argument("--json", action="store_true", help="print it as JSON to stdout")

@@ -281,7 +281,8 @@ def _check_elements(spec: mujoco.MjSpec, source: str) -> None:
     """ValueError naming every element of :data:`RIG_ELEMENTS` the model lacks."""
     missing = []
     for kind, names in RIG_ELEMENTS.items():
-        have = {element.name for element in getattr(spec, {"body": "bodies", "equality": "equalities"}.get(kind, f"{kind}s"))}
+        plural = {"body": "bodies", "equality": "equalities"}.get(kind, f"{kind}s")
+        have = {element.name for element in getattr(spec, plural)}
         missing += [f"{kind} {name!r}" for name in names if name not in have]
     if missing:
         raise ValueError(f"model {source} is not the rig: it lacks {', '.join(missing)}")

@@ -142,6 +142,8 @@ RUN = ["--quiet", "run", "hybrid", "--duration", "0.5", "--out", "out"]
 PASSIVE = ["--quiet", "run", "passive", "--duration", "0.5", "--out", "out"]
 COMPARE = ["--quiet", "compare", "--duration", "0.5", "--executor", "serial", "--params"]
 
+SCENARIO = ["--quiet", "run", "passive", "--scenario"]
+
 CASES = {
     # wrong types from --set, TOML, JSON
     "set_string": (PASSIVE + ["--set", "spring_rate=abc"], "not a number"),
@@ -150,23 +152,24 @@ CASES = {
     "set_unknown": (PASSIVE + ["--set", "nope=3"], "unknown rig parameter"),
     "set_timestep_too_small": (PASSIVE + ["--set", "timestep=1e-7"], "timestep must lie in"),
     "set_timestep_too_large": (PASSIVE + ["--set", "timestep=0.01"], "timestep must lie in"),
-    "toml_top_level_list": (["--quiet", "run", "passive", "--scenario", "toml_list.toml"], "rig must be a dict"),
-    "toml_duration_string": (["--quiet", "run", "passive", "--scenario", "toml_duration_string.toml"], "duration"),
-    "toml_rig_string": (["--quiet", "run", "passive", "--scenario", "toml_rig_string.toml"], "spring_rate must be a number"),
-    "toml_rig_table": (["--quiet", "run", "passive", "--scenario", "toml_rig_table.toml"], "spring_rate must be a number"),
-    "toml_rig_list": (["--quiet", "run", "passive", "--scenario", "toml_rig_list.toml"], "spring_rate must be a number"),
-    "toml_hydraulics_number": (["--quiet", "run", "passive", "--scenario", "toml_hydraulics_number.toml"],
+    "toml_top_level_list": (SCENARIO + ["toml_list.toml"], "rig must be a dict"),
+    "toml_duration_string": (SCENARIO + ["toml_duration_string.toml"], "duration"),
+    "toml_rig_string": (SCENARIO + ["toml_rig_string.toml"], "spring_rate must be a number"),
+    "toml_rig_table": (SCENARIO + ["toml_rig_table.toml"], "spring_rate must be a number"),
+    "toml_rig_list": (SCENARIO + ["toml_rig_list.toml"], "spring_rate must be a number"),
+    "toml_hydraulics_number": (SCENARIO + ["toml_hydraulics_number.toml"],
                                "hydraulics is a group"),
-    "toml_hydraulics_string_field": (["--quiet", "run", "passive", "--scenario", "toml_hydraulics_string_field.toml"],
+    "toml_hydraulics_string_field": (SCENARIO + ["toml_hydraulics_string_field.toml"],
                                      "hydraulics.d_r must be a number"),
     "toml_hydraulics_unknown_field": (["--quiet", "run", "passive", "--scenario",
                                        "toml_hydraulics_unknown_field.toml"], "hydraulics."),
-    "toml_binary": (["--quiet", "run", "passive", "--scenario", "binary.toml"], "binary.toml"),
-    "toml_missing": (["--quiet", "run", "passive", "--scenario", "missing.toml"], "does not exist"),
-    "toml_unknown_key": (["--quiet", "run", "passive", "--scenario", "toml_unknown_key.toml"], "unknown key"),
+    "toml_binary": (SCENARIO + ["binary.toml"], "binary.toml"),
+    "toml_missing": (SCENARIO + ["missing.toml"], "does not exist"),
+    "toml_unknown_key": (SCENARIO + ["toml_unknown_key.toml"], "unknown key"),
     "params_top_level_list": (COMPARE + ["params_list.json"], "expected a table"),
     "params_configuration_number": (COMPARE + ["params_number.json"], "hybrid must be a table"),
-    "params_unknown_configuration": (COMPARE + ["params_unknown_configuration.json"], "unknown configuration 'nonsense'"),
+    "params_unknown_configuration": (COMPARE + ["params_unknown_configuration.json"],
+                                     "unknown configuration 'nonsense'"),
     "params_unknown_key": (COMPARE + ["params_unknown_key.json"], "gain_xyz"),
     "params_controller_number": (COMPARE + ["params_controller_number.json"], "controller name"),
     "params_unknown_controller": (COMPARE + ["params_unknown_controller.json"], "unknown controller 'nope'"),
@@ -185,7 +188,8 @@ CASES = {
                          "controller ResetTypeError raised TypeError in reset: bad reset"),
     "update_zero_division": (RUN + ["--controller", "ctl.py:UpdateZeroDivision"],
                              "raised ZeroDivisionError in update at t=0.0000 s"),
-    "update_key_error_late": (RUN + ["--controller", "ctl.py:UpdateKeyErrorLate"], "raised KeyError in update at t=0.2000 s"),
+    "update_key_error_late": (RUN + ["--controller", "ctl.py:UpdateKeyErrorLate"],
+                              "raised KeyError in update at t=0.2000 s"),
     "update_returns_none": (RUN + ["--controller", "ctl.py:ReturnsNone"], "returned NoneType None, not Commands"),
     "update_returns_dict": (RUN + ["--controller", "ctl.py:ReturnsDict"], "returned dict"),
     "update_returns_tuple": (RUN + ["--controller", "ctl.py:ReturnsTuple"], "returned tuple"),
@@ -224,9 +228,9 @@ CASES = {
     "csv_device": (PASSIVE + ["--road", "csv:/dev/zero"], "not a regular file"),
     "csv_binary": (PASSIVE + ["--road", "csv:binary.csv"], "not UTF-8"),
     "csv_no_header": (PASSIVE + ["--road", "csv:road_no_header.csv"], "header"),
-    "discard_beyond_duration": (["--quiet", "run", "passive", "--scenario", "toml_discard_beyond.toml", "--out", "out"],
+    "discard_beyond_duration": (SCENARIO + ["toml_discard_beyond.toml", "--out", "out"],
                                 "discard 2 s leaves nothing"),
-    "discard_at_duration": (["--quiet", "run", "passive", "--scenario", "toml_discard_at.toml", "--out", "out"],
+    "discard_at_duration": (SCENARIO + ["toml_discard_at.toml", "--out", "out"],
                             "discard 0.5 s leaves nothing"),
     "kinematics_one_point": (["kinematics", "--points", "1"], "must lie in 2..10001"),
     "kinematics_huge_points": (["kinematics", "--points", "100000000"], "must lie in 2..10001"),
@@ -289,8 +293,8 @@ def test_controller_error_mid_run_keeps_the_signals_up_to_it_and_the_reason(work
     with np.load(folder / "signals.npz") as signals:
         time_ = signals["time"]
         assert np.all(np.isfinite(signals["body_acc"]))
-    # every control tick up to the failing one (1 ms control period), none after
-    assert time_.size == 200 and time_[-1] == pytest.approx(0.199)
+    # every control tick up to the failing one, whose measurements are recorded (1 ms period)
+    assert time_.size == 201 and time_[-1] == pytest.approx(0.2)
 
 
 def test_non_finite_command_mid_run_keeps_the_signals_up_to_it(workdir):
@@ -299,7 +303,7 @@ def test_non_finite_command_mid_run_keeps_the_signals_up_to_it(workdir):
     (folder,) = (workdir / "nan").iterdir()
     assert "damper_force is nan" in (folder / "ERROR.txt").read_text()
     with np.load(folder / "signals.npz") as signals:
-        assert signals["time"][-1] == pytest.approx(0.299)
+        assert signals["time"][-1] == pytest.approx(0.3)
 
 
 def test_commands_the_configuration_lacks_of_a_builtin_are_refused_before_any_folder(workdir):

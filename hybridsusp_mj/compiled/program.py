@@ -15,7 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from hybridsusp_mj.compiled import loop
-from hybridsusp_mj.control import COMMAND_NAMES, Commands, ControllerError, Measurements, controller_label, update_controller
+from hybridsusp_mj.control import (
+    COMMAND_NAMES,
+    Commands,
+    ControllerError,
+    Measurements,
+    controller_label,
+    update_controller,
+)
 from hybridsusp_mj.controllers.builtin import compiled_kind
 from hybridsusp_mj.damper import ContinuouslyVariableDamper
 from hybridsusp_mj.estimation import KalmanEstimator, LeakyIntegrator

@@ -79,7 +79,8 @@ class ProfileRoad(Road):
         except OSError as exc:
             raise ValueError(f"csv profile {str(path)!r} cannot be read: {exc.strerror}") from None
         except UnicodeDecodeError as exc:
-            raise ValueError(f"csv profile {str(path)!r} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+            raise ValueError(
+                f"csv profile {str(path)!r} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
         header = [c.strip() for c in rows[0]] if rows else []
         forms = "header 'time_s,displacement_m' or 'distance_m,displacement_m'"

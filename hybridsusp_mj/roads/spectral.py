@@ -27,7 +27,8 @@ from hybridsusp_mj.roads.base import (
 )
 from hybridsusp_mj.roads.registry import Key, road_kind
 
-__all__ = ["PeriodicRoad", "BandLimitedWhiteNoise", "periodic_spline", "check_spline_size", "MAX_SPLINE_KNOTS", "road_psd"]
+__all__ = ["PeriodicRoad", "BandLimitedWhiteNoise", "periodic_spline", "check_spline_size", "MAX_SPLINE_KNOTS",
+           "road_psd"]
 
 SAMPLES_PER_PERIOD = 16
 """Spline knots per period of the highest generated frequency: the interpolant's velocity is then
