@@ -16,48 +16,16 @@ import threading
 from dataclasses import asdict
 from pathlib import Path
 
+from hybridsusp_mj.cli_arguments import (
+    EXIT_USAGE,
+    MAX_POINTS,
+    OneLineParser,
+    positive_float,
+    positive_int,
+    travel_points,
+)
+
 __all__ = ["main"]
-
-EXIT_USAGE = 2
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line, ``hybridsusp: error: ...``, and exit 2."""
-
-    def error(self, message: str):
-        sys.stderr.write(f"hybridsusp: error: {self.prog}: {' '.join(message.split())} (see {self.prog} --help)\n")
-        sys.exit(EXIT_USAGE)
-
-
-MAX_POINTS = 10_001
-"""Most travel points ``kinematics --points`` computes (each is a MuJoCo solve)."""
-
-
-def _points(text: str) -> int:
-    value = _positive_int(text)
-    if not 2 <= value <= MAX_POINTS:
-        raise argparse.ArgumentTypeError(f"{text!r} must lie in 2..{MAX_POINTS}")
-    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -79,14 +47,14 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("kinematics", parents=[common], help="transmission ratio, wheel rate, camber over wheel travel")
     p.add_argument("--json", action="store_true", help="print the curves as JSON to stdout")
-    p.add_argument("--points", type=_points, default=33, help=f"number of travel points (33; 2..{MAX_POINTS})")
+    p.add_argument("--points", type=travel_points, default=33, help=f"number of travel points (33; 2..{MAX_POINTS})")
     p.add_argument("--plot", type=Path, help="also write a PNG plot of the curves here")
 
     p = sub.add_parser("run", parents=[common], help="run a scene and write its result folder")
     p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
     p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (see 'hybridsusp roads'; "
                                   "default iso:C:20)")
-    p.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the road's)")
+    p.add_argument("--duration", type=positive_float, help="simulated seconds (default: the road's)")
     p.add_argument("--scenario", type=Path, help="TOML file with Scenario fields; options override it")
     p.add_argument("--controller", help="controller name or path/to/file.py:Class")
     p.add_argument("--configuration", help="override the scene's configuration (passive, hybrid, ...)")
@@ -103,19 +71,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene name or MJCF file")
     p.add_argument("--out", type=Path, required=True, help="video file (.mp4)")
     p.add_argument("--road", default="bump:height=0.05,length=0.5,speed=5", help="road spec")
-    p.add_argument("--duration", type=_positive_float, default=2.0, help="simulated seconds (2)")
+    p.add_argument("--duration", type=positive_float, default=2.0, help="simulated seconds (2)")
     p.add_argument("--camera", default="corner", help="camera name (corner, wheel, strut, wide)")
-    p.add_argument("--fps", type=_positive_float, default=30.0, help="frames per second (30)")
-    p.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed, <1 = slow motion")
-    p.add_argument("--width", type=_positive_int, default=640)
-    p.add_argument("--height", type=_positive_int, default=480)
+    p.add_argument("--fps", type=positive_float, default=30.0, help="frames per second (30)")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="playback speed, <1 = slow motion")
+    p.add_argument("--width", type=positive_int, default=640)
+    p.add_argument("--height", type=positive_int, default=480)
     p.add_argument("--panel", action="store_true",
                    help="add live plots (body acc, tire force, actuator stroke) to the right")
     p.add_argument("--configuration", help="override the scene's configuration")
 
     p = sub.add_parser("demo", parents=[common], help="the main job: hybrid suspension next to passive on an ISO road")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
-    p.add_argument("--duration", type=_positive_float, default=15.0, help="simulated seconds (15)")
+    p.add_argument("--duration", type=positive_float, default=15.0, help="simulated seconds (15)")
     p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
@@ -128,7 +96,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", parents=[common], help="every configuration on the same roads: table, JSON, plots")
     p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
                    help="road spec (repeatable; default iso:C:20, iso:D:20 and a bump)")
-    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
+    p.add_argument("--duration", type=positive_float, default=8.0, help="simulated seconds per run (8)")
     p.add_argument("--params", type=Path, help='JSON {configuration: {"controller": name (optional), parameter: value}}')
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
     p.add_argument("--executor", metavar="SPEC", default=None,
@@ -140,8 +108,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tune", parents=[common], help="seeded search of a configuration's controller parameters")
     p.add_argument("configuration", help="semi_active, slow_active, hybrid or fully_active")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
-    p.add_argument("--duration", type=_positive_float, default=8.0, help="simulated seconds per run (8)")
-    p.add_argument("--budget", type=_positive_int, default=12, help="controller evaluations (12)")
+    p.add_argument("--duration", type=positive_float, default=8.0, help="simulated seconds per run (8)")
+    p.add_argument("--budget", type=positive_int, default=12, help="controller evaluations (12)")
     p.add_argument("--controller", help="tune this controller instead of the configuration's default")
     p.add_argument("--seed", type=int, default=0, help="random seed (0)")
     p.add_argument("--executor", metavar="SPEC", default=None,
@@ -207,6 +175,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = Scenario.from_dict({k: v for k, v in options.items() if v is not None})
     if rig:
         scenario = Scenario.from_dict({**asdict(scenario), "rig": {**scenario.rig, **rig}})
+    scenario.check_discard()
     video = None
     if args.video:
         from hybridsusp_mj.render import VideoSettings

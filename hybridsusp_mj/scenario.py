@@ -178,10 +178,19 @@ class Scenario:
         return duration
 
     def metrics_discard(self) -> float:
-        """Seconds the metrics leave out (:attr:`discard`, or the road's default)."""
+        """Seconds the metrics leave out (:attr:`discard`, or the road's default); a run shorter
+        than twice that keeps its second half (:func:`ride_metrics`)."""
         if self.discard is not None:
             return self.discard
         return ROAD_FADE_IN if self.make_road().transient else SETTLING_DISCARD
+
+    def check_discard(self) -> None:
+        """ValueError if a given :attr:`discard` leaves nothing of the run for the metrics (a
+        user's choice; the defaults of the analyses shrink to fit short runs instead)."""
+        duration = self.run_duration()
+        if self.discard is not None and self.discard >= duration:
+            raise ValueError(f"scenario discard {self.discard:g} s leaves nothing of the {duration:g} s run "
+                             "for the metrics")
 
 
 @dataclass(frozen=True)
@@ -269,8 +278,6 @@ def run_scenario(
     folder also gets ``video.mp4``, rendered from a second, identical simulation."""
     duration = scenario.run_duration()
     discard = scenario.metrics_discard()
-    if scenario.discard is not None and discard >= duration:
-        raise ValueError(f"scenario discard {discard:g} s leaves nothing of the {duration:g} s run for the metrics")
     sim = scenario.make_simulator()
     folder = None
     if out_root is not None:

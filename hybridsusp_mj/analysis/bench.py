@@ -434,7 +434,7 @@ def _hours(text: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hybridsusp_mj.cli import OneLineParser
+    from hybridsusp_mj.cli_arguments import OneLineParser
 
     parser = OneLineParser(prog="hybridsusp bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
