@@ -366,11 +366,14 @@ def _alive_in_group(group: int) -> list[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_signal_during_compare_ends_every_worker(tmp_path, signum):
+@pytest.mark.parametrize("command, signum", [
+    (["compare", "--duration", "20", "--out", "compare"], signal.SIGTERM),
+    (["compare", "--duration", "20", "--out", "compare"], signal.SIGINT),
+    (["tune", "hybrid", "--duration", "20", "--budget", "4"], signal.SIGTERM),
+])
+def test_signal_during_a_pooled_command_ends_every_worker(tmp_path, command, signum):
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hybridsusp_mj.cli", "--quiet", "compare", "--duration", "20",
-         "--executor", "processes:2", "--out", str(tmp_path / "compare")],
+        [sys.executable, "-m", "hybridsusp_mj.cli", "--quiet", *command, "--executor", "processes:2"],
         cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
     )

@@ -20,6 +20,9 @@ Dask is the optional extra ``hybridsusp-mj[cluster]`` and is imported only for a
 The results never depend on the executor (every simulation is deterministic and the candidate
 lists are fixed by the seed). Close the returned executor (``with make_executor(spec) as ex:``);
 for ``dask`` specs that also closes the client and any LocalCluster it started.
+:func:`executor_scope` does that in a ``with`` block and, when the block raises (Ctrl-C, the
+command line's SIGTERM), ends a process pool's workers at once; process-pool workers ignore
+Ctrl-C (the parent stops them) and, on Linux, get SIGTERM when their parent dies.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ WORKER_STOP_TIMEOUT = 5.0
 _PR_SET_PDEATHSIG = 1
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int) -> None:
     """In each pool worker: Ctrl-C is the parent's to handle (it stops the pool), and on Linux
     the worker gets SIGTERM when its parent dies, however it died (no orphan workers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -49,8 +52,9 @@ def _worker_init() -> None:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
         except (OSError, AttributeError):
             pass  # no prctl: the parent's executor_scope still stops its workers
-        if os.getppid() == 1:  # the parent died before prctl took effect
+        if os.getppid() != parent:  # the parent died before prctl took effect
             os._exit(1)
+
 
 EXECUTOR_SPECS = "processes, processes:N, threads:N, serial, dask, dask:ADDRESS"
 
@@ -148,7 +152,7 @@ def make_executor(spec: str | None = None) -> Executor:
             raise ValueError("executor threads: give the number of threads, e.g. threads:4")
         n = _count(kind, arg) if sep else (os.cpu_count() or 1)
         if kind == "processes":
-            return ProcessPoolExecutor(max_workers=n, initializer=_worker_init)
+            return ProcessPoolExecutor(max_workers=n, initializer=_worker_init, initargs=(os.getpid(),))
         return ThreadPoolExecutor(max_workers=n)
     if kind == "serial":
         if sep:
