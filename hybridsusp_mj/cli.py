@@ -10,16 +10,18 @@ import argparse
 import json
 import logging
 import os
+import signal
 import subprocess
 import sys
+import threading
 from dataclasses import asdict
 
+from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
 from hybridsusp_mj.terminal import headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]
 
-EXIT_USAGE = 2
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
@@ -62,6 +64,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = Scenario.from_dict({k: v for k, v in options.items() if v is not None})
     if rig:
         scenario = Scenario.from_dict({**asdict(scenario), "rig": {**scenario.rig, **rig}})
+    scenario.check_discard()
     video = None
     if args.video:
         from hybridsusp_mj.render import VideoSettings
@@ -222,6 +225,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.compare import (
         DEFAULT_ROADS,
         FREQUENCY_ROAD,
+        check_params,
         comparison_table,
         run_comparison,
         write_comparison,
@@ -230,12 +234,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     params = None
     if args.params:
         try:
-            params = json.loads(args.params.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+            params = json.loads(args.params.read_text(encoding="utf-8-sig"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"--params {args.params}: {exc}") from None
-    from hybridsusp_mj.analysis.executors import make_executor
+        check_params(params, f"--params {args.params}")
+    from hybridsusp_mj.analysis.executors import executor_scope
 
-    with make_executor(args.executor) as executor:
+    with executor_scope(args.executor) as executor:
         if not args.no_frequency and not args.quiet:
             print(f"compare: each configuration also runs 20 s on {FREQUENCY_ROAD} for the frequency "
                   "responses (--no-frequency skips it)", file=sys.stderr)
@@ -255,10 +260,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.analysis.executors import make_executor
+    from hybridsusp_mj.analysis.executors import executor_scope
     from hybridsusp_mj.analysis.tuning import tune
 
-    with make_executor(args.executor) as executor:
+    with executor_scope(args.executor) as executor:
         result = tune(
             args.configuration, road=args.road, duration=args.duration, budget=args.budget,
             seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
@@ -370,6 +375,25 @@ COMMANDS = {
 }
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: raised in the main thread so that pools and result folders are closed."""
+
+
+class _StderrNotes(logging.Handler):
+    """The package's log notes (compiling kernels on first use) as ``hybridsusp: ...`` lines on
+    the current stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"hybridsusp: {record.getMessage()}", file=sys.stderr)
+
+
+_NOTES = _StderrNotes()
+
+
+def _terminated(signum, frame) -> None:
+    raise Terminated()
+
+
 def _mujoco_import_error() -> str | None:
     """MuJoCo loads its OpenGL backend (MUJOCO_GL) at import; say why that failed, if it did."""
     try:
@@ -410,21 +434,25 @@ def main(argv: list[str] | None = None) -> int:
 
         return bench_main(argv[1:])
     args = _parser().parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
-        if not args.quiet:  # the library's notes (compiling kernels on first use) on stderr
-            handler = logging.StreamHandler(sys.stderr)
-            handler.setFormatter(logging.Formatter("hybridsusp: %(message)s"))
-            logging.getLogger("hybridsusp_mj").addHandler(handler)
+        notes = logging.getLogger("hybridsusp_mj")
+        if not args.quiet and _NOTES not in notes.handlers:  # the library's notes on stderr
+            notes.addHandler(_NOTES)
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
-        print("hybridsusp: interrupted", file=sys.stderr)
+        print("hybridsusp: error: interrupted (Ctrl-C); nothing written for the unfinished part", file=sys.stderr)
         return 130
+    except Terminated:
+        print("hybridsusp: error: terminated (SIGTERM); nothing written for the unfinished part", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except BrokenPipeError:
         # The reader went away (`hybridsusp kinematics | head`): stop quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except (ValueError, KeyError, OSError, RuntimeError) as exc:
-        # User mistakes, missing files, diverging simulations, rendering: one line each.
+        # User mistakes, missing files, diverging simulations, controllers' errors, rendering: one line each.
         if args.debug:
             raise
         from hybridsusp_mj.simulator import SimulationDiverged
@@ -434,6 +462,15 @@ def main(argv: list[str] | None = None) -> int:
         one_line = " ".join(str(message).split())  # MuJoCo's XML errors span several lines
         print(f"hybridsusp: {kind}: {one_line}", file=sys.stderr)
         return EXIT_USAGE
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a defect or a plug-in's exit: still one line
+        if args.debug:
+            raise
+        one_line = " ".join(str(exc).split())
+        print(f"hybridsusp: error: unexpected {type(exc).__name__}: {one_line} (--debug shows where)", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":
