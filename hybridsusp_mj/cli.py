@@ -77,7 +77,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(f"{scenario.scene}: road {scenario.road}, {result.metrics['duration']:g} s analysed "
-              f"(after {scenario.discard:g} s of start-up)")
+              f"(after {scenario.metrics_discard():g} s of start-up)")
         print(headline_metrics(result.metrics))
         print(f"results written to {result.folder}" + (" (with video.mp4)" if video is not None else ""))
     return 0

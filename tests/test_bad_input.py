@@ -367,9 +367,10 @@ def _alive_in_group(group: int) -> list[int]:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("command, signum", [
-    (["compare", "--duration", "20", "--out", "compare"], signal.SIGTERM),
-    (["compare", "--duration", "20", "--out", "compare"], signal.SIGINT),
-    (["tune", "hybrid", "--duration", "20", "--budget", "4"], signal.SIGTERM),
+    # long enough (minutes) that the signal always comes while the pool works
+    (["compare", "--duration", "60", "--out", "compare"], signal.SIGTERM),
+    (["compare", "--duration", "60", "--out", "compare"], signal.SIGINT),
+    (["tune", "hybrid", "--duration", "60", "--budget", "40"], signal.SIGTERM),
 ])
 def test_signal_during_a_pooled_command_ends_every_worker(tmp_path, command, signum):
     proc = subprocess.Popen(
