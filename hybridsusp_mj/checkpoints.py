@@ -51,7 +51,8 @@ class Checkpoints:
         }
 
     def set_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Restore a :meth:`get_checkpoint` of a simulator built from the same scenario."""
+        """Restore a :meth:`get_checkpoint` of a simulator built from the same scenario (also
+        after a run that stopped inside a step)."""
         m, d = self.model, self.data
         spec = CHECKPOINT_STATE
         physics = np.asarray(checkpoint["physics"], dtype=float)
@@ -78,6 +79,8 @@ class Checkpoints:
         self._loop_state[:] = checkpoint["loop_state"]
         if checkpoint.get("ledger") is not None:
             self.energy_ledger = checkpoint["ledger"].copy()
+        self._stopped_mid_step = ""
+        self._step_plan = None
         t, row = checkpoint["row"]
         self._pending_row = (self.step_count, t, dict(row))
 

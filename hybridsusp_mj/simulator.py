@@ -15,8 +15,9 @@ calls MuJoCo's C ``mj_step1``/``mj_step2`` on this simulator's own model and dat
 A :class:`~hybridsusp_mj.suspension.Suspension` hands the loop its compiled program
 (measurement, estimator, built-in controller, damper and cylinder kernels). What is written in
 Python - a controller plug-in, a ``control_tick`` callable, extra force elements, signal
-sources, the energy ledger, a suspension without a compiled program (the eq. 14 servo mode) -
-runs at its stage of the same step: the kernel hands it to Python and resumes.
+sources, the energy ledger - runs at its stage of the same step: the kernel hands it to Python
+and resumes. A run that stops inside a step (an error of a Python part) leaves the simulator
+refusing to go on until a checkpoint is restored.
 
 The element's damping enters through its MuJoCo actuator's affine bias (``biasprm[2] = -D``),
 which ``implicitfast`` differentiates and integrates implicitly in the same ``mj_step2`` that
@@ -94,10 +95,10 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
     """Steps one rig with its suspension, force elements and road.
 
     ``suspension``: an object with ``elements`` (its force elements), ``attach(sim)``,
-    ``signals()`` (its recorded signals), ``compiled_program(sim)`` (its kernel inputs, or a
-    line saying why it has none) and, called at each control tick where it has no compiled
-    program, ``__call__(t, sim)``. ``elements``, ``control_tick(t, sim)`` and
-    ``signal_sources`` add Python parts to any simulator.
+    ``signals()`` (its recorded signals), ``get_state``/``set_state`` and
+    ``compiled_program(sim)`` (its kernel inputs, or a line saying why it has none: then the
+    simulator refuses to run). ``elements``, ``control_tick(t, sim)`` and ``signal_sources`` add
+    Python parts to any simulator.
     """
 
     def __init__(
@@ -168,6 +169,8 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         self._road_buf: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._pending_row: tuple[int, float, dict[str, float]] | None = None
         self._step_plan: tuple | None = None
+        self._stopped_mid_step = ""
+        """Why the last run stopped inside a physics step (then the simulator refuses to go on)."""
         self._energy_setup()
         self._warnings0 = self._instability_warnings()
         self._loop_state = new_record(loop.STATE)
@@ -235,9 +238,9 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
             times[i] = t
             t += h
         road = self.road
-        if isinstance(road, Road):
-            z = np.asarray(road.displacement(times), dtype=float)
-            v = np.asarray(road.velocity(times), dtype=float)
+        if isinstance(road, Road):  # (C-contiguous float64 of the chunk's length: the loop's entry point expects it)
+            z = np.array(np.broadcast_to(road.displacement(times), times.shape), dtype=np.float64, order="C")
+            v = np.array(np.broadcast_to(road.velocity(times), times.shape), dtype=np.float64, order="C")
         else:  # a scalar RoadInput
             z = np.array([road.displacement(x) for x in times.tolist()], dtype=float)
             v = np.array([road.velocity(x) for x in times.tolist()], dtype=float)
@@ -320,7 +323,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
                          else self.signal_sources)
         c["python_tick"] = self.control_tick is not None
         c["python_step"] = bool(python_elements) or self.energy_ledger is not None
-        c["python_row"] = bool(python_elements) or bool(extra_sources)
+        c["python_row"] = bool(python_elements) or bool(extra_sources)  # (_run: sources only when recording)
         return config, program, python_elements, extra_sources
 
     def python_parts(self) -> list[str]:
@@ -341,7 +344,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
     # -- stepping ----------------------------------------------------------------------------
     def step(self) -> None:
         """Advance one physics step (one step of the loop :meth:`run` runs)."""
-        key = (self.control_tick, self.energy_ledger is None, tuple(self.signal_sources), tuple(self.elements))
+        key = (self.control_tick, self.energy_ledger is None, tuple(self.signal_sources))
         cached = self._step_plan
         if cached is None or cached[0] != key or (cached[1][1] is not None and not cached[1][1].is_current()):
             cached = self._step_plan = (key, self._plan(), {})
@@ -364,6 +367,9 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         """``n_steps`` steps of the loop; ``resume_row``: a run (its first row may come from a
         checkpoint, its end state is checked), else :meth:`step` (with its cached ``plan`` and
         the loop's ``entry`` point for it)."""
+        if self._stopped_mid_step:
+            raise ValueError(f"this simulator stopped inside a physics step ({self._stopped_mid_step}); restore a "
+                             f"checkpoint (set_checkpoint) or build a new one")
         config, program, python_elements, extra_sources = plan if plan is not None else self._plan()
         c = config[0]
         every = self.control_every
@@ -374,6 +380,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
                     else n_ticks if record else 0)
         kernel_names = loop.SENSOR_SIGNALS + (program.signals if program is not None else ())
         extra: dict[str, float] = {}
+        c["python_row"] = bool(python_elements) or (record and bool(extra_sources))
         if record and c["python_row"]:
             for source in extra_sources:
                 extra.update(source())
@@ -458,6 +465,8 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
             if resume_row and n_steps > 0:
                 self._check_after_run()
         except Exception as exc:  # divergence, a controller's error: the rows up to it go with it
+            if pr["phase"] != loop.PH_START:
+                self._stopped_mid_step = f"{type(exc).__name__} at t={self.time:.4f} s"
             exc.recording = buffer.close(int(pr["row"]))
             self.last_recording = exc.recording
             raise
@@ -525,14 +534,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
 
     def _check_after_run(self) -> None:
         """The last state of a run, checked as every control period's."""
-        ok = self.equality_violation() <= EQUALITY_VIOLATION_LIMIT
-        finite = math.isfinite(sum(self.data.qpos.tolist()) + sum(self.data.qvel.tolist())
-                                + sum(self.data.qacc.tolist()))
-        finite = finite and all(math.isfinite(sum(e.get_state())) for e in self.elements)
-        if not (ok and finite and self._instability_warnings() == self._warnings0
-                and self.kinetic_energy() <= KINETIC_ENERGY_LIMIT):
-            self.check_health()
-            raise SimulationDiverged(f"t={self.time:.4f} s: state not finite", time=self.time, element="state")
+        self.check_health()
 
     def _raise(self, status: int, info: np.ndarray, program) -> None:
         """The error of a kernel status, on the synchronised state."""

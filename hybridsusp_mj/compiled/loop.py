@@ -212,7 +212,7 @@ def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
 @numba.njit(cache=True)
 def _measure(c, ss, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
              kalman_transition, kalman_state, integrator_params, integrator_state):
-    """``Suspension._measure``: the noisy measurements, the estimators advanced, into ``y``."""
+    """The control tick's measurements: sensors plus their noise, the estimators advanced, into ``y``."""
     g = c.gravity
     body_acc = sensordata[c.adr_body_acc] - g
     wheel_acc = sensordata[c.adr_wheel_acc] - g
@@ -266,8 +266,8 @@ def _measure(c, ss, sensordata, qpos, noise, noise_index, noise_row, y, ds, cs,
 
 @numba.njit(cache=True)
 def _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs, pcp, pcs, svc, svs):
-    """``Suspension.__call__`` after the controller: its commands to the damper, the series
-    actuator's position controller and the parallel force. Returns a status code."""
+    """After the controller: its commands to the damper, the series actuator's position
+    controller or servo, and the parallel force. Returns a status code."""
     cmd = commands[0]
     # Commands' own checks, in its order
     for k, (given, value) in enumerate(((cmd.has_actuator_reference, cmd.actuator_reference),

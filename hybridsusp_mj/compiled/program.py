@@ -2,8 +2,8 @@
 
 :func:`suspension_program` gives the loop what it runs of the suspension inside the kernel
 (measurement, sensor noise, estimator, built-in controller, damper inverse, position
-controller, damper and cylinder), or one line saying why the suspension has no compiled program
-(then the simulator runs it in Python at its stage of the same step). A controller that is not
+controller or servo, damper and cylinder), or one line saying why the suspension has no compiled
+program (then the simulator refuses to run it). A controller that is not
 built in is called from Python at each control tick (:meth:`SuspensionProgram.python_controller`).
 """
 
@@ -54,13 +54,12 @@ class SuspensionProgram:
     noise_index: np.ndarray
     noise_sigma: np.ndarray
     sources: tuple
-    """The controller, damper map, estimator and integrator the arrays come from."""
+    """The controller (and its records), damper map, estimator and integrator the arrays come from."""
 
     def is_current(self) -> bool:
         """Whether the suspension still holds the objects whose arrays this program hands over."""
         sus = self.suspension
-        now = (sus.controller, sus.damper.map, sus.estimator, sus.integrator)
-        return all(a is b for a, b in zip(self.sources, now))
+        return all(a is b for a, b in zip(self.sources, _sources(sus)))
 
     @property
     def elements(self) -> list:
@@ -136,6 +135,13 @@ class SuspensionProgram:
             raise ValueError("u must not be NaN")
 
 
+def _sources(sus) -> tuple:
+    """The objects and arrays a program takes from the suspension (a controller's reset renews
+    its records)."""
+    c = sus.controller
+    return (c, getattr(c, "params", None), getattr(c, "state", None), sus.damper.map, sus.estimator, sus.integrator)
+
+
 def _value(command: float | None) -> float:
     return 0.0 if command is None else command
 
@@ -208,5 +214,5 @@ def suspension_program(sus, sim) -> SuspensionProgram | str:
         controller=controller,
         noise_index=np.array(sus._noise_index, dtype=np.int64),
         noise_sigma=np.array(sus._noise_sigma, dtype=float),
-        sources=(sus.controller, sus.damper.map, sus.estimator, sus.integrator),
+        sources=_sources(sus),
     )
