@@ -18,7 +18,7 @@ from dataclasses import asdict
 
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
-from hybridsusp_mj.terminal import headline_metrics, progress_counter, progress_fraction, significant
+from hybridsusp_mj.terminal import HEADLINE_METRICS, headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]
 
@@ -134,14 +134,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-DEMO_METRICS = (
-    ("body_acc_rms", "body acc RMS", "m/s^2", 1.0),
-    ("body_acc_wk_rms", "body acc W_k RMS", "m/s^2", 1.0),
-    ("wheel_load_ratio_rms", "dyn. wheel load RMS", "% static", 100.0),
-    ("deflection_rms", "wheel travel RMS", "mm", 1e3),
-    ("actuator_stroke_used", "actuator stroke used", "mm", 1e3),
-    ("hydraulic_mean_power", "hydraulic supply power", "W", 1.0),
-)
+DEMO_METRICS = tuple(m for m in HEADLINE_METRICS if m[0] in (
+    "body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflection_rms", "actuator_stroke_used",
+    "hydraulic_mean_power"))
+"""The rows of the demo's table (``run``'s headline metrics without the peak and lift-off)."""
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -161,11 +157,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
         return 0
     print(f"road {args.road}, {args.duration:g} s simulated")
-    print(f"{'metric':<24} {'unit':<9} {'hybrid':>10} {'passive':>10}")
+    print(f"{'metric':<32} {'unit':<9} {'hybrid':>10} {'passive':>10}")
     for key, label, unit, scale in DEMO_METRICS:
         row = [results[s].metrics.get(key) for s in ("hybrid", "passive")]
         cells = [f"{significant(v * scale if v is not None else None):>10}" for v in row]
-        print(f"{label:<24} {unit:<9} {cells[0]} {cells[1]}")
+        print(f"{label:<32} {unit:<9} {cells[0]} {cells[1]}")
     for scene, result in results.items():
         print(f"{scene} results: {result.folder}")
     print(f"comparison plot: {compare}")
