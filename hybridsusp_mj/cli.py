@@ -7,6 +7,7 @@ code 2; ``--debug`` shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -240,11 +241,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         if not args.no_frequency and not args.quiet:
             print(f"compare: each configuration also runs 20 s on {FREQUENCY_ROAD} for the frequency "
                   "responses (--no-frequency skips it)", file=sys.stderr)
-        result = run_comparison(
-            roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
-            actuator_mode=args.actuator_mode, executor=executor,
-            frequency_road=None if args.no_frequency else FREQUENCY_ROAD,
-        )
+        with _partial_on_interrupt(args.out / "comparison.partial.json"):
+            result = run_comparison(
+                roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
+                actuator_mode=args.actuator_mode, executor=executor,
+                frequency_road=None if args.no_frequency else FREQUENCY_ROAD,
+            )
     write_comparison(result, args.out)
     if args.json:
         json.dump({k: v for k, v in result.items() if not k.startswith("_")}, sys.stdout, indent=1, default=float)
@@ -255,11 +257,26 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _partial_on_interrupt(path):
+    """On Ctrl-C or SIGTERM inside the block: what the analysis finished (its exception's
+    ``partial``) written to ``path``, marked partial, and the path noted on the exception."""
+    try:
+        yield
+    except (KeyboardInterrupt, Terminated) as exc:
+        partial = getattr(exc, "partial", None)
+        if partial is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(partial, indent=1, default=float))
+            exc.partial_path = path
+        raise
+
+
 def _cmd_tune(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.executors import executor_scope
     from hybridsusp_mj.analysis.tuning import tune
 
-    with executor_scope(args.executor) as executor:
+    with executor_scope(args.executor) as executor, _partial_on_interrupt(args.out / f"{args.configuration}.partial.json"):
         result = tune(
             args.configuration, road=args.road, duration=args.duration, budget=args.budget,
             seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
@@ -437,12 +454,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quiet and _NOTES not in notes.handlers:  # the library's notes on stderr
             notes.addHandler(_NOTES)
         return COMMANDS[args.command](args)
-    except KeyboardInterrupt:
-        print("hybridsusp: error: interrupted (Ctrl-C); nothing written for the unfinished part", file=sys.stderr)
-        return 130
-    except Terminated:
-        print("hybridsusp: error: terminated (SIGTERM); nothing written for the unfinished part", file=sys.stderr)
-        return 128 + signal.SIGTERM
+    except (KeyboardInterrupt, Terminated) as exc:
+        cause = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
+        path = getattr(exc, "partial_path", None)
+        kept = f"what finished is in {path} (marked partial)" if path else "nothing written for the unfinished part"
+        print(f"hybridsusp: error: {cause}; {kept}", file=sys.stderr)
+        return 130 if isinstance(exc, KeyboardInterrupt) else 128 + signal.SIGTERM
     except BrokenPipeError:
         # The reader went away (`hybridsusp kinematics | head`): stop quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -398,3 +398,8 @@ def test_signal_during_a_pooled_command_ends_every_worker(tmp_path, command, sig
     assert len(lines) == 1 and lines[0].startswith("hybridsusp: error: "), err
     assert "Traceback" not in err
     assert not (tmp_path / "compare" / "comparison.json").exists()
+    # what finished is kept, marked partial, and the line says where
+    partial = tmp_path / ("compare/comparison.partial.json" if command[0] == "compare" else "results/tune/hybrid.partial.json")
+    assert partial.exists() and "marked partial" in lines[0] and str(partial.name) in lines[0], err
+    kept = json.loads(partial.read_text())
+    assert kept.get("comparison", kept.get("tuning")) == "partial"

@@ -224,8 +224,15 @@ def run_comparison(
     own = executor is None
     if own:
         executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
+    outs_sorted: list = []
     try:
-        outs_sorted = list(executor.map(run_one, [tasks[k] for k in order]))
+        for out in executor.map(run_one, [tasks[k] for k in order]):
+            outs_sorted.append(out)
+    except BaseException as exc:  # an interruption: the finished runs go with it (``exc.partial``)
+        exc.partial = {"comparison": "partial", "finished_runs": [
+            {"configuration": tasks[k].configuration, "road": tasks[k].road, "metrics": o.get("metrics")}
+            for k, o in zip(order, outs_sorted)], "runs": len(tasks)}
+        raise
     finally:
         if own:
             executor.shutdown()

@@ -301,6 +301,11 @@ def tune(
             local = _candidates_local(space, centre, n_local, rng)
             for p, out in zip(local, _run_batch(executor, [task(p) for p in local])):
                 record("local", p, out)
+    except BaseException as exc:  # an interruption: the finished evaluations go with it (``exc.partial``)
+        done = locals().get("history", [])
+        exc.partial = {"tuning": "partial", "configuration": configuration, "budget": budget,
+                       "evaluations": [asdict(e) for e in done]}
+        raise
     finally:
         if own:
             executor.shutdown()
