@@ -10,6 +10,7 @@ import mujoco  # noqa: E402
 
 from hybridsusp_mj.kinematics import corner_kinematics  # noqa: E402
 from hybridsusp_mj.plots import plot_iso_road_psd, plot_kinematics  # noqa: E402
+from hybridsusp_mj.render import VideoSettings, prepare_model  # noqa: E402
 from hybridsusp_mj.resources import scene_path  # noqa: E402
 from hybridsusp_mj.rig import build_rig  # noqa: E402
 from hybridsusp_mj.roads import IsoRoad  # noqa: E402
@@ -20,6 +21,7 @@ DOCS = Path(__file__).parent
 def main() -> None:
     rig = build_rig(xml=scene_path("showroom"))
     data = rig.make_data()
+    prepare_model(rig.model, VideoSettings(width=480, height=360, quality="high"))  # anti-aliased stills
     with mujoco.Renderer(rig.model, 360, 480) as renderer:
         for camera in ("corner", "wide"):
             renderer.update_scene(data, camera=camera)
