@@ -547,5 +547,5 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
             self._bad_force(element, float(self._loop_state[0]["time"]), float(info[1]), float(info[2]),
                             qadr, dadr)
         if program is not None:
-            program.raise_error(status, info)
+            program.raise_error(status, info, float(self._loop_state[0]["time"]))
         raise RuntimeError(f"run loop: status {status} (road entry {int(info[0])})")

@@ -122,17 +122,19 @@ class SuspensionProgram:
             raise ControllerError(f"controller {controller_label(sus.controller)} update at t={t:.4f} s: "
                                   f"commands are not numbers ({exc})") from None
 
-    def raise_error(self, status: int, info: np.ndarray) -> None:
-        """The error of a suspension status of the kernel."""
+    def raise_error(self, status: int, info: np.ndarray, t: float) -> None:
+        """The error of a suspension status of the kernel at time ``t`` (s)."""
+        where = f"(controller {type(self.suspension.controller).__name__} at t={t:.4f} s)"
         if status == loop.BAD_COMMAND:
             k = int(info[0])
             if 0 <= k < len(_COMMAND_NAMES):
-                raise ValueError(f"controller command {_COMMAND_NAMES[k]} is {float(info[1])}")
+                raise ValueError(f"controller command {_COMMAND_NAMES[k]} is {float(info[1])} {where}")
             if k == 3:
-                raise ValueError(f"valve current commands must be finite, got {[float(info[1]), float(info[2])]}")
+                raise ValueError(f"valve current commands must be finite, got {[float(info[1]), float(info[2])]} "
+                                 f"{where}")
             raise RuntimeError(f"run loop: unknown command error {k}")
         if status == loop.BAD_VOLTAGE:
-            raise ValueError("u must not be NaN")
+            raise ValueError(f"the position controller's valve voltage u is NaN {where}")
 
 
 def _sources(sus) -> tuple:
