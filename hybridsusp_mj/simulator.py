@@ -323,7 +323,6 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
                          else self.signal_sources)
         c["python_tick"] = self.control_tick is not None
         c["python_step"] = bool(python_elements) or self.energy_ledger is not None
-        c["python_row"] = bool(python_elements) or bool(extra_sources)  # (_run: sources only when recording)
         return config, program, python_elements, extra_sources
 
     def python_parts(self) -> list[str]:
@@ -342,13 +341,19 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         return parts
 
     # -- stepping ----------------------------------------------------------------------------
-    def step(self) -> None:
-        """Advance one physics step (one step of the loop :meth:`run` runs)."""
+    def _current_plan(self) -> tuple[tuple, dict]:
+        """:meth:`_plan`, kept while the Python parts and the suspension's objects stay the same,
+        and the loop's entry point :meth:`step` found for it."""
         key = (self.control_tick, self.energy_ledger is None, tuple(self.signal_sources))
         cached = self._step_plan
         if cached is None or cached[0] != key or (cached[1][1] is not None and not cached[1][1].is_current()):
             cached = self._step_plan = (key, self._plan(), {})
-        self._run(1, record=False, sink=None, resume_row=False, plan=cached[1], entry=cached[2])
+        return cached[1], cached[2]
+
+    def step(self) -> None:
+        """Advance one physics step (one step of the loop :meth:`run` runs)."""
+        plan, entry = self._current_plan()
+        self._run(1, record=False, sink=None, resume_row=False, plan=plan, entry=entry)
 
     def run(self, duration: float, record: bool = True, sink: RecordingSink | None = None) -> Recording:
         """Simulate ``duration`` seconds; returns the signals sampled at each control period.
@@ -360,17 +365,17 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         """
         if not (math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
-        return self._run(int(round(duration / self._h)), record, sink, resume_row=True)
+        return self._run(int(round(duration / self._h)), record, sink, resume_row=True, plan=self._current_plan()[0])
 
     def _run(self, n_steps: int, record: bool, sink: RecordingSink | None, resume_row: bool,
-             plan: tuple | None = None, entry: dict | None = None) -> Recording:
-        """``n_steps`` steps of the loop; ``resume_row``: a run (its first row may come from a
-        checkpoint, its end state is checked), else :meth:`step` (with its cached ``plan`` and
-        the loop's ``entry`` point for it)."""
+             plan: tuple, entry: dict | None = None) -> Recording:
+        """``n_steps`` steps of the loop on ``plan``; ``resume_row``: a run (its first row may come
+        from a checkpoint, its end state is checked), else :meth:`step` (with the loop's ``entry``
+        point it keeps for the plan)."""
         if self._stopped_mid_step:
             raise ValueError(f"this simulator stopped inside a physics step ({self._stopped_mid_step}); restore a "
                              f"checkpoint (set_checkpoint) or build a new one")
-        config, program, python_elements, extra_sources = plan if plan is not None else self._plan()
+        config, program, python_elements, extra_sources = plan
         c = config[0]
         every = self.control_every
         n_ticks = -(-n_steps // every)
@@ -463,7 +468,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
                 if pr["row"] > 0:
                     buffer.flushed_ahead = False
             if resume_row and n_steps > 0:
-                self._check_after_run()
+                self.check_health()  # the last state, checked as every control period's
         except Exception as exc:  # divergence, a controller's error: the rows up to it go with it
             if pr["phase"] != loop.PH_START:
                 self._stopped_mid_step = f"{type(exc).__name__} at t={self.time:.4f} s"
@@ -477,7 +482,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
 
     def suspension_signals(self) -> dict[str, float]:
         """The suspension's recorded signals now (what the loop writes after the sensors)."""
-        config, program, _, _ = self._plan()
+        config, program, _, _ = self._current_plan()[0]
         names = loop.SENSOR_SIGNALS + program.signals
         rows = np.full((len(names), 1), np.nan)
         arrays = program.arrays
@@ -531,10 +536,6 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
             if j >= first:
                 buffer.rows[j, row] = value
         pr["row"] = row + 1
-
-    def _check_after_run(self) -> None:
-        """The last state of a run, checked as every control period's."""
-        self.check_health()
 
     def _raise(self, status: int, info: np.ndarray, program) -> None:
         """The error of a kernel status, on the synchronised state."""
