@@ -353,6 +353,14 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.report_html import write_report
+
+    path = write_report(args.dir, args.out, video_limit=round(args.video_limit * 2**20))
+    print(f"report written to {path}")
+    return 0
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from hybridsusp_mj.resources import list_scenes, scene_texts
     from hybridsusp_mj.suspension import CONFIGURATIONS
@@ -385,6 +393,7 @@ COMMANDS = {
     "compare": _cmd_compare,
     "tune": _cmd_tune,
     "bounds": _cmd_bounds,
+    "report": _cmd_report,
 }
 
 

@@ -170,6 +170,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the fronts as JSON to stdout")
     p.add_argument("--plot", type=Path, help="also write a PNG of the fronts here")
 
+    p = sub.add_parser("report", parents=[common],
+                       help="one self-contained HTML page of a result, comparison or tune folder")
+    p.add_argument("dir", type=Path, metavar="DIR",
+                   help="a result folder (run, demo), a comparison folder (compare) or a tune folder (tune)")
+    p.add_argument("--out", type=Path, help="the page to write (default DIR/report.html)")
+    p.add_argument("--video-limit", type=positive_float, default=16.0, metavar="MB",
+                   help="embed videos up to this many MiB (16); a larger one is linked")
+
     sub.add_parser("bench", parents=[common], help="speed figures measured side by side in one run (own --help)")
 
     p = sub.add_parser("statics", parents=[common],

@@ -135,6 +135,12 @@ FILES = {
     "params_unknown_controller.json": '{"hybrid": {"controller": "nope"}}\n',
     "params_broken.json": '{"hybrid": \n',
     "road_no_header.csv": "1,2\n3,4\n",
+    "not_a_result/notes.txt": "not a result\n",
+    "diverged.partial/DIVERGED.txt": "simulation diverged at t=0.6 s\n",
+    "broken_metrics/metrics.json": '{"duration": \n',
+    "tiny_result/metrics.json": '{"duration": 1.0}\n',
+    "tiny_result/scenario.json": '{"scene": "passive", "road": "zero"}\n',
+    "a_folder.html/notes.txt": "a folder named like a page\n",
 }
 BINARY_FILES = {"binary.toml": b"\x00\x01\xff\xfe", "binary.csv": b"\xff\xfe\x00\x01"}
 
@@ -241,6 +247,16 @@ CASES = {
     "quiet_after_command_with_bad_road": (["run", "passive", "--quiet", "--road", "iso:Q:20"], "iso:Q:20"),
     "unknown_executor": (["--quiet", "compare", "--duration", "0.5", "--executor", "gpu"], "unknown executor"),
     "unknown_option": (["run", "passive", "--bogus"], "unrecognized arguments: --bogus"),
+    # report: what it reads and where it writes
+    "report_missing_folder": (["report", "no_such_folder"], "no_such_folder does not exist"),
+    "report_of_a_file": (["report", "ctl.py"], "is not a folder"),
+    "report_not_a_result": (["report", "not_a_result"], "is not a result folder: no metrics.json"),
+    "report_diverged_run": (["report", "diverged.partial"], "holds a diverged run (DIVERGED.txt)"),
+    "report_broken_metrics": (["report", "broken_metrics"], "metrics.json: cannot read it as JSON"),
+    "report_out_not_html": (["report", "tiny_result", "--out", "page.txt"], "must end in .html"),
+    "report_out_under_a_file": (["report", "tiny_result", "--out", "ctl.py/page.html"], "cannot write the report"),
+    "report_out_is_a_folder": (["report", "tiny_result", "--out", "a_folder.html"], "cannot write the report"),
+    "report_negative_video_limit": (["report", "tiny_result", "--video-limit", "-1"], "must be a finite number > 0"),
 }
 
 
@@ -248,6 +264,7 @@ CASES = {
 def workdir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("bad_input")
     for name, text in FILES.items():
+        (folder / name).parent.mkdir(exist_ok=True)
         (folder / name).write_text(text)
     for name, data in BINARY_FILES.items():
         (folder / name).write_bytes(data)
