@@ -62,6 +62,7 @@ thead th { background: var(--band); border-bottom: 2px solid var(--rule); font-w
 tbody tr:nth-child(even) { background: #fafbfc; }
 td.value, th.value { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.unit { color: var(--muted); white-space: nowrap; }
+table.metrics td:first-child { white-space: nowrap; }
 code, td.key, pre { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; }
 td.key { color: var(--muted); font-size: 12.5px; }
 figure { margin: 14px 0 22px; }
