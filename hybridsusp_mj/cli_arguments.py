@@ -36,8 +36,18 @@ class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line, ``hybridsusp: error: ...``, and exit 2."""
 
     def error(self, message: str):
-        sys.stderr.write(f"hybridsusp: error: {self.prog}: {' '.join(message.split())} (see {self.prog} --help)\n")
+        where = "" if self.prog == "hybridsusp" else f"{self.prog}: "
+        sys.stderr.write(f"hybridsusp: error: {where}{' '.join(message.split())} (see {self.prog} --help)\n")
         sys.exit(EXIT_USAGE)
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an unknown option is reported by the command it was given to."""
+        namespace, extra = self.parse_known_args(args, namespace)
+        if extra:
+            commands = self._subparsers._group_actions[0].choices if self._subparsers is not None else {}
+            command = commands.get(getattr(namespace, "command", None), self)
+            command.error(f"unrecognized arguments: {' '.join(extra)}")
+        return namespace
 
 
 MAX_POINTS = 10_001

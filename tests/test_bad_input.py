@@ -246,7 +246,7 @@ CASES = {
     "negative_duration": (["run", "passive", "--duration", "-1"], "must be a finite number > 0"),
     "quiet_after_command_with_bad_road": (["run", "passive", "--quiet", "--road", "iso:Q:20"], "iso:Q:20"),
     "unknown_executor": (["--quiet", "compare", "--duration", "0.5", "--executor", "gpu"], "unknown executor"),
-    "unknown_option": (["run", "passive", "--bogus"], "unrecognized arguments: --bogus"),
+    "unknown_option": (["run", "passive", "--bogus"], "error: hybridsusp run: unrecognized arguments: --bogus (see hybridsusp run --help)"),
     # report: what it reads and where it writes
     "report_missing_folder": (["report", "no_such_folder"], "no_such_folder does not exist"),
     "report_of_a_file": (["report", "ctl.py"], "is not a folder"),
