@@ -224,6 +224,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         FREQUENCY_ROAD,
         check_params,
         comparison_table,
+        params_of,
         run_comparison,
         write_comparison,
     )
@@ -234,6 +235,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             params = json.loads(args.params.read_text(encoding="utf-8-sig"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"--params {args.params}: {exc}") from None
+        params = params_of(params)
         check_params(params, f"--params {args.params}")
     from hybridsusp_mj.analysis.executors import executor_scope
 
@@ -305,6 +307,61 @@ def _cmd_tune(args: argparse.Namespace) -> int:
               f"{significant(passive['body_acc_wk_rms'], 4)}")
     print(f"tuning result written to {path} (use it as: hybridsusp compare --params {path})",
           file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _front_items(args: argparse.Namespace) -> list[tuple[str, str | None]]:
+    """(configuration, controller) of each CONFIGURATION[:CONTROLLER] item."""
+    items = [tuple(item.split(":", 1)) if ":" in item else (item, None) for item in args.configurations]
+    if args.controller is not None:
+        if len(items) != 1 or items[0][1] is not None:
+            raise ValueError("--controller goes with one configuration; name several as CONFIGURATION:CONTROLLER")
+        items = [(items[0][0], args.controller)]
+    return items
+
+
+def _cmd_front(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.analysis import front
+    from hybridsusp_mj.analysis.executors import executor_scope
+    from hybridsusp_mj.analysis.front_output import front_table, write_front
+
+    roads = args.roads or ["iso:C:20"]
+    if args.publish is not None and (len(roads) > 1 or args.publish.suffix != ".json"):
+        raise ValueError(f"--publish {args.publish}: one road's front, to a .json file")
+    ranges = dict(args.ranges)
+    options = dict(samples=args.samples or front.DEFAULT_SAMPLES, duration=args.duration or front.DEFAULT_DURATION)
+    plans = [[front.front_settings(c, k, road, ranges=ranges, **options) for c, k in _front_items(args)]
+             for road in roads]
+    unknown = sorted(set(ranges) - {name for plan in plans for s in plan for name in s.space})
+    if unknown:
+        raise ValueError(f"--range {', '.join(unknown)}: no searched parameter of that name")
+    args.out.mkdir(parents=True, exist_ok=True)
+    storage_url = args.storage or f"sqlite:///{(args.out / 'front.db').resolve()}"
+    storage = front.open_storage(storage_url)
+    results = []
+    with executor_scope(args.executor) as executor, _partial_on_interrupt(args.out / "front.partial.json"):
+        try:
+            for road, plan in zip(roads, plans):
+                result = front.run_fronts(plan, storage, executor, budget=args.budget or front.DEFAULT_BUDGET,
+                                          seed=args.seed, progress=lambda label, total: progress_counter(
+                                              label, total, "candidate", args.quiet))
+                folder = args.out if len(roads) == 1 else args.out / road.replace(":", "-").replace(",", "-")
+                results.append((result, write_front(result, folder)))
+        except (KeyboardInterrupt, Terminated) as exc:
+            exc.partial = {"front": "partial", "note": "every finished evaluation is in the storage; the same "
+                           "command resumes", "storage": "--storage" if args.storage else storage_url,
+                           "fronts written": [str(paths["json"]) for _, paths in results]}
+            raise
+    if args.publish is not None:
+        write_front(results[0][0], args.publish.parent, args.publish.stem)
+    if args.json:
+        json.dump([r for r, _ in results] if len(results) > 1 else results[0][0], sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        for result, paths in results:
+            print(front_table(result))
+            print(f"front written to {paths['json']}, {paths['csv'].name}, {paths['png'].name}"
+                  + (f" and {args.publish}" if args.publish else ""))
     return 0
 
 
@@ -385,6 +442,7 @@ COMMANDS = {
     "compare": _cmd_compare,
     "tune": _cmd_tune,
     "bounds": _cmd_bounds,
+    "front": _cmd_front,
 }
 
 

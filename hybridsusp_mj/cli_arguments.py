@@ -4,10 +4,12 @@ their types; every mistake in the arguments is one line ``hybridsusp: error: ...
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
-__all__ = ["EXIT_USAGE", "MAX_POINTS", "OneLineParser", "parser", "positive_float", "positive_int", "travel_points"]
+__all__ = ["EXIT_USAGE", "MAX_POINTS", "OneLineParser", "parser", "non_negative_int", "parameter_range", "positive_float",
+           "positive_int", "travel_points"]
 
 EXIT_USAGE = 2
 
@@ -30,6 +32,33 @@ def positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def parameter_range(text: str) -> tuple[str, tuple[float, float]]:
+    """``NAME=LOW:HIGH``: a parameter's searched box (checked finite and not empty)."""
+    name, sep, box = text.partition("=")
+    low, colon, high = box.partition(":")
+    if not (sep and colon and name.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=LOW:HIGH")
+    try:
+        bounds = (float(low), float(high))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: LOW and HIGH must be numbers") from None
+    if not all(math.isfinite(b) for b in bounds):
+        raise argparse.ArgumentTypeError(f"{text!r}: the range is not finite")
+    if not bounds[0] < bounds[1]:
+        raise argparse.ArgumentTypeError(f"{text!r}: the range is empty (LOW must be < HIGH)")
+    return name.strip(), bounds
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -164,6 +193,34 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/tune"),
                    help="folder of CONFIGURATION.json, the result (feeds compare --params as it is)")
     p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
+
+    p = sub.add_parser("front", parents=[common],
+                       help="Pareto fronts of a_w against wheel load: NSGA-II over controllers' parameters")
+    p.add_argument("configurations", nargs="+", metavar="CONFIGURATION",
+                   help="semi_active, slow_active, hybrid, fully_active (or passive); CONFIGURATION:CONTROLLER "
+                        "searches another controller; several give one front each, in one front.json; passive, "
+                        "the reference, is always in it")
+    p.add_argument("--controller", help="search this controller (with one configuration)")
+    p.add_argument("--budget", type=positive_int, help="candidates per configuration (64: four generations of 16)")
+    p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
+                   help="random road (iso or noise) whose seed s gives the search samples s..s+K-1 and the "
+                        "held-out ones s+1000.. (default iso:C:20; repeatable: one front.json per road)")
+    p.add_argument("--samples", type=positive_int, help="road samples per candidate, K (8)")
+    p.add_argument("--duration", type=positive_float, help="simulated seconds per sample (20)")
+    p.add_argument("--range", action="append", default=[], dest="ranges", type=parameter_range,
+                   metavar="NAME=LOW:HIGH", help="search this box for a parameter (repeatable)")
+    p.add_argument("--executor", metavar="SPEC", default=None,
+                   help="where runs go: processes (default, one per core), processes:N, threads:N, "
+                        "serial, dask (a local Dask cluster), dask:ADDRESS (needs hybridsusp-mj[cluster])")
+    p.add_argument("--storage", metavar="URL",
+                   help="Optuna storage of the studies, e.g. postgresql://host/db for workers on several "
+                        "machines (default sqlite:///OUT/front.db); a rerun resumes them")
+    p.add_argument("--out", type=Path, default=Path("results/front"),
+                   help="folder of front.json, front.csv, front.png (one subfolder per road with several)")
+    p.add_argument("--publish", type=Path, metavar="JSON",
+                   help="also write the front.json here and its figure beside it (one road)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="sampler seed (0)")
+    p.add_argument("--json", action="store_true", help="print front.json to stdout")
 
     p = sub.add_parser("bounds", parents=[common], help="linear optimal bounds: covariance fronts of every concept")
     p.add_argument("--road", default="iso:C:20", help="ISO 8608 road spec (iso:C:20: class C at 20 m/s)")

@@ -18,6 +18,7 @@ from scipy.signal import bilinear, coherence, csd, sosfilt, welch
 __all__ = [
     "WK",
     "WkParameters",
+    "FORCE_LIMIT_BAND",
     "wk_analog_response",
     "iso2631_wk_filter",
     "weighted_acceleration",
@@ -123,12 +124,21 @@ SIGNALS = {
     "deflection_min": "bump-stop deflection, m (scalar, < 0)",
     "deflection_max": "rebound-stop deflection, m (scalar, > 0)",
     "actuator_stroke": "series actuator rod position, m",
+    "actuator_stroke_min": "lower end of the series actuator's stroke, m (scalar)",
+    "actuator_stroke_max": "upper end of the series actuator's stroke, m (scalar)",
+    "active_force": "force of the parallel force actuator, N",
+    "active_force_limit": "force limit of the parallel force actuator, N (scalar, > 0)",
     "valve_voltage": "servo valve input, V",
     "hydraulic_power": "hydraulic power drawn from the supply, W",
     "damper_power": "power dissipated in the damper F_d * v, W",
     "active_power": "mechanical power delivered by a force actuator, W",
 }
 """Signal names :meth:`RideMetrics.from_signals` reads, with units; other keys are ignored."""
+
+
+FORCE_LIMIT_BAND = 0.01
+"""A force counts as at its limit within this share of it: an actuator with a lag reaches a
+demand clipped to the limit only asymptotically."""
 
 
 def _rms(x: np.ndarray) -> float:
@@ -162,6 +172,12 @@ class RideMetrics:
     """Share of the samples at or beyond a stop (needs both limits) (-)."""
     actuator_stroke_used: float | None = None
     """Max minus min actuator stroke (m)."""
+    actuator_end_share: float | None = None
+    """Share of the samples with the series actuator at or beyond an end of its stroke (needs
+    both ends) (-)."""
+    active_force_limit_share: float | None = None
+    """Share of the samples with the parallel force within :data:`FORCE_LIMIT_BAND` of its
+    limit (needs the limit) (-)."""
     valve_voltage_rms: float | None = None
     """RMS valve voltage (V)."""
     hydraulic_energy: float | None = None
@@ -234,6 +250,13 @@ class RideMetrics:
                 out["stop_share"] = float(np.mean((d <= lo) | (d >= hi)))
         if (stroke := signal("actuator_stroke")) is not None:
             out["actuator_stroke_used"] = float(np.ptp(stroke[keep]))
+            lo, hi = scalar("actuator_stroke_min"), scalar("actuator_stroke_max")
+            if lo is not None and hi is not None:
+                _check(lo < hi, "actuator_stroke_min", f"< actuator_stroke_max ({hi})", lo)
+                out["actuator_end_share"] = float(np.mean((stroke[keep] <= lo) | (stroke[keep] >= hi)))
+        if (force := signal("active_force")) is not None and (limit := scalar("active_force_limit")) is not None:
+            _check(limit > 0, "active_force_limit", "> 0 N", limit)
+            out["active_force_limit_share"] = float(np.mean(np.abs(force[keep]) >= (1 - FORCE_LIMIT_BAND) * limit))
         if (volt := signal("valve_voltage")) is not None:
             out["valve_voltage_rms"] = _rms(volt[keep])
         if (hyd := signal("hydraulic_power")) is not None:

@@ -25,6 +25,7 @@ from hybridsusp_mj.simulator import Recording, SimulationDiverged, Simulator
 from hybridsusp_mj.suspension import Suspension, SuspensionSettings
 
 if TYPE_CHECKING:
+    from hybridsusp_mj.control import RigDescription
     from hybridsusp_mj.render import VideoSettings
 
 __all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals", "scenario_title"]
@@ -116,8 +117,13 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "scenario") -> "Scenario":
-        """A scenario from a mapping, with one-line errors for unknown keys and wrong types."""
+        """A scenario from a mapping, with one-line errors for unknown keys and wrong types.
+
+        A point of a ``front.json`` (``hybridsusp front``; it has a ``front`` table) runs as its
+        scenario: its Scenario fields are taken and the rest, its results, left out."""
         known = {f.name: f for f in fields(cls)}
+        if isinstance(data.get("front"), dict):
+            data = {k: v for k, v in data.items() if k in known}
         unknown = sorted(set(data) - set(known))
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
@@ -209,8 +215,11 @@ class RunResult:
     metrics: dict[str, float]
 
 
-def ride_metrics(recording: Recording, rig: Rig, discard: float) -> dict[str, float]:
-    """Ride metrics of a recording (see :class:`hybridsusp_mj.metrics.RideMetrics`)."""
+def ride_metrics(recording: Recording, rig: Rig, discard: float,
+                 description: RigDescription | None = None) -> dict[str, float]:
+    """Ride metrics of a recording (see :class:`hybridsusp_mj.metrics.RideMetrics`); with the
+    suspension's ``description`` also the share of time at the series actuator's stroke ends
+    and at the parallel force limit."""
     from hybridsusp_mj.kinematics import travel_limits
     from hybridsusp_mj.metrics import RideMetrics
 
@@ -224,6 +233,11 @@ def ride_metrics(recording: Recording, rig: Rig, discard: float) -> dict[str, fl
     }
     lo, hi = travel_limits(rig)
     signals["deflection_min"], signals["deflection_max"] = lo + 1e-3, hi - 1e-3
+    if description is not None:
+        signals["actuator_stroke_min"], signals["actuator_stroke_max"] = 1e-3, description.actuator_stroke - 1e-3
+        signals["active_force_limit"] = description.active_force_limit
+        if "active_force" in recording.signals:
+            signals["active_force"] = recording["active_force"]
     for name in ("valve_voltage", "hydraulic_power", "damper_power", "active_power"):
         if name in recording.signals:
             signals[name] = recording[name]
@@ -312,7 +326,8 @@ def run_scenario(
             (partial / reason).write_text(f"{exc}\n")
             exc.args = (f"{exc} (partial results in {partial})",)
         raise
-    metrics = ride_metrics(recording, sim.rig, discard)
+    metrics = ride_metrics(recording, sim.rig, discard,
+                           sim.suspension.description if sim.suspension is not None else None)
     if folder is not None:
         write_signals(recording, partial)
         (partial / "metrics.json").write_text(json.dumps(metrics, indent=1))

@@ -143,6 +143,7 @@ PASSIVE = ["--quiet", "run", "passive", "--duration", "0.5", "--out", "out"]
 COMPARE = ["--quiet", "compare", "--duration", "0.5", "--executor", "serial", "--params"]
 
 SCENARIO = ["--quiet", "run", "passive", "--scenario"]
+FRONT = ["--quiet", "front", "--out", "front", "--executor", "serial"]
 
 CASES = {
     # wrong types from --set, TOML, JSON
@@ -241,6 +242,24 @@ CASES = {
     "quiet_after_command_with_bad_road": (["run", "passive", "--quiet", "--road", "iso:Q:20"], "iso:Q:20"),
     "unknown_executor": (["--quiet", "compare", "--duration", "0.5", "--executor", "gpu"], "unknown executor"),
     "unknown_option": (["run", "passive", "--bogus"], "unrecognized arguments: --bogus"),
+    # Pareto fronts
+    "front_unknown_configuration": (FRONT + ["sporty"], "unknown configuration 'sporty'"),
+    "front_unknown_controller": (FRONT + ["hybrid", "--controller", "nope"], "unknown controller 'nope'"),
+    "front_controller_the_configuration_lacks": (FRONT + ["semi_active:active-lqr"], "ActiveLQR commands active_force"),
+    "front_empty_range": (FRONT + ["hybrid", "--range", "c_sky=5:5"], "the range is empty"),
+    "front_non_finite_range": (FRONT + ["hybrid", "--range", "c_sky=0:inf"], "the range is not finite"),
+    "front_nan_range": (FRONT + ["hybrid", "--range", "c_sky=nan:1"], "the range is not finite"),
+    "front_range_of_no_parameter": (FRONT + ["hybrid", "--range", "gain_xyz=0:1"], "no searched parameter"),
+    "front_storage_cannot_be_opened": (FRONT + ["hybrid", "--storage", "sqlite:////no/such/folder/front.db"],
+                                       "cannot be opened"),
+    "front_storage_unknown_kind": (FRONT + ["hybrid", "--storage", "nosuchdb://host/db"], "cannot be opened"),
+    "front_budget_zero": (FRONT + ["hybrid", "--budget", "0"], "must be > 0"),
+    "front_road_not_random": (FRONT + ["hybrid", "--road", "step:0.05"], "is not random"),
+    "front_one_sample": (FRONT + ["hybrid", "--samples", "1"], "at least 2 road samples"),
+    "front_road_repeats_within_a_sample": (FRONT + ["hybrid", "--road", "noise:0.01:20:duration=5"],
+                                           "repeats after 5 s"),
+    "front_controller_with_several": (FRONT + ["hybrid", "semi_active", "--controller", "skyhook"],
+                                      "--controller goes with one configuration"),
 }
 
 
@@ -371,6 +390,7 @@ def _alive_in_group(group: int) -> list[int]:
     (["compare", "--duration", "60", "--out", "compare"], signal.SIGTERM),
     (["compare", "--duration", "60", "--out", "compare"], signal.SIGINT),
     (["tune", "hybrid", "--duration", "60", "--budget", "40"], signal.SIGTERM),
+    (["front", "hybrid", "--duration", "60", "--budget", "40"], signal.SIGINT),
 ])
 def test_signal_during_a_pooled_command_ends_every_worker(tmp_path, command, signum):
     proc = subprocess.Popen(
@@ -399,7 +419,8 @@ def test_signal_during_a_pooled_command_ends_every_worker(tmp_path, command, sig
     assert "Traceback" not in err
     assert not (tmp_path / "compare" / "comparison.json").exists()
     # what finished is kept, marked partial, and the line says where
-    partial = tmp_path / ("compare/comparison.partial.json" if command[0] == "compare" else "results/tune/hybrid.partial.json")
+    partial = tmp_path / {"compare": "compare/comparison.partial.json", "tune": "results/tune/hybrid.partial.json",
+                          "front": "results/front/front.partial.json"}[command[0]]
     assert partial.exists() and "marked partial" in lines[0] and str(partial.name) in lines[0], err
     kept = json.loads(partial.read_text())
-    assert kept.get("comparison", kept.get("tuning")) == "partial"
+    assert kept.get("comparison", kept.get("tuning", kept.get("front"))) == "partial"

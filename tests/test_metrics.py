@@ -9,6 +9,7 @@ import pytest
 from scipy.signal import butter, freqs, freqz, lfilter, sosfreqz, ss2tf
 
 from hybridsusp_mj.metrics import (
+    FORCE_LIMIT_BAND,
     WK,
     RideMetrics,
     frequency_response,
@@ -136,6 +137,25 @@ def test_missing_signals_are_omitted_and_discard_applies():
     assert low_rate.body_acc_wk_rms is None and low_rate.body_acc_rms == 1.0
 
 
+def test_time_at_the_actuator_ends_and_at_the_force_limit():
+    """Share of a sine's period beyond a level: 1 - 2 asin(level) / pi."""
+    t = _time()
+    m = RideMetrics.from_signals({
+        "time": t,
+        "actuator_stroke": 0.043 + 0.05 * np.sin(2 * np.pi * t),
+        "actuator_stroke_min": 0.001, "actuator_stroke_max": 0.085,  # 0.042 either side: |sin| >= 0.84
+        "active_force": 4000.0 * np.sin(2 * np.pi * 0.2 * t), "active_force_limit": 4000.0,
+    })
+    assert m.actuator_end_share == pytest.approx(1 - 2 * math.asin(0.84) / math.pi, abs=1e-3)
+    assert m.active_force_limit_share == pytest.approx(1 - 2 * math.asin(1 - FORCE_LIMIT_BAND) / math.pi, abs=1e-3)
+    inside = RideMetrics.from_signals({"time": t, "actuator_stroke": np.full(t.size, 0.043),
+                                       "actuator_stroke_min": 0.001, "actuator_stroke_max": 0.085,
+                                       "active_force": np.full(t.size, 3900.0), "active_force_limit": 4000.0})
+    assert inside.actuator_end_share == 0.0 and inside.active_force_limit_share == 0.0
+    without = RideMetrics.from_signals({"time": t, "actuator_stroke": np.zeros(t.size), "active_force": np.zeros(t.size)})
+    assert without.actuator_end_share is None and without.active_force_limit_share is None
+
+
 @pytest.mark.parametrize(
     "signals,discard,message",
     [
@@ -146,6 +166,10 @@ def test_missing_signals_are_omitted_and_discard_applies():
          "static_wheel_load must be > 0 N"),
         ({"time": _time()}, 20.0, r"discard must be in 0 \.\. 9\.999 s"),
         ({"time": _time(), "valve_voltage": np.full(10000, np.nan)}, 0.0, "valve_voltage must be finite"),
+        ({"time": _time(), "active_force": np.ones(10000), "active_force_limit": 0.0}, 0.0,
+         "active_force_limit must be > 0 N"),
+        ({"time": _time(), "actuator_stroke": np.ones(10000), "actuator_stroke_min": 0.1,
+          "actuator_stroke_max": 0.05}, 0.0, "actuator_stroke_min must be < actuator_stroke_max"),
     ],
 )
 def test_ride_metrics_errors(signals, discard, message):

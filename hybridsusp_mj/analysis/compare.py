@@ -40,6 +40,7 @@ from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
     "check_params",
+    "params_of",
     "DEFAULT_ROADS",
     "FREQUENCY_ROAD",
     "RunTask",
@@ -159,6 +160,19 @@ def passive_linearisation(rig=None, v_small: float = 1e-3) -> dict[str, float]:
         "damper_slope_rebound": k_reb,
         "damper_slope_compression": k_comp,
     }
+
+
+def params_of(data: Any) -> Any:
+    """``--params`` as :func:`run_comparison` takes them: a point of a ``front.json`` (it has a
+    ``front`` table) becomes ``{configuration: {"controller": name, **controller_params}}``;
+    anything else is returned as it is."""
+    if isinstance(data, dict) and isinstance(data.get("front"), dict):
+        configuration, controller = data.get("configuration"), data.get("controller")
+        values = data.get("controller_params", {})
+        if not isinstance(configuration, str) or not isinstance(values, dict):
+            raise ValueError("a front point needs a configuration name and a controller_params table")
+        return {configuration: {**({"controller": controller} if controller is not None else {}), **values}}
+    return data
 
 
 def check_params(params: Any, source: str = "params") -> None:

@@ -1,0 +1,105 @@
+"""What ``hybridsusp front`` writes: ``front.json`` (every configuration's front on one road,
+passive first), ``front.csv`` (one row per point) and ``front.png`` (a_w against RMS dynamic wheel
+load, held-out figures with their standard errors, passive marked), and the table it prints."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+__all__ = ["write_front", "front_table", "CSV_COLUMNS"]
+
+CSV_COLUMNS = ("configuration", "controller", "body_acc_wk_rms", "body_acc_wk_rms_se", "body_acc_rms",
+               "wheel_load_ratio_rms", "wheel_load_ratio_rms_se", "deflection_rms", "mean_power_W",
+               "search_body_acc_wk_rms", "search_wheel_load_ratio_rms", "trial", "controller_params")
+"""Columns of ``front.csv``: the held-out figures (SI units; ratios in 1), the same candidate's
+figures on the search samples, its trial number and its parameters as JSON."""
+
+
+def _row(point: dict[str, Any]) -> dict[str, Any]:
+    row = {k: point[k] for k in CSV_COLUMNS if k in point}
+    row["search_body_acc_wk_rms"] = point["front"]["search"]["body_acc_wk_rms"]
+    row["search_wheel_load_ratio_rms"] = point["front"]["search"]["wheel_load_ratio_rms"]
+    row["trial"] = point["front"]["trial"]
+    row["controller_params"] = json.dumps(point["controller_params"], sort_keys=True)
+    return row
+
+
+def _labels(result: dict[str, Any]) -> list[str]:
+    return list(dict.fromkeys(p["front"]["label"] for p in result["points"]))
+
+
+def plot_front(result: dict[str, Any], path: Path) -> None:
+    """a_w (m/s^2) against RMS dynamic wheel load (% of static), one line per configuration and
+    controller, error bars of one standard error, passive as a star."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8.5, 6.0))
+    for label in _labels(result):
+        points = sorted((p for p in result["points"] if p["front"]["label"] == label),
+                        key=lambda p: p["wheel_load_ratio_rms"])
+        x = [100 * p["wheel_load_ratio_rms"] for p in points]
+        y = [p["body_acc_wk_rms"] for p in points]
+        if points[0]["configuration"] == "passive":
+            ax.errorbar(x, y, xerr=[100 * p["wheel_load_ratio_rms_se"] for p in points],
+                        yerr=[p["body_acc_wk_rms_se"] for p in points], fmt="*", color="black",
+                        markersize=16, capsize=3, label="passive (reference)", zorder=5)
+            continue
+        ax.errorbar(x, y, xerr=[100 * p["wheel_load_ratio_rms_se"] for p in points],
+                    yerr=[p["body_acc_wk_rms_se"] for p in points], fmt="o-", markersize=5, capsize=2,
+                    label=f"{points[0]['configuration']} ({points[0]['controller']}, {len(points)} "
+                          f"point{'s' if len(points) > 1 else ''})")
+    ax.set_xlabel("RMS dynamic wheel load (% of the static wheel load)")
+    ax.set_ylabel("W_k-weighted RMS body acceleration a_w (m/s²)")
+    configurations = ", ".join(f"{p['configuration']} ({p['controller']})" for p in
+                               {p["front"]["label"]: p for p in result["points"]}.values())
+    ax.set_title(f"Pareto fronts on the rig, road {result['road']}\n"
+                 f"scenes = configurations: {configurations}\n"
+                 f"held-out figures over {result['samples']} samples of {result['duration']:g} s "
+                 f"(seeds {result['held_out_seeds'][0]}..{result['held_out_seeds'][-1]}), bars: one standard error",
+                 fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_front(result: dict[str, Any], folder: Path | str, name: str = "front") -> dict[str, Path]:
+    """``NAME.json``, ``NAME.csv`` and ``NAME.png`` in ``folder``; returns their paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {"json": folder / f"{name}.json", "csv": folder / f"{name}.csv", "png": folder / f"{name}.png"}
+    paths["json"].write_text(json.dumps(result, indent=1) + "\n")
+    with paths["csv"].open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=CSV_COLUMNS)
+        writer.writeheader()
+        writer.writerows(_row(p) for p in result["points"])
+    plot_front(result, paths["png"])
+    return paths
+
+
+def _number(value: float, scale: float = 1.0) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value * scale:.4g}"
+
+
+def front_table(result: dict[str, Any]) -> str:
+    """The points, one line each: held-out a_w and wheel load with standard errors, travel, power."""
+    lines = [f"road {result['road']}: {result['samples']} samples of {result['duration']:g} s, "
+             f"held-out seeds {result['held_out_seeds'][0]}..{result['held_out_seeds'][-1]}",
+             f"{'configuration':<28} {'a_w m/s^2':>17} {'wheel load %':>15} {'travel mm':>10} {'power W':>9}"]
+    for p in result["points"]:
+        a_w = f"{_number(p['body_acc_wk_rms'])} ± {_number(p['body_acc_wk_rms_se'])}"
+        load = f"{_number(p['wheel_load_ratio_rms'], 100)} ± {_number(p['wheel_load_ratio_rms_se'], 100)}"
+        lines.append(f"{p['front']['label']:<28} {a_w:>17} {load:>15} {_number(p['deflection_rms'], 1e3):>10} "
+                     f"{_number(p['mean_power_W']):>9}")
+    for label, s in result["studies"].items():
+        lines.append(f"{label}: {s['evaluated']} evaluated, {s['feasible']} feasible, {s['failed']} failed, "
+                     f"{s['front']} on the front")
+    return "\n".join(lines)
