@@ -218,7 +218,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/front"),
                    help="folder of front.json, front.csv, front.png (one subfolder per road with several)")
     p.add_argument("--publish", type=Path, metavar="JSON",
-                   help="also write the front.json here and its figure beside it (one road)")
+                   help="also write the front.json here, its CSV and figure beside it (one road)")
     p.add_argument("--seed", type=non_negative_int, default=0, help="sampler seed (0)")
     p.add_argument("--json", action="store_true", help="print front.json to stdout")
 

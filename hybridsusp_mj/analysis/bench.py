@@ -24,6 +24,8 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
   workers warmed up; see :func:`sweep_scaling` for what limits it;
 * ``length_scaling``: cost of runs of growing length (linear: cost per simulated second flat) and
   the peak traced Python memory while streaming to a sink (flat);
+* ``front``: candidates per second of a ``hybridsusp front`` search and the estimated wall time
+  of the five-concept study at the published budget (:func:`front_rate`);
 * ``soak`` (``--soak-hours``): an ISO class E run of that length with the hybrid controller and
   the hydraulic actuator, streamed to disk: real-time factor, MuJoCo warnings, non-finite
   samples and peak traced memory.
@@ -357,6 +359,43 @@ def length_scaling(durations: list[float]) -> dict:
     return {"runs": rows}
 
 
+FRONT_CONCEPTS = 4
+"""Searched concepts of the published study (semi-active, slow active, hybrid, fully active),
+beside passive's one evaluation."""
+
+
+def front_rate(candidates: int) -> dict:
+    """Candidates per second of a ``hybridsusp front`` search on this machine, and the wall time
+    of the whole five-concept study at the published budget estimated from it.
+
+    Hybrid with the hydraulic actuator (the costliest configuration), the default samples and
+    sample duration, one worker per core, a SQLite study in a temporary folder; the clock runs
+    over one batch of ``candidates`` after passive's reference has warmed the pool. The estimate
+    counts passive's evaluation and its held-out re-run, ``FRONT_CONCEPTS`` searches of
+    ``DEFAULT_BUDGET`` candidates and, as an assumption, a held-out re-run of one population's
+    worth of front points per concept.
+    """
+    from hybridsusp_mj.analysis import front
+    from hybridsusp_mj.analysis.executors import make_executor
+
+    with tempfile.TemporaryDirectory() as folder, make_executor("processes") as executor:
+        storage = front.open_storage(f"sqlite:///{folder}/bench.db")
+        passive, hybrid = front.front_settings("passive"), front.front_settings("hybrid")
+        reference_study = front.open_study(storage, passive)
+        front.search(reference_study, passive, 1, executor, None)
+        reference = reference_study.trials[0].user_attrs["metrics"]
+        study = front.open_study(storage, hybrid)
+        t0 = time.perf_counter()
+        front.search(study, hybrid, candidates, executor, reference)
+        wall = time.perf_counter() - t0
+    rate = candidates / wall
+    evaluations = 2 + FRONT_CONCEPTS * (front.DEFAULT_BUDGET + front.POPULATION)
+    return {"candidates": candidates, "samples": hybrid.samples, "sample_s": hybrid.duration,
+            "workers": os.cpu_count(), "wall_s": wall, "candidates_per_s": rate,
+            "study_budget": front.DEFAULT_BUDGET, "study_evaluations": evaluations,
+            "study_estimate_s": evaluations / rate}
+
+
 SOAK_ROAD_PERIOD_S = 600.0
 
 
@@ -415,6 +454,7 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
     result["sweep"] = sweep_scaling(4 * (os.cpu_count() or 1) if quick else 16 * (os.cpu_count() or 1),
                                     duration=SWEEP_RUN_S if quick else 4 * SWEEP_RUN_S)
     result["length_scaling"] = length_scaling([2.0, 4.0, 8.0] if quick else [10.0, 20.0, 40.0])
+    result["front"] = front_rate(2 if quick else 8)
     if soak_hours > 0:
         result["soak"] = soak(soak_hours)
     return result
@@ -452,6 +492,11 @@ def format_table(r: dict) -> str:
     for row in r["length_scaling"]["runs"]:
         lines.append(f"length {row['duration_s']:6.1f} s: {row['wall_per_sim_s'] * 1e3:7.1f} ms wall per sim s, "
                      f"peak traced {row['peak_traced_MiB_streamed']:.2f} MiB (streamed)")
+    f = r["front"]
+    lines.append(f"front search (hybrid, {f['samples']} samples of {f['sample_s']:g} s, {f['workers']} workers): "
+                 f"{f['candidates_per_s']:.3f} candidates/s; five-concept study at budget {f['study_budget']} "
+                 f"({f['study_evaluations']} evaluations): about {f['study_estimate_s'] / 60:.1f} min "
+                 "(goal: under 20 min on 2 cores)")
     if "soak" in r:
         k = r["soak"]
         lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "

@@ -6,7 +6,7 @@ acceleration ``a_w`` (``body_acc_wk_rms``) and the RMS dynamic wheel load over t
 (``wheel_load_ratio_rms``), subject to (each constraint feasible at <= 0, :data:`CONSTRAINTS`)
 
 * no time at the travel stops: ``stop_share``;
-* RMS travel no worse than passive's on the same samples: ``deflection_rms - passive's``;
+* RMS travel no worse than passive's on the same samples: ``deflection_rms / passive's - 1``;
 * the series actuator inside its stroke: ``actuator_end_share`` (time within 1 mm of an end);
 * the parallel force inside its limit: ``active_force_limit_share`` (time at the 4 kN limit).
 
@@ -258,9 +258,10 @@ def summarise(outs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def constraint_values(summary: dict[str, Any], passive: dict[str, Any]) -> dict[str, float]:
-    """:data:`CONSTRAINTS` of a candidate (feasible at <= 0), travel against ``passive``'s."""
+    """:data:`CONSTRAINTS` of a candidate (feasible at <= 0), travel relative to ``passive``'s
+    (so that NSGA-II's sum of violations adds shares to shares, not metres)."""
     return {"stop_share": summary["stop_share"],
-            "deflection_rms": summary["deflection_rms"] - passive["deflection_rms"],
+            "deflection_rms": summary["deflection_rms"] / passive["deflection_rms"] - 1.0,
             "actuator_end_share": summary.get("actuator_end_share", 0.0),
             "active_force_limit_share": summary.get("active_force_limit_share", 0.0)}
 
@@ -433,6 +434,7 @@ def run_fronts(settings_list: list[FrontSettings], storage, executor: Executor, 
     for settings, study, front in zip(ordered, studies, fronts):
         trials = study.get_trials(deepcopy=False)
         summary[settings.label] = {
+            "configuration": settings.configuration, "controller": settings.controller,
             "study": study.study_name, "evaluated": sum(map(_counted, trials)),
             "feasible": sum(_counted(t) and t.state.name == "COMPLETE" and all(
                 v <= 0.0 for v in t.constraints.values()) for t in trials),

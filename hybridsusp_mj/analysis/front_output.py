@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -57,10 +58,15 @@ def plot_front(result: dict[str, Any], path: Path) -> None:
                           f"point{'s' if len(points) > 1 else ''})")
     ax.set_xlabel("RMS dynamic wheel load (% of the static wheel load)")
     ax.set_ylabel("W_k-weighted RMS body acceleration a_w (m/s²)")
-    configurations = ", ".join(f"{p['configuration']} ({p['controller']})" for p in
-                               {p["front"]["label"]: p for p in result["points"]}.values())
+    studies = result["studies"].values()
+    configurations = ", ".join(f"{s['configuration']} ({s['controller']})" for s in studies)
+    empty = [f"{s['configuration']} ({s['controller']}, {s['evaluated']} evaluated)" for s in studies
+             if s["front"] - s["failed_held_out"] == 0]
+    if empty:
+        ax.text(0.01, 0.01, "no feasible candidate: " + ", ".join(empty), transform=ax.transAxes, fontsize=8,
+                color="firebrick", va="bottom")
     ax.set_title(f"Pareto fronts on the rig, road {result['road']}\n"
-                 f"scenes = configurations: {configurations}\n"
+                 + textwrap.fill(f"scenes = configurations (controllers): {configurations}", 110, break_on_hyphens=False) + "\n"
                  f"held-out figures over {result['samples']} samples of {result['duration']:g} s "
                  f"(seeds {result['held_out_seeds'][0]}..{result['held_out_seeds'][-1]}), bars: one standard error",
                  fontsize=9)
