@@ -215,8 +215,8 @@ def _alive(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
-        return True
+    except PermissionError:  # another user's process
+        pass
     return True
 
 
@@ -394,19 +394,22 @@ def _point(settings: FrontSettings, trial, held_out: dict[str, Any], passive_hel
 
 def run_fronts(settings_list: list[FrontSettings], storage, executor: Executor, budget: int = DEFAULT_BUDGET,
                seed: int = 0, progress: Progress | None = None) -> dict[str, Any]:
-    """The fronts of every settings (one road), passive's first; the ``front.json`` content."""
+    """The fronts of every settings (one road; repeated labels once), passive's first; the
+    ``front.json`` content."""
     roads = {s.road for s in settings_list}
     if len(roads) != 1:
         raise ValueError(f"one road per call of run_fronts, got {sorted(roads)}")
     first = settings_list[0]
     passive = front_settings("passive", road=first.road, samples=first.samples, duration=first.duration)
-    ordered = [passive] + [s for s in settings_list if s.configuration != "passive"]
+    labels = {s.label: s for s in settings_list if s.configuration != "passive"}
+    ordered = [passive, *labels.values()]
     studies = [open_study(storage, s, seed) for s in ordered]
     search(studies[0], passive, 1, executor, None, progress)
     (reference,) = [t for t in studies[0].get_trials(deepcopy=False) if t.user_attrs.get("metrics")]
     for study, settings in zip(studies[1:], ordered[1:]):
         search(study, settings, budget, executor, reference.user_attrs["metrics"], progress)
-    fronts = [front_trials(study.get_trials(deepcopy=False)) for study in studies]
+    # passive is the reference, published whether or not it meets the constraints (a rough road's stops)
+    fronts = [[reference]] + [front_trials(study.get_trials(deepcopy=False)) for study in studies[1:]]
     jobs = [((k, t.number), ordered[k].tasks(t.params, held_out=True))
             for k, (study, front) in enumerate(zip(studies, fronts))
             for t in front if f"held_out {t.number}" not in study.user_attrs]
