@@ -21,7 +21,8 @@ of ``a_w`` over them (sample standard deviation / sqrt K). Measured on class C a
 samples of 20 s (1 s discarded): the sample-to-sample spread of ``a_w`` is 1.1 % of the mean for
 passive, 2.7 % for the skyhook damper, 2.9 % for the hybrid, 1.5 % for fully active; 40 s samples
 give 1.1 % and 2.6 %, 10 s ones 3.8 % and 6.3 %. So the defaults, :data:`DEFAULT_SAMPLES` = 8
-samples of :data:`DEFAULT_DURATION` = 20 s, put the standard error at about 1 % or below.
+samples of :data:`DEFAULT_DURATION` = 20 s, put the standard error at about 1 % or below; on the
+front points of a budget-8 search of every concept they gave 0.4 % (passive) to 0.7 % of a_w.
 
 Study: one Optuna study per configuration, controller and road (:func:`study_name`) in any
 Optuna storage (SQLite file by default), so an interrupted search resumes and several workers
