@@ -48,7 +48,7 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from hybridsusp_mj.scenario import Scenario, run_scenario
+    from hybridsusp_mj.scenario import Scenario, metrics_discard_used, run_scenario
 
     rig = dict(_parse_setting(item) for item in args.set)
     options = dict(
@@ -77,8 +77,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         json.dump(result.metrics, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        print(f"{scenario.scene}: road {scenario.road}, {result.metrics['duration']:g} s analysed "
-              f"(after {scenario.metrics_discard():g} s of start-up)")
+        discarded = metrics_discard_used(scenario.metrics_discard(), result.recording.time)
+        print(f"{scenario.scene}: road {scenario.road}, {significant(result.metrics['duration'])} s analysed "
+              f"(after {significant(discarded)} s of start-up)")
         print(headline_metrics(result.metrics))
         print(f"results written to {result.folder}" + (" (with video.mp4)" if video is not None else ""))
     return 0
@@ -185,14 +186,15 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         result["equilibrium_pressure_bar"] = build_rig().static.cylinder_pressure / 1e5
         lines = [f"static flow gain {significant(result['static_gain_pos_V_per_mps'])} V/(m/s) extending, "
                  f"{significant(result['static_gain_neg_V_per_mps'])} retracting"]
-        lines += [f"closed loop at {name}: -3 dB at "
-                  + (f"{significant(d['f_3db_hz'])} Hz" if d["f_3db_hz"] else f"above {max(d['freq_hz']):g} Hz")
-                  + f" (eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)" for name, d in result["closed_loop"].items()]
+        lines += [f"closed loop at the {name.removesuffix('Hz')} Hz setting: -3 dB "
+                  + (f"at {significant(d['f_3db_hz'])} Hz" if d["f_3db_hz"] else f"above {max(d['freq_hz']):g} Hz")
+                  + f" (report eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)" for name, d in result["closed_loop"].items()]
         fit = result["eq14_fit"]
-        lines.append(f"eq. 14 against the nonlinear loop: NRMS {significant(fit['nrms_x_r_linear_compensation'])} "
-                     f"(linear compensation), {significant(fit['nrms_x_r_orifice_compensation'])} (orifice)")
-        lines += [f"coupled MuJoCo vs reference, {h}: NRMS x_r {significant(d['nrms_x_r'])}, "
-                  f"p_c {significant(d['nrms_p_c'])}" for h, d in result["coupled_vs_reference"].items()]
+        lines.append(f"eq. 14 against the nonlinear loop: NRMS {_percent(fit['nrms_x_r_linear_compensation'])} "
+                     f"(linear compensation), {_percent(fit['nrms_x_r_orifice_compensation'])} (orifice)")
+        lines += [f"coupled MuJoCo element vs stiff reference, step {h.removeprefix('h_')}: NRMS x_r "
+                  f"{_percent(d['nrms_x_r'])}, p_c {_percent(d['nrms_p_c'])}"
+                  for h, d in result["coupled_vs_reference"].items()]
     else:
         from hybridsusp_mj.analysis.validate_damper import run_damper_validation
 
@@ -209,13 +211,18 @@ def _cmd_validate(args: argparse.Namespace) -> int:
                                                       if k != "points_per_map")
                  + f" of {result['passivity_violations']['points_per_map']} points",
                  f"tabulated vs parametric: max {significant(result['tabulated_vs_parametric']['max_abs_N'])} N"]
+    (folder / "validation.json").write_text(json.dumps(result, indent=1))
     if args.json:
         json.dump(result, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         print("\n".join(lines))
-        print(f"{args.model} validation plots in {folder}; use --json for every number")
+        print(f"{args.model} validation: plots and every number (validation.json) in {folder}")
     return 0
+
+
+def _percent(fraction: float) -> str:
+    return f"{significant(100 * fraction)} %"
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -246,6 +253,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                 roads=args.roads or DEFAULT_ROADS, duration=args.duration, params=params,
                 actuator_mode=args.actuator_mode, executor=executor,
                 frequency_road=None if args.no_frequency else FREQUENCY_ROAD,
+                progress=progress_fraction("compare", args.quiet),
             )
     write_comparison(result, args.out)
     if args.json:
@@ -280,7 +288,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         result = tune(
             args.configuration, road=args.road, duration=args.duration, budget=args.budget,
             seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
-            controller=args.controller,
+            controller=args.controller, progress=progress_fraction("tune", args.quiet),
         )
     from hybridsusp_mj.suspension import CONFIGURATIONS
 

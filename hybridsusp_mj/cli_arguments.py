@@ -136,9 +136,10 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", parents=[common], help="every configuration on the same roads: table, JSON, plots")
     p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
-                   help="road spec (repeatable; default iso:C:20, iso:D:20 and a bump). Each configuration "
-                        "also runs 20 s on the broadband road noise:rms=0.002,fmax=25 for the frequency "
-                        "responses, unless --no-frequency")
+                   help="road spec (repeatable; default iso:C:20, iso:D:20 and "
+                        "bump:height=0.05,length=0.5,speed=10,start=2). Each configuration also runs 20 s "
+                        "on the broadband road noise:rms=0.002,fmax=25 for the frequency responses, unless "
+                        "--no-frequency")
     p.add_argument("--no-frequency", action="store_true",
                    help="skip the broadband run and the frequency-response plot")
     p.add_argument("--duration", type=positive_float, default=8.0, help="simulated seconds per run (8)")

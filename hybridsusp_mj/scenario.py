@@ -27,7 +27,7 @@ from hybridsusp_mj.suspension import Suspension, SuspensionSettings
 if TYPE_CHECKING:
     from hybridsusp_mj.render import VideoSettings
 
-__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "write_signals", "scenario_title"]
+__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "metrics_discard_used", "write_signals", "scenario_title"]
 
 
 ROAD_FADE_IN = 0.5
@@ -227,8 +227,13 @@ def ride_metrics(recording: Recording, rig: Rig, discard: float) -> dict[str, fl
     for name in ("valve_voltage", "hydraulic_power", "damper_power", "active_power"):
         if name in recording.signals:
             signals[name] = recording[name]
-    usable = max(0.0, min(discard, 0.5 * float(recording.time[-1] - recording.time[0])))
-    return RideMetrics.from_signals(signals, discard=usable).to_dict()
+    return RideMetrics.from_signals(signals, discard=metrics_discard_used(discard, recording.time)).to_dict()
+
+
+def metrics_discard_used(discard: float, time: np.ndarray) -> float:
+    """The start-up (s) the metrics of a recording over ``time`` leave out: ``discard``, or half
+    the recording where that is shorter."""
+    return max(0.0, min(discard, 0.5 * float(time[-1] - time[0])))
 
 
 def write_signals(recording: Recording, folder: Path) -> None:

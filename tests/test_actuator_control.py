@@ -121,21 +121,33 @@ def test_controlled_actuator_tracks_slow_ramp():
 
 def test_static_gains_match_physics_prediction():
     g = measure_static_gains(PAR, bench_spring(PAR), v_ramp=0.1)
-    # orifice law with friction: pos ~ 8.4 V/(m/s) near the report's 8.9; neg ~ 12-13 (seed 18.2)
+    # orifice law with friction: pos ~ 8.4 V/(m/s) near the report's 8.9; neg ~ 12-13 (report 18.2)
     assert 8.0 < g["pos"] < 9.0
     assert 11.5 < g["neg"] < 13.5
     assert g["pos"] / g["neg"] == pytest.approx(math.sqrt(65 / 133), rel=0.08)
 
 
-def test_validation_quick_run_writes_plots_and_json(tmp_path):
+def test_validation_quick_run_writes_plots_and_json_and_says_what_it_does(tmp_path):
+    """``hybridsusp validate actuator --quick`` as a user runs it, off a terminal: each stage on
+    stderr as it starts, the key figures on stdout, the plots and every number in the folder."""
     import json
+    import os
+    import subprocess
+    import sys
 
-    from hybridsusp_mj.analysis.validate_actuator import run_actuator_validation
-
-    r = run_actuator_validation(tmp_path, quick=True)
+    proc = subprocess.run([sys.executable, "-m", "hybridsusp_mj.cli", "validate", "actuator", "--quick", "--out",
+                           str(tmp_path)], cwd=tmp_path, env=dict(os.environ, MUJOCO_GL="egl"), capture_output=True,
+                          text=True, timeout=600, check=False)
+    assert proc.returncode == 0, proc.stderr
+    stages = [line for line in proc.stderr.splitlines() if line.startswith("validate actuator: ")]
+    assert len(stages) == 6, proc.stderr
+    folder = tmp_path / "actuator"
+    r = json.loads((folder / "validation.json").read_text())
     json.dumps(r, allow_nan=False)
+    for text in ("static flow gain", "-3 dB", "NRMS", "%", str(folder)):
+        assert text in proc.stdout, text
     for name in ("fig9_coupled_vs_reference", "fig12_eq14_vs_nonlinear", "bode_closed_loop", "compensation_factors"):
-        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+        assert (folder / f"{name}.png").stat().st_size > 10_000
     assert r["equilibrium_pressure_bar"] == pytest.approx(67.0)
     assert r["coupled_vs_reference"]["h_0.5ms"]["nrms_x_r"] < 0.01
     assert r["coupled_vs_reference"]["h_0.5ms"]["nrms_p_c"] < 0.02

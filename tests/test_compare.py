@@ -27,10 +27,19 @@ ROAD = "iso:C:20"
 SHORT = 1.5
 
 
+PROGRESS: list[float] = []
+"""What the comparison fixture's run reported as its progress."""
+
+
 @pytest.fixture(scope="module")
 def comparison():
     with ThreadPoolExecutor(2) as ex:
-        return run_comparison((ROAD,), duration=SHORT, executor=ex, frequency_road=None)
+        return run_comparison((ROAD,), duration=SHORT, executor=ex, frequency_road=None, progress=PROGRESS.append)
+
+
+def test_comparison_reports_its_progress_run_by_run(comparison):
+    runs = len(CONFIGURATIONS)
+    assert PROGRESS == [k / runs for k in range(1, runs + 1)]
 
 
 def test_comparison_has_all_configurations_with_finite_metrics(comparison, tmp_path):
@@ -57,12 +66,13 @@ def test_comparison_same_seed_same_metrics(comparison):
 
 def test_tuning_reproducible_with_seed(comparison):
     passive = comparison["passive"][ROAD]
-    runs = []
+    runs, progress = [], []
     for _ in range(2):
         with ThreadPoolExecutor(2) as ex:
             runs.append(tune("semi_active", road=ROAD, duration=SHORT, budget=3, seed=3, executor=ex,
-                             passive_metrics=passive))
+                             passive_metrics=passive, progress=progress.append))
     a, b = runs
+    assert progress == [1 / 3, 2 / 3, 1.0] * 2, "one step per evaluation, the passive reference given"
     assert len(a.history) == 3 and a.seed == 3
     assert a.history[0].stage == "default"
     assert [e.params for e in a.history] == [e.params for e in b.history]

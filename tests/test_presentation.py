@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -109,6 +110,44 @@ def test_run_prints_headline_metrics_and_its_folder(tmp_path):
         assert label in proc.stdout, label
     (folder,) = (tmp_path / "r").iterdir()
     assert str(folder) in proc.stdout
+    # a run shorter than twice the 1 s settling time keeps its second half, and says so
+    analysed, discarded = map(float, re.search(r"([\d.]+) s analysed \(after ([\d.]+) s of start-up\)",
+                                               proc.stdout).groups())
+    assert analysed == pytest.approx(json.loads((folder / "metrics.json").read_text())["duration"], rel=1e-3)
+    assert discarded == pytest.approx(0.75, abs=2e-3) and analysed + discarded == pytest.approx(1.5, abs=2e-3)
+
+
+def test_validate_damper_prints_its_key_figures_and_writes_every_number(tmp_path):
+    proc = cli("validate", "damper", "--out", str(tmp_path / "v"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    folder = tmp_path / "v" / "damper"
+    numbers = json.loads((folder / "validation.json").read_text())
+    force = numbers["force_at_0p5_mps_N"]
+    assert f"rebound {force['rebound_hard_0A']:.0f} N at 0 A" in proc.stdout
+    for text in ("T_el", "T_mech", "passivity violations", "tabulated vs parametric", str(folder)):
+        assert text in proc.stdout, text
+    assert "validate damper:" in proc.stderr, "what it is doing, also off a terminal"
+    assert {p.name for p in folder.glob("*.png")} >= {"damper_force_velocity.png", "damper_surface.png",
+                                                      "damper_step_response.png"}
+
+
+def test_kinematics_plot_says_where_it_went(tmp_path):
+    plot = tmp_path / "k.png"
+    proc = cli("kinematics", "--points", "5", "--plot", str(plot), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert f"kinematics plot written to {plot}" in proc.stdout
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_compare_help_names_the_roads_it_adds(tmp_path):
+    from hybridsusp_mj.analysis.compare import DEFAULT_ROADS, FREQUENCY_ROAD
+
+    proc = cli("compare", "--help", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    text = " ".join(proc.stdout.split())
+    for road in (*DEFAULT_ROADS, FREQUENCY_ROAD):
+        assert road in text, road
+    assert f"20 s on the broadband road {FREQUENCY_ROAD}" in text
 
 
 def test_tune_writes_a_result_that_compare_reads_as_it_is(tmp_path):

@@ -32,7 +32,7 @@ import os
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -197,12 +197,14 @@ def run_comparison(
     frequency_duration: float = 20.0,
     series_road: str | None = None,
     discard: float = 1.0,
+    progress: Callable[[float], None] | None = None,
 ) -> dict[str, Any]:
     """Every configuration on every road (module docstring). ``params[config]`` are controller
     keyword parameters (default: the controller's defaults), with an optional ``"controller"``
     entry naming another controller for that configuration; ``duration`` None takes each road's
     own; ``series_road`` (default the first road) is the one whose time histories are kept;
-    ``frequency_road`` None skips the frequency responses."""
+    ``frequency_road`` None skips the frequency responses; ``progress`` is called with the
+    fraction of the runs done after each run."""
     roads = list(roads)
     if not roads:
         raise ValueError("roads must name at least one road")
@@ -228,6 +230,8 @@ def run_comparison(
     try:
         for out in executor.map(run_one, [tasks[k] for k in order]):
             outs_sorted.append(out)
+            if progress is not None:
+                progress(len(outs_sorted) / len(tasks))
     except BaseException as exc:  # an interruption: the finished runs go with it (``exc.partial``)
         exc.partial = {"comparison": "partial", "finished_runs": [
             {"configuration": tasks[k].configuration, "road": tasks[k].road, "metrics": o.get("metrics")}

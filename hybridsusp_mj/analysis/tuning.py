@@ -1,6 +1,6 @@
 """Seeded search over a configuration's controller parameters.
 
-Problem (physics.md section 5): minimise the ISO 2631-1 W_k-weighted RMS body acceleration
+Problem (docs/physics.md section 8): minimise the ISO 2631-1 W_k-weighted RMS body acceleration
 ``a_w`` on one road, subject to
 
 * ride safety no worse than the passive configuration on the same road (same seed, same duration):
@@ -38,7 +38,7 @@ import math
 import os
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -229,8 +229,13 @@ def _candidates_local(space, centre: dict[str, float], n: int, rng: np.random.Ge
     return out
 
 
-def _run_batch(executor: Executor, tasks: list[EvalTask]) -> list[dict[str, Any]]:
-    return list(executor.map(evaluate, tasks))
+def _run_batch(executor: Executor, tasks: list[EvalTask], done: Callable[[], None]) -> list[dict[str, Any]]:
+    """The tasks' outputs in order; ``done`` is called after each."""
+    outs = []
+    for out in executor.map(evaluate, tasks):
+        outs.append(out)
+        done()
+    return outs
 
 
 def tune(
@@ -246,6 +251,7 @@ def tune(
     space: dict[str, tuple[float, float]] | None = None,
     passive_metrics: dict[str, float] | None = None,
     controller: str | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> TuningResult:
     """Seeded search of ``configuration``'s controller parameters (module docstring).
 
@@ -253,7 +259,7 @@ def tune(
     ``passive_metrics`` is given, e.g. shared between configurations on the same road and
     duration). ``space`` overrides :data:`SPACES`. ``actuator_mode="servo"`` tunes on the cheap
     closed-loop actuator model (slow_active, hybrid), whose result need not carry over to the
-    hydraulic actuator.
+    hydraulic actuator. ``progress`` is called with the fraction of the runs done after each run.
     """
     if configuration not in CONFIGURATIONS:
         raise ValueError(f"unknown configuration {configuration!r}; one of {', '.join(CONFIGURATIONS)}")
@@ -262,6 +268,14 @@ def tune(
     if not (isinstance(seed, int) and seed >= 0):
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     space = dict(search_space(configuration, controller) if space is None else space)
+    runs = (budget if space else 1) + (passive_metrics is None)
+    finished = []
+
+    def done() -> None:
+        finished.append(1)
+        if progress is not None:
+            progress(len(finished) / runs)
+
     own = executor is None
     if own:
         executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
@@ -278,7 +292,7 @@ def tune(
         first = [task(p) for _, p in stage1]
         if passive_metrics is None:
             first = [EvalTask("passive", road, duration, {}, "hydraulic", discard)] + first
-        outs = _run_batch(executor, first)
+        outs = _run_batch(executor, first, done)
         if passive_metrics is None:
             ref = outs.pop(0)
             if "metrics" not in ref:
@@ -299,7 +313,7 @@ def tune(
             centre = min(history, key=lambda e: (not e.feasible, e.objective)).params
             rng = np.random.default_rng(seed)
             local = _candidates_local(space, centre, n_local, rng)
-            for p, out in zip(local, _run_batch(executor, [task(p) for p in local])):
+            for p, out in zip(local, _run_batch(executor, [task(p) for p in local], done)):
                 record("local", p, out)
     except BaseException as exc:  # an interruption: the finished evaluations go with it (``exc.partial``)
         done = locals().get("history", [])
