@@ -53,7 +53,7 @@ class RigParams:
     """
 
     chassis_mass: float = 487.0
-    """Chassis body (kg). With strut housing and rod the sprung mass is 498.9 kg (seed: ~500)."""
+    """Chassis body (kg). With strut housing and rod the sprung mass is 498.9 kg (report: ~500)."""
     upright_mass: float = 64.5
     """Upright, hub, brake, wheel and tire (kg); assumption giving ~70 kg effective unsprung."""
     lower_arm_mass: float = 7.0
@@ -69,7 +69,7 @@ class RigParams:
     strut_damping: float = 4_000.0
     """Linear passive strut damping (N s/m) used when no damper model is attached; assumption."""
     tire_stiffness: float = 2.7e5
-    """Tire vertical stiffness (N/m), assumption (physics.md section 4)."""
+    """Tire vertical stiffness (N/m), assumption (docs/physics.md section 12)."""
     tire_damping: float = 100.0
     """Tire vertical damping (N s/m), assumption: light damping."""
     tire_radius: float = 0.335

@@ -98,7 +98,7 @@ class SuspensionSettings:
     passive_current: float = 0.6
     """Damper current (A) of a damper that is not controlled; assumption."""
     active_bandwidth_hz: float = 25.0
-    """Fully active force actuator bandwidth (seed: > 20 Hz)."""
+    """Fully active force actuator bandwidth (report: > 20 Hz)."""
     active_force_limit: float = 4000.0
     """Fully active force limit at the strut (N), assumption."""
     true_states: bool = False

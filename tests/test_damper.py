@@ -115,7 +115,7 @@ def test_zero_current_is_hardest_and_range_ends(name: str) -> None:
 
 
 def test_assumed_operating_points() -> None:
-    """physics.md section 3: 0.5 m/s rebound ~5 kN hard, ~0.8 kN soft; compression half."""
+    """docs/physics.md section 12: 0.5 m/s rebound ~5 kN hard, ~0.8 kN soft; compression half."""
     assert PARAMETRIC.force(0.5, 0, 0) == pytest.approx(5000, rel=0.02)
     assert PARAMETRIC.force(0.5, 0, 1.6) == pytest.approx(800, rel=0.02)
     assert -PARAMETRIC.force(-0.5, 0, 0) == pytest.approx(2500, rel=0.02)

@@ -43,7 +43,7 @@ def test_derived_parameters_closed_form():
     assert PAR.L_h == pytest.approx(2.23 * 888.0348 / 3.228e-5)
     assert PAR.C_h == pytest.approx(2.23 * 3.228e-5 / 7.12e8)
     assert PAR.p_0 == pytest.approx(133e5)
-    assert PAR.tube_resonance_hz == pytest.approx(63.9, abs=0.1)  # physics.md: "near 64 Hz"
+    assert PAR.tube_resonance_hz == pytest.approx(63.9, abs=0.1)  # docs/physics.md P11: 63.9 Hz
 
 
 @pytest.mark.parametrize(
@@ -105,11 +105,11 @@ def test_tube_resonance_from_linearised_model():
     assert np.min(np.abs(f - par.tube_resonance_hz)) < 0.01 * par.tube_resonance_hz
 
 
-def test_spool_bandwidth_near_seed_value():
+def test_spool_bandwidth_near_the_reports_value():
     w = 2 * np.pi * np.linspace(50, 200, 15001)
     G_v = 1.0 / (1.0 - (w * PAR.T_v) ** 2 + 2j * PAR.d_v * w * PAR.T_v)
     f3 = w[np.argmax(np.abs(G_v) < 10 ** (-3 / 20))] / (2 * np.pi)
-    assert 90.0 < f3 < 115.0  # physics.md: near 100 Hz; seed: about 105 Hz
+    assert 90.0 < f3 < 115.0  # docs/physics.md section 13: 98 Hz; the report: about 105 Hz
 
 
 def test_reference_at_rest_stays_at_rest():

@@ -62,3 +62,45 @@ def test_scenario_json_of_a_result_folder_re_runs_identically(tmp_path):
     again = Scenario.from_toml(first.folder / "scenario.json")
     assert again == scenario
     assert run_scenario(again, out_root=None).metrics == first.metrics
+
+
+ROOT = README.parent
+PHYSICS = ROOT / "docs" / "physics.md"
+GUIDES = (README, PHYSICS, ROOT / "models" / "README.md")
+
+
+def test_the_guides_point_only_at_files_in_the_repository():
+    """README, the physics page and the model's README read on their own: no path out of the
+    repository, and every relative link or image is there."""
+    for guide in GUIDES:
+        text = guide.read_text()
+        outside = re.findall(r"(?:^|[\s(`'\"])(\.\./\S*)", text, re.M)
+        assert not outside, f"{guide.name} points outside the repository: {outside}"
+        prose = re.sub(r"^    .*$", "", re.sub(r"```.*?```", "", text, flags=re.S), flags=re.M)  # not code
+        for target in re.findall(r"\]\(([^)\s]+)\)", prose):
+            path = target.split("#")[0]
+            if path and "://" not in path:
+                assert (guide.parent / path).exists(), f"{guide.name} links to missing {target}"
+
+
+def test_references_to_the_physics_page_name_its_equations_and_sections():
+    text = PHYSICS.read_text()
+    equations = [int(n) for n in re.findall(r"^ +\(P(\d+)\)", text, re.M)]
+    assert equations == list(range(1, len(equations) + 1)), "P1, P2, ... numbered in order, each once"
+    sections = {int(n) for n in re.findall(r"^## (\d+)\. ", text, re.M)}
+    sources = [README, ROOT / "models" / "README.md", *ROOT.glob("hybridsusp_mj/**/*.py"),
+               *ROOT.glob("controllers/*.py"), *ROOT.glob("tests/*.py")]
+    cited = 0
+    for source in sources:
+        for match in re.finditer(r"docs/physics\.md`?\)?,? ?(.{0,40})", source.read_text()):
+            after = match.group(1)
+            for n in re.findall(r"\bP(\d+)\b", after):
+                assert 1 <= int(n) <= len(equations), f"{source.name}: P{n} is not on the physics page"
+                cited += 1
+            for group in re.findall(r"sections? ((?:\d+(?:, | and )?)+)", after):
+                for n in re.findall(r"\d+", group):
+                    assert int(n) in sections, f"{source.name}: section {n} is not on the physics page"
+                    cited += 1
+    for n in re.findall(r"\bsections? (\d+)", text):
+        assert int(n) in sections, f"physics.md refers to its section {n}, which it lacks"
+    assert cited > 10

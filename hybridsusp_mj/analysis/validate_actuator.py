@@ -353,7 +353,7 @@ def run_actuator_validation(outdir: Path, quick: bool = False,
     )
     coupled = {}
     runs = {}
-    say("coupled MuJoCo actuator against the solve_ivp reference (seed Fig. 9 input)")
+    say("coupled MuJoCo actuator against the solve_ivp reference (the report's Fig. 9 input)")
     for h in (5e-4, 1e-3):
         model = make_actuator_bench(par, spring, BENCH_G_AXIS, h)
         cyl = HydraulicCylinder.equilibrium(x_mid, spring.force(x_mid) - par.m_r * BENCH_G_AXIS, par)
@@ -403,7 +403,7 @@ def _plot_fig12(path: Path, t, w, fits: dict, x14) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("x_r (mm)")
     ax.set_title("Actuator on a random reference: eq. 14 first-order model against the nonlinear "
-                 "closed loop (seed Fig. 12)", fontsize=9)
+                 "closed loop (the report's Fig. 12)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -1,6 +1,6 @@
 """Parameters of the damper: its force-velocity curves, the map, the lags, and an inverse's result.
 
-Every default is an assumption of ``shared/design/physics.md`` section 3 (the report gives no
+Every default is an assumption (``docs/physics.md`` sections 5 and 12; the report gives no
 numbers), to be replaced by a measured map (:class:`~hybridsusp_mj.damper.TabulatedDamperMap`
 reads one from CSV).
 """
@@ -67,7 +67,7 @@ class DigressiveCurve:
 class DamperMapParams:
     """Parameters of :class:`~hybridsusp_mj.damper.ParametricDamperMap`.
 
-    Source: all values are assumptions of physics.md section 3 (the report gives no numbers):
+    Source: all values are assumptions (docs/physics.md section 12; the report gives no numbers):
     0..1.6 A per valve, digressive curves, rebound twice as hard as compression, at 0.5 m/s about
     5.0 kN rebound hard (0 A) and 0.80 kN rebound soft (1.6 A); compression 2.5 kN / 0.40 kN.
 
@@ -127,7 +127,7 @@ class DamperMapParams:
 class DamperDynamicsParams:
     """Time constants of the damper's lags (report eq. 16-17).
 
-    Source: assumptions of physics.md section 3 (the report identifies them but gives no values).
+    Source: assumptions (docs/physics.md section 12; the report identifies them but gives no values).
     """
 
     T_el: float = 0.012

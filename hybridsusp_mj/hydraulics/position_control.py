@@ -12,7 +12,7 @@ for ``u >= 0`` (the reference drop ``p_0 = p_V - p_c0``, eq. 5), a demanded flow
 * ``"orifice"`` (consistent with the orifice law eq. 4): ``f = sqrt((p_V - p_c)/p_0)`` or
   ``f = sqrt((p_c - p_T)/p_0)``; at the equilibrium 1 and ``sqrt((p_c0 - p_T)/p_0) = 0.699``.
 
-Controller (report 3.2.2, physics.md section 2): the reference ``w`` and its velocity pass a
+Controller (report 3.2.2, docs/physics.md P17): the reference ``w`` and its velocity pass a
 first-order low-pass of cutoff ``bandwidth_hz``; ``u* = k_f v_f + k_p e + k_i int(e)`` with
 ``e = w_f - x_r``. The branch (supply or tank edge) is the sign of the total demand ``u*``,
 because the valve opens the edge of the voltage's sign. The feedforward is divided by ``f`` at

@@ -1,6 +1,6 @@
 """The report's 7-state model of the hydraulic series actuator and its stiff reference integration.
 
-:func:`actuator_rhs` is the model of physics.md section 1 as a pure function ``f(t, x, u, ...)``
+:func:`actuator_rhs` is the model of docs/physics.md P8-P10 as a pure function ``f(t, x, u, ...)``
 for ``solve_ivp``, with its analytic Jacobian :func:`actuator_jacobian`; :func:`simulate_reference`
 integrates it with Radau. This is the reference every other model is measured against.
 
@@ -58,7 +58,7 @@ def actuator_rhs(
     spring: LinearSpringLoad,
     g_axis: float = 0.0,
 ) -> np.ndarray:
-    """Time derivative of the 7-state actuator model (physics.md section 1), for ``solve_ivp``.
+    """Time derivative of the 7-state actuator model (docs/physics.md P8), for ``solve_ivp``.
 
     ``u`` is the valve voltage (clipped to ``+-u_max``); ``g_axis`` the gravity component along
     the rod's extension axis (m/s^2). End stops at 0 and ``stroke`` are stiff penalties
