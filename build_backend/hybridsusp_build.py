@@ -31,7 +31,13 @@ __all__ = [
 
 NOT_COPIED = (".git", ".venv", "venv", ".tox", ".nox", "build", "dist", "*.egg-info", "__pycache__",
               ".pytest_cache", ".hypothesis", "results", "results_*", "*.mp4", "MUJOCO_LOG.TXT")
-"""What builds and runs generate (the .gitignore's patterns): left out of the copy."""
+"""What builds and runs generate (the .gitignore's patterns): left out of the copy, as is any
+virtual environment (a folder holding ``pyvenv.cfg``)."""
+
+
+def _not_copied(folder, names):
+    skipped = shutil.ignore_patterns(*NOT_COPIED)(folder, names)
+    return skipped | {n for n in names if os.path.isfile(os.path.join(folder, n, "pyvenv.cfg"))}
 
 
 @contextlib.contextmanager
@@ -40,7 +46,7 @@ def _in_a_copy():
     source = os.getcwd()
     with tempfile.TemporaryDirectory(prefix="hybridsusp-build-") as folder:
         copy = os.path.join(folder, os.path.basename(source) or "source")
-        shutil.copytree(source, copy, ignore=shutil.ignore_patterns(*NOT_COPIED), symlinks=True)
+        shutil.copytree(source, copy, ignore=_not_copied, symlinks=True)
         os.chdir(copy)
         try:
             yield
