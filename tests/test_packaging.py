@@ -2,10 +2,12 @@
 an editable install maps the top-level folders into the package, and building (a wheel, an sdist,
 an editable install) leaves the source tree as it was."""
 
+import re
 import shutil
 import subprocess
 import sys
 import sysconfig
+import tarfile
 import textwrap
 from pathlib import Path
 
@@ -89,6 +91,11 @@ def test_building_and_an_editable_install_leave_the_source_tree_as_it_was(tmp_pa
     subprocess.run([sys.executable, "-m", "build", "--outdir", str(out / "build"), str(source)], check=True,
                    capture_output=True)
     assert {p.suffix for p in (out / "build").iterdir()} == {".whl", ".gz"}, "an sdist and a wheel built from it"
+    (sdist,) = (out / "build").glob("*.tar.gz")
+    with tarfile.open(sdist) as archive:
+        names = {name.split("/", 1)[1] for name in archive.getnames() if "/" in name}
+    linked = set(re.findall(r"\]\((docs/[^)#\s]+)", (ROOT / "README.md").read_text()))
+    assert linked and linked <= names, "the README's physics page and figures travel with the sdist"
     # An editable install into a new environment that borrows this one's dependencies.
     env = tmp_path / "env"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(env)], check=True)
