@@ -192,7 +192,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         fit = result["eq14_fit"]
         lines.append(f"eq. 14 against the nonlinear loop: NRMS {_percent(fit['nrms_x_r_linear_compensation'])} "
                      f"(linear compensation), {_percent(fit['nrms_x_r_orifice_compensation'])} (orifice)")
-        lines += [f"coupled MuJoCo element vs stiff reference, step {h.removeprefix('h_')}: NRMS x_r "
+        lines += [f"coupled MuJoCo element vs stiff reference, step {h.removeprefix('h_').replace('ms', ' ms')}: NRMS x_r "
                   f"{_percent(d['nrms_x_r'])}, p_c {_percent(d['nrms_p_c'])}"
                   for h, d in result["coupled_vs_reference"].items()]
     else:

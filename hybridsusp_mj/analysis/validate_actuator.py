@@ -402,7 +402,7 @@ def _plot_fig12(path: Path, t, w, fits: dict, x14) -> None:
     ax.plot(t, x14 * 1e3, "r--", lw=1, label="eq. 14 model")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("x_r (mm)")
-    ax.set_title("Actuator on a random reference: eq. 14 first-order model against the nonlinear "
+    ax.set_title("Actuator on a random reference: eq. 14 second-order model against the nonlinear "
                  "closed loop (the report's Fig. 12)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
