@@ -16,6 +16,7 @@ import subprocess
 import sys
 import threading
 from dataclasses import asdict
+from pathlib import Path
 
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
@@ -399,6 +400,7 @@ def _cmd_statics(args: argparse.Namespace) -> int:
     else:
         print(f"{path}: up to date")
 def _cmd_bounds(args: argparse.Namespace) -> int:
+    from hybridsusp_mj.analysis.answer import answer_table, plot_answer
     from hybridsusp_mj.analysis.bounds import bounds_table, linear_bounds
     from hybridsusp_mj.analysis.bounds_plot import plot_bounds
     from hybridsusp_mj.analysis.linear_models import parse_iso_road
@@ -406,16 +408,39 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     parse_iso_road(args.road)  # bad input fails before any computation
     if args.plot and args.plot.suffix.lower() != ".png":
         raise ValueError(f"--plot {args.plot} must end in .png")
+    front = _read_front(args.fronts, args.road) if args.fronts else None
     show = not args.quiet and sys.stderr.isatty()
     result = linear_bounds(args.road, progress=(lambda stage: print(f"bounds: {stage}", file=sys.stderr)) if show else None)
     if args.plot:
-        plot_bounds(result, args.plot)
+        if front is not None:
+            plot_answer(front, result, args.plot)
+        else:
+            plot_bounds(result, args.plot)
     if args.json:
         json.dump(result, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         print(bounds_table(result))
+        if front is not None:
+            print(f"\nthe rig ({args.fronts}), best held-out point at passive's wheel load and travel:")
+            print(answer_table(front, result))
     return 0
+
+
+def _read_front(path: Path, road: str) -> dict:
+    """A front.json of ``road`` (one clear error if it is not one)."""
+    try:
+        front = json.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"--fronts {path}: cannot read it ({exc.strerror or exc})") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--fronts {path}: not JSON ({exc.msg}, line {exc.lineno})") from None
+    if not (isinstance(front, dict) and isinstance(front.get("points"), list) and "studies" in front
+            and any(p.get("configuration") == "passive" for p in front["points"])):
+        raise ValueError(f"--fronts {path}: not a front.json of hybridsusp front (no passive point and studies)")
+    if front.get("road") != road:
+        raise ValueError(f"--fronts {path} is on road {front.get('road')!r}, the bounds on {road!r} (give --road)")
+    return front
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

@@ -237,6 +237,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--road", default="iso:C:20", help="ISO 8608 road spec (iso:C:20: class C at 20 m/s)")
     p.add_argument("--json", action="store_true", help="print the fronts as JSON to stdout")
     p.add_argument("--plot", type=Path, help="also write a PNG of the fronts here")
+    p.add_argument("--fronts", type=Path, metavar="FRONT_JSON",
+                   help="a front.json of the same road (hybridsusp front): the table and the plot put the rig's "
+                        "fronts beside the bounds, each relative to its own passive")
 
     p = sub.add_parser("report", parents=[common],
                        help="one self-contained HTML page of a result, comparison or tune folder")

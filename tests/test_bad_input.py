@@ -249,6 +249,9 @@ CASES = {
     "unknown_executor": (["--quiet", "compare", "--duration", "0.5", "--executor", "gpu"], "unknown executor"),
     "unknown_option": (["run", "passive", "--bogus"], "error: hybridsusp run: unrecognized arguments: --bogus (see hybridsusp run --help)"),
     # report: what it reads and where it writes
+    "bounds_fronts_missing": (["bounds", "--fronts", "no_such_front.json"], "--fronts no_such_front.json: cannot read it"),
+    "bounds_fronts_not_json": (["bounds", "--fronts", "ctl.py"], "--fronts ctl.py: not JSON"),
+    "bounds_fronts_not_a_front": (["bounds", "--fronts", "tiny_result/metrics.json"], "not a front.json of hybridsusp front"),
     "report_missing_folder": (["report", "no_such_folder"], "no_such_folder does not exist"),
     "report_of_a_file": (["report", "ctl.py"], "is not a folder"),
     "report_not_a_result": (["report", "not_a_result"], "is not a result folder: no metrics.json"),
