@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BOUND_OF", "best_at_passive", "concept_table", "answer_table", "plot_answer"]
+__all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer"]
 
 BOUND_OF = {
     "passive": ("cvd",),
