@@ -38,9 +38,10 @@ def test_pareto_front_is_the_set_no_point_dominates(seed):
     assert front.pareto_front(points) == brute
 
 
-def _trial(values, constraints, state=TrialState.COMPLETE):
+def _trial(values, constraints, state=TrialState.COMPLETE, c=None):
+    c = c if c is not None else (values[0] if values else 0.0)
     return create_trial(state=state, values=values if state == TrialState.COMPLETE else None,
-                        params={"c": 1.0}, distributions={"c": FloatDistribution(0.0, 2.0)},
+                        params={"c": c}, distributions={"c": FloatDistribution(0.0, 2.0)},
                         system_attrs={f"constraints:{k}": v for k, v in constraints.items()})
 
 
@@ -55,6 +56,14 @@ def test_an_infeasible_point_never_reaches_the_front():
         _trial(None, {}, state=TrialState.FAIL),
     ]
     assert [tuple(t.values) for t in front.front_trials(trials)] == [(0.9, 0.25), (1.0, 0.20)]
+
+
+def test_a_candidate_drawn_twice_is_on_the_front_once():
+    feasible = {"stop_share": 0.0, "deflection_rms": -1e-4}
+    trials = [_trial([1.0, 0.20], feasible, c=2.0), _trial([0.9, 0.25], feasible), _trial([1.0, 0.20], feasible, c=2.0)]
+    kept = front.front_trials(trials)
+    assert [(tuple(t.values), t.params["c"]) for t in kept] == [((0.9, 0.25), 0.9), ((1.0, 0.20), 2.0)]
+    assert kept[1] is trials[0]
 
 
 def test_summarise_takes_means_and_the_standard_error_over_samples():

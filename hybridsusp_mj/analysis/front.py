@@ -365,11 +365,12 @@ def pareto_front(values: list[tuple[float, float]]) -> list[int]:
 
 def front_trials(trials) -> list:
     """Complete, feasible (every constraint <= 0) trials that no other such trial dominates,
-    by a_w."""
+    by a_w; of trials with the same parameters (NSGA-II draws a box corner again) the first."""
     from optuna.trial import TrialState
 
     feasible = [t for t in trials if t.state == TrialState.COMPLETE
                 and all(v <= 0.0 for v in t.constraints.values())]
+    feasible = list({tuple(sorted(t.params.items())): t for t in reversed(feasible)}.values())[::-1]
     kept = [feasible[i] for i in pareto_front([tuple(t.values) for t in feasible])]
     return sorted(kept, key=lambda t: t.values[0])
 
