@@ -17,12 +17,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from hybridsusp_mj.controllers.lqr import (
-    active_lqr_update,
-    hybrid_lqr_update,
-    lqr_design_model,
-    lqr_gain,
-    wk_filter,
-    wk_state_space,
+    active_lq_update,
+    concept_designs_for,
+    hybrid_lq_update,
+    slow_active_lq_update,
+    write_damper_range,
+    write_design,
 )
 from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, fill_rig
 from hybridsusp_mj.controllers.skyhook import (
@@ -34,26 +34,31 @@ from hybridsusp_mj.controllers.skyhook import (
 
 from hybridsusp_mj.control import (
     COMMAND_RECORD,
+    MEASUREMENT_RECORD,
     Commands,
     Measurements,
     RigDescription,
     commands_from_record,
+    fill_measurement_record,
 )
+from hybridsusp_mj.damper.params import DamperDynamicsParams
 from hybridsusp_mj.records import new_record
 
 __all__ = [
     "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
-    "ActiveLQR", "HybridLQR", "wk_state_space", "BUILTIN_KINDS", "compiled_kind", "controller_update",
+    "ActiveLQR", "SlowActiveLQ", "HybridLQ", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS", "compiled_kind",
+    "controller_update",
 ]
 
 KIND_PASSIVE, KIND_SKYHOOK, KIND_ACTUATOR_SKYHOOK, KIND_HYBRID_SKYHOOK = 0, 1, 2, 3
-KIND_ACTIVE_SKYHOOK, KIND_ACTIVE_LQR, KIND_HYBRID_LQR = 4, 5, 6
+KIND_ACTIVE_SKYHOOK, KIND_ACTIVE_LQ, KIND_SLOW_ACTIVE_LQ, KIND_HYBRID_LQ = 4, 5, 6, 7
 
 
 @numba.njit(cache=True)
-def controller_update(kind, params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
-    """One tick of the built-in controller ``kind`` (``KIND_*``): its commands into ``commands``
-    (a :data:`~hybridsusp_mj.control.COMMAND_RECORD`, cleared first), its state advanced in place."""
+def controller_update(kind, params, state, y, commands):
+    """One tick of the built-in controller ``kind`` (``KIND_*``) on the measurements ``y`` (a
+    :data:`~hybridsusp_mj.control.MEASUREMENT_RECORD`): its commands into ``commands`` (a
+    :data:`~hybridsusp_mj.control.COMMAND_RECORD`, cleared first), its state advanced in place."""
     c = commands[0]
     c.actuator_reference = 0.0
     c.damper_force = 0.0
@@ -65,17 +70,19 @@ def controller_update(kind, params, state, body_acc, wheel_acc, wheel_travel, bo
     c.has_damper_currents = False
     c.has_active_force = False
     if kind == KIND_SKYHOOK:
-        skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands)
+        skyhook_update(params, state, y, commands)
     elif kind == KIND_ACTUATOR_SKYHOOK:
-        actuator_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands)
+        actuator_skyhook_update(params, state, y, commands)
     elif kind == KIND_HYBRID_SKYHOOK:
-        hybrid_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands)
+        hybrid_skyhook_update(params, state, y, commands)
     elif kind == KIND_ACTIVE_SKYHOOK:
-        active_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands)
-    elif kind == KIND_ACTIVE_LQR:
-        active_lqr_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands)
-    elif kind == KIND_HYBRID_LQR:
-        hybrid_lqr_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands)
+        active_skyhook_update(params, state, y, commands)
+    elif kind == KIND_ACTIVE_LQ:
+        active_lq_update(params, state, y, commands)
+    elif kind == KIND_SLOW_ACTIVE_LQ:
+        slow_active_lq_update(params, state, y, commands)
+    elif kind == KIND_HYBRID_LQ:
+        hybrid_lq_update(params, state, y, commands)
 
 
 def _real(controller, name: str) -> float:
@@ -104,13 +111,14 @@ class _Builtin:
         self._design(rig)
         self.state = new_record(BUILTIN_STATE)
         self.commands = new_record(COMMAND_RECORD)
+        self.measured = new_record(MEASUREMENT_RECORD)
 
     def _design(self, rig: RigDescription) -> None:
         """Parameters derived from the fields and the rig (none here)."""
 
     def update(self, t: float, y: Measurements) -> Commands:
-        controller_update(self.kind, self.params, self.state, y.body_acc, y.wheel_acc, y.wheel_travel,
-                          y.body_vel, y.wheel_vel, self.commands)
+        fill_measurement_record(self.measured, y)
+        controller_update(self.kind, self.params, self.state, self.measured, self.commands)
         return commands_from_record(self.commands)
 
     def get_state(self) -> tuple[float, ...]:
@@ -208,81 +216,121 @@ class ActiveSkyhook(_Builtin):
 
 
 @dataclass
-class ActiveLQR(_Builtin):
-    """Fully active reference: LQR on the linear quarter car with the ideal parallel force
-    (design: :mod:`hybridsusp_mj.controllers.lqr`).
+class _LqBuiltin(_Builtin):
+    """The LQ law of one concept of the linear bounds (:mod:`hybridsusp_mj.analysis.bounds`),
+    designed at reset on the bound's own plant and normalised cost
+    (:mod:`hybridsusp_mj.controllers.lqr`): the weights ``(q_t, q_s)`` of a controller and of a
+    point of the bound's front are the same numbers. After reset: ``design`` (the bound's
+    :class:`~hybridsusp_mj.analysis.bounds.LqConcept` at this control weight), ``damping`` (the
+    CVD's linearised strut damping in it, N s/m) and ``gain`` (``K`` of ``u = -K x``)."""
 
-    The model includes the damping that acts in parallel (``model_damping`` at the wheel).
-    ``weighting="wk"`` weighs the W_k-weighted body acceleration (the comfort metric) instead of
-    the raw one; W_k is strictly proper, so some raw acceleration (``q_acc_raw`` > 0, the only
-    force penalty) keeps the problem regular. The gain is the continuous-time design, applied at
-    the control period.
-    """
+    concept = ""
+    """The bound's concept whose plant and cost the law is designed on."""
 
-    kind = KIND_ACTIVE_LQR
-    outputs = ("active_force",)
+    wheel_load_weight: float = 0.86
+    """``q_t``: weight of the squared dynamic wheel load against a_w's 1, both over the passive
+    reference's RMS on the design road (default: the bound's point at passive's wheel load and
+    travel on class C at 20 m/s)."""
+    travel_weight: float = 0.28
+    """``q_s``: weight of the squared travel, likewise."""
+    control_weight: float = 0.1
+    """Weight of each squared input over its scale (force over the static wheel load, reference
+    over the half stroke). The bounds' 1e-6 asks for gains no sampled controller runs (the force
+    lag closed at about 40 kHz; at a 1 kHz control rate the loop is unstable up to a weight near
+    0.02); 0.1 keeps the fully active law's fastest pole at 125 Hz."""
+    design_road: str = "iso:C:20"
+    """ISO 8608 road the CVD is linearised on and the cost normalised by."""
 
-    q_deflection: float = 2.0e3
-    """Weight on suspension stroke ((m/s^2)^2 per m^2)."""
-    q_tire: float = 100.0
-    """Weight on dynamic tire force relative to the static wheel load ((m/s^2)^2 per unit;
-    1 mm of tire deflection is 0.0047 of that unit, so useful values are 1e1..1e3)."""
-    model_damping: float = 0.0
-    """Linear damping in parallel with the force (N s/m at the wheel) in the design model."""
-    weighting: str = "raw"
-    """Acceleration in the cost: "raw" (body acceleration) or "wk" (W_k-weighted)."""
-    q_acc_raw: float = 0.1
-    """With ``weighting="wk"``: weight on raw body acceleration added to the W_k-weighted one."""
-    wk_order: int = 4
-    """With ``weighting="wk"``: order of the W_k realisation (4 or 6, see :func:`wk_state_space`)."""
+    def _positive(self, name: str) -> float:
+        value = _real(self, name)
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{type(self).__name__}.{name} must be a finite number > 0, got {value!r}")
+        return value
 
-    def design_model(self, rig: RigDescription):
-        """Design plant ``(A, B)`` and cost ``(Q, R, N)`` (:func:`~hybridsusp_mj.controllers.lqr.lqr_design_model`)."""
-        return lqr_design_model(rig, self.q_deflection, self.q_tire, self.model_damping, self.weighting,
-                                self.q_acc_raw, self.wk_order)
+    def _weights(self) -> tuple[float, float]:
+        return self._positive("wheel_load_weight"), self._positive("travel_weight")
 
     def _design(self, rig: RigDescription) -> None:
-        self.gain = lqr_gain(*self.design_model(rig))  # force at the wheel: -gain @ [x, x_f]
-        p = self.params[0]
-        p["gain"][: self.gain.size] = self.gain
-        if self.weighting == "wk":
-            transition, input_ = wk_filter(self.wk_order, rig.control_period)
-            n = transition.shape[0]
-            p["filter_order"] = n
-            p["filter_transition"][:n, :n] = transition
-            p["filter_input"][:n] = input_
+        designs = concept_designs_for(rig, self.design_road, self._damper_time_constant())
+        self.design = designs.concepts[self.concept].with_control_weight(self._positive("control_weight"))
+        self.damping = designs.damping
+        self.gain = self.design.gain(*self._weights())
+        write_design(self.params, self.design.plant, self.gain, rig.control_period)
+        if "actuator_reference" in self.outputs:
+            self.params["margin"] = _real(self, "margin")
+        if "damper_force" in self.outputs:
+            write_damper_range(self.params, self.damping)
+
+    def _damper_time_constant(self) -> float:
+        return 0.0
+
+    def bound(self) -> dict:
+        """This law's figures on its linear design plant (the parallel force unclipped): the
+        front point of its weights (:meth:`~hybridsusp_mj.analysis.bounds.LqConcept.point`)."""
+        return self.design.point(*self._weights())
 
     @property
-    def filter_state(self) -> np.ndarray:
-        """The W_k filter's states (a copy; empty with ``weighting="raw"``)."""
-        return self.state["filter"][0, : int(self.params["filter_order"][0])].copy()
+    def model_state(self) -> np.ndarray:
+        """The states the controller runs itself (W_k, then its actuator's; a copy)."""
+        return self.state["model"][0, : int(self.params["model_order"][0])].copy()
 
 
 @dataclass
-class HybridLQR(ActiveLQR):
-    """Hybrid: the LQR force of a fully active suspension, split by frequency between the two
-    actuators of the hybrid strut. Below ``split_hz`` the series actuator realises it (an
-    extension ``dx`` changes the wheel force by ``i k dx``); the rest goes to the CVD as a force
-    demand through its inverse map (clipped to what a damper can do). The design model has no
-    parallel damping: the CVD is the damping."""
+class ActiveLQR(_LqBuiltin):
+    """Fully active LQ: the bound's ``active_lag`` law, designed on the quarter car with the
+    force actuator's first-order lag, the CVD in parallel at its passive current and the W_k
+    filter's states, for the bound's normalised cost (a_w, body acceleration, dynamic wheel load,
+    travel). The lag and W_k states run in the controller, on its own force commands (within the
+    force limit, as the rig applies them) and the measured body acceleration."""
 
-    kind = KIND_HYBRID_LQR
-    outputs = ("actuator_reference", "damper_force")
+    kind = KIND_ACTIVE_LQ
+    outputs = ("active_force",)
+    concept = "active_lag"
 
-    model_damping: float = 0.0
-    split_hz: float = 2.0
-    """Crossover of the first-order split between actuator (below) and damper (above)."""
+
+@dataclass
+class SlowActiveLQ(_LqBuiltin):
+    """Slow active LQ: the bound's ``slow_active`` law, the series actuator's reference through
+    its eq. 14 closed-loop model (whose two states the controller runs on its own references),
+    the CVD at its passive current."""
+
+    kind = KIND_SLOW_ACTIVE_LQ
+    outputs = ("actuator_reference",)
+    concept = "slow_active"
+
     margin: float = 0.004
     """Distance (m) the actuator reference keeps from the end stops."""
 
-    def _design(self, rig: RigDescription) -> None:
-        super()._design(rig)
-        self.params["margin"] = _real(self, "margin")
-        self.params["split_decay"] = math.exp(-2.0 * math.pi * _real(self, "split_hz") * rig.control_period)
+
+DAMPER_TIME_CONSTANT = DamperDynamicsParams().T_el + DamperDynamicsParams().T_mech
+"""The CVD's valve-current and force lags in series (s), as one lag: 20 ms."""
+
+
+@dataclass
+class HybridLQ(SlowActiveLQ):
+    """Hybrid clipped-optimal LQ: the ``hybrid_bound`` concept's law for the series actuator
+    (eq. 14 model) and a parallel force acting through the CVD's lag (``damper_time_constant``;
+    0 is the bound's own instant force). The damper's demand is the linearised damper's ``c v``
+    less that force, clipped in the controller to what the CVD can give at the measured strut
+    velocity (the damper map's range), so that its model of the lag runs on the force the
+    damper can realise; the inverse map turns it into valve currents."""
+
+    kind = KIND_HYBRID_LQ
+    outputs = ("actuator_reference", "damper_force")
+    concept = "hybrid_bound"
+
+    damper_time_constant: float = DAMPER_TIME_CONSTANT
+    """Lag (s) of the damper's controllable force in the design."""
+
+    def _damper_time_constant(self) -> float:
+        value = _real(self, "damper_time_constant")
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"HybridLQ.damper_time_constant must be a finite number >= 0 s, got {value!r}")
+        return value
 
 
 BUILTIN_KINDS = {cls: cls.kind for cls in (Passive, SkyhookDamper, GroundhookDamper, ActuatorSkyhook,
-                                           HybridSkyhook, ActiveSkyhook, ActiveLQR, HybridLQR)}
+                                           HybridSkyhook, ActiveSkyhook, ActiveLQR, SlowActiveLQ, HybridLQ)}
 """The built-in classes and their kernel ``kind``."""
 
 

@@ -1,23 +1,29 @@
-"""LQR design on the linear quarter car and the kernels of the LQR built-ins (classes
-:class:`~hybridsusp_mj.controllers.builtin.ActiveLQR` and
-:class:`~hybridsusp_mj.controllers.builtin.HybridLQR`).
+"""The LQ built-ins (:class:`~hybridsusp_mj.controllers.builtin.ActiveLQR`, ``SlowActiveLQ``,
+``HybridLQ``): their design from the linear bounds' plants, and their kernels.
 
-Design (pure functions): :func:`lqr_design_model` gives the plant and the cost, :func:`lqr_gain`
-the state-feedback gain from python-control's ``lqr`` (continuous-time ARE with the cross term),
-:func:`wk_state_space` and :func:`wk_filter` the W_k weighting filter the ``"wk"`` cost uses.
+Design (Python, at reset): the controller's plant is the bound's own
+(:func:`hybridsusp_mj.analysis.bounds.concept_designs` on the rig's quarter car, the CVD at its
+passive current statistically linearised on the design road), and its gain is the bound's LQ
+gain for the normalised weights ``(q_t, q_s)``
+(:meth:`~hybridsusp_mj.analysis.bounds.LqConcept.gain`): a controller's parameters and a point
+of the bound's front are one to one.
 
-States ``x = [z_s - z_u, v_s, z_u - z_r, v_u]`` (suspension stroke, body velocity, tire deflection,
-wheel velocity) and, with ``weighting="wk"``, the filter states; the input is the force at the
-wheel ``u`` (> 0 lifts the body and pushes the wheel down); the road velocity is the unknown
-disturbance. The cost weighs body acceleration (1, or W_k-weighted plus ``q_acc_raw`` raw),
-stroke (``q_deflection``) and dynamic tire force relative to the static wheel load
-(``q_tire``). In the rig the states come from measurements: stroke = -wheel travel, velocities
-from the estimator, tire deflection from the dynamic wheel load ``m_s a_s + m_u a_u``, the
-filter states from running the filter (exact zero-order hold at the control period) on the
-measured body acceleration.
+The plant's state is ``x = [s, v_s, d, v_u, z]``: wheel travel ``s`` (bump positive), body and
+wheel velocity, tire compression ``d = z_r - z_u`` and the states ``z`` no sensor gives (W_k's 8,
+the force actuator's lag, the series actuator's eq. 14 model, the damper's lag). In the rig
+``s`` is measured, ``v_s`` and ``v_u`` are the estimator's, ``d = (m_s a_s + m_u a_u) / k_t`` is
+the dynamic wheel load from the accelerometers, and the controller runs ``z`` itself: the
+plant's ``z`` rows less the body acceleration they are driven by
+(:attr:`~hybridsusp_mj.analysis.linear_models.LinearPlant.body_acc_input`) are a linear system in
+the measured ``a_s`` and the inputs as the rig applies them (the force after the limit, the
+reference after the stroke clip, the damper's force after the clip to its feasible set),
+advanced by its exact zero-order hold over the control period
+(:func:`model_of_unmeasured_states`). Each input is ``-K_j x``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -25,162 +31,187 @@ from scipy.linalg import expm
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
+from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_MODEL_ORDER
 
 __all__ = [
-    "active_lqr_update",
-    "hybrid_lqr_update",
-    "lqr_design_model",
-    "lqr_gain",
-    "wheel_force",
-    "wk_filter",
-    "wk_state_space",
+    "MEASURED_STATES",
+    "active_lq_update",
+    "concept_designs_for",
+    "feasible_damper_force",
+    "hybrid_lq_update",
+    "model_of_unmeasured_states",
+    "slow_active_lq_update",
+    "write_damper_range",
+    "write_design",
 ]
 
-
-def wk_state_space(order: int = 4):
-    """State-space realisation ``(A, B, C, D)`` of a low-order approximation of ISO 2631-1 W_k.
-
-    ``order=4``: the acceleration-velocity transition H_t and the upward step H_s (exact), without
-    the 0.4 Hz band-limiting high-pass H_h and the 100 Hz low-pass H_l. ``order=6`` adds H_h.
-    Measured magnitude error against :func:`hybridsusp_mj.metrics.wk_analog_response` over
-    0.5-20 Hz (tested): order 4 at most 19 % (18.7 % at 0.5 Hz, where H_h is missing; 1.3 % from
-    1 Hz, 0.1 % from 2 Hz), order 6 at most 0.1 % (H_l only). Sections are cascaded in controllable
-    canonical form, input first.
-    """
-    from scipy.signal import tf2ss
-
-    from hybridsusp_mj.metrics import WK, _wk_sections
-
-    h_h, _h_l, h_t, h_s = _wk_sections(WK)
-    if order == 4:
-        sections = [h_t, h_s]
-    elif order == 6:
-        sections = [h_h, h_t, h_s]
-    else:
-        raise ValueError(f"wk_order must be 4 or 6, got {order!r}")
-    a = np.zeros((0, 0)); b = np.zeros((0, 1)); c = np.zeros((1, 0)); d = np.ones((1, 1))
-    for num, den, _ in sections:
-        a2, b2, c2, d2 = tf2ss(np.trim_zeros(np.asarray(num, float), "f"), den)
-        n = a.shape[0]
-        a = np.block([[a, np.zeros((n, 2))], [b2 @ c, a2]])
-        b = np.vstack([b, b2 @ d])
-        c = np.hstack([d2 @ c, c2])
-        d = d2 @ d
-    return a, b, c, d
+MEASURED_STATES = ("travel", "body_vel", "tire_compression", "wheel_vel")
+"""The plant's first states, which the kernels take from the measurements and estimates."""
 
 
-def wk_filter(order: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(A_d, b_d)`` of the W_k filter's states (:func:`wk_state_space`) by exact zero-order hold
-    at ``dt``: ``x_f <- A_d x_f + b_d a_s``."""
-    af, bf, _, _ = wk_state_space(order)
-    nf = af.shape[0]
-    m = expm(np.block([[af, bf], [np.zeros((1, nf + 1))]]) * dt)
-    return m[:nf, :nf], m[:nf, nf]
+def concept_designs_for(rig: RigDescription, design_road: str, damper_time_constant: float = 0.0):
+    """The bound's LQ concepts (:func:`~hybridsusp_mj.analysis.bounds.concept_designs`) for this
+    rig on ``design_road`` (an ISO 8608 spec: the road the CVD is linearised on and whose passive
+    RMS values normalise the cost)."""
+    from hybridsusp_mj.analysis.bounds import concept_designs
+    from hybridsusp_mj.analysis.linear_models import QuarterCar, parse_iso_road, road_velocity_intensity
+
+    iso = parse_iso_road(design_road)
+    x0, stroke = rig.actuator_operating_point, rig.actuator_stroke
+    return concept_designs(QuarterCar.from_description(rig), road_velocity_intensity(iso.road_class, iso.speed),
+                           rig.passive_current, active_bandwidth_hz=rig.active_bandwidth_hz,
+                           actuator_bandwidth_hz=rig.actuator_bandwidth_hz, force_limit=rig.active_force_limit,
+                           stroke_limit=min(x0, stroke - x0), damper_time_constant=damper_time_constant)
 
 
-def lqr_design_model(rig: RigDescription, q_deflection: float, q_tire: float, model_damping: float = 0.0,
-                     weighting: str = "raw", q_acc_raw: float = 0.1, wk_order: int = 4):
-    """Design plant ``(A, B)`` and cost ``(Q, R, N)`` of ``J = int x'Qx + u'Ru + 2 x'Nu dt``
-    (module docstring); with ``weighting="wk"`` the state is augmented by the W_k filter driven
-    by ``a_s = C x + D u``. ``model_damping`` is a linear damper in parallel (N s/m at the wheel)."""
-    ms, mu, k, kt = rig.sprung_mass, rig.unsprung_mass, rig.wheel_rate, rig.tire_stiffness
-    c_d = model_damping
-    body = [-k / ms, -c_d / ms, 0.0, c_d / ms]
-    a = np.array([[0, 1, 0, -1], body, [0, 0, 0, 1], [k / mu, c_d / mu, -kt / mu, -c_d / mu]])
-    b = np.array([[0], [1 / ms], [0], [-1 / mu]])
-    # Body acceleration a_s = C x + D u; the other outputs are weighted states.
-    c = np.array([body])
-    d = np.array([[1 / ms]])
-    w_tire = q_tire * (kt / rig.static_wheel_load) ** 2
-    states = np.diag([q_deflection, 0.0, w_tire, 0.0])
-    if weighting == "raw":
-        return a, b, c.T @ c + states, d.T @ d, c.T @ d
-    if weighting != "wk":
-        raise ValueError(f"weighting must be 'raw' or 'wk', got {weighting!r}")
-    if not q_acc_raw > 0:
-        raise ValueError(f"q_acc_raw must be > 0 with weighting='wk', got {q_acc_raw!r}")
-    af, bf, cf, df = wk_state_space(wk_order)
-    nf = af.shape[0]
-    a_aug = np.block([[a, np.zeros((4, nf))], [bf @ c, af]])
-    b_aug = np.vstack([b, bf @ d])
-    # Weighted output z = W_k a_s and the raw acceleration, both linear in (x_aug, u).
-    cz, dz = np.hstack([df @ c, cf]), df @ d
-    ca, da = np.hstack([c, np.zeros((1, nf))]), d
-    q = cz.T @ cz + q_acc_raw * ca.T @ ca
-    q[:4, :4] += states
-    r = dz.T @ dz + q_acc_raw * da.T @ da
-    n = cz.T @ dz + q_acc_raw * ca.T @ da
-    return a_aug, b_aug, q, r, n
+def model_of_unmeasured_states(plant, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, g_acc, G_command)`` of ``z <- Phi z + g_acc a_s + G_command u``: the plant's
+    states after :data:`MEASURED_STATES` with the body acceleration as a measured input, exact
+    zero-order hold over ``dt`` (``u``: the inputs as the rig applies them). ValueError if those
+    states depend on the measured ones."""
+    n_q = len(MEASURED_STATES)
+    if tuple(plant.states[:n_q]) != MEASURED_STATES:
+        raise ValueError(f"plant states start {plant.states[:n_q]}, not {MEASURED_STATES}")
+    A = plant.A - np.outer(plant.body_acc_input, plant.C["body_acc"])
+    B = plant.B_control - np.outer(plant.body_acc_input, plant.D["body_acc"])
+    z = slice(n_q, None)
+    if np.abs(A[z, :n_q]).max() > 1e-12 * np.abs(plant.A[z]).max():
+        raise ValueError("the unmeasured states depend on the measured ones")
+    n_z, m = plant.A.shape[0] - n_q, plant.inputs
+    if n_z > MAX_MODEL_ORDER or m > 2:
+        raise ValueError(f"{n_z} model states and {m} inputs, more than {MAX_MODEL_ORDER} and 2")
+    augmented = np.zeros((n_z + 1 + m, n_z + 1 + m))
+    augmented[:n_z, :n_z] = A[z, z]
+    augmented[:n_z, n_z] = plant.body_acc_input[z]
+    augmented[:n_z, n_z + 1:] = B[z]
+    step = expm(augmented * dt)
+    return step[:n_z, :n_z], step[:n_z, n_z], step[:n_z, n_z + 1:]
 
 
-def lqr_gain(a, b, q, r, n) -> np.ndarray:
-    """The optimal state feedback ``u = -K x`` of :func:`lqr_design_model`'s problem
-    (python-control's ``lqr``), as a vector."""
-    import control
+def write_design(params: np.ndarray, plant, gain: np.ndarray, dt: float) -> None:
+    """The model (:func:`model_of_unmeasured_states`) and the feedback rows ``-K`` into a
+    ``BUILTIN_PARAMS`` record."""
+    transition, acc_input, command_input = model_of_unmeasured_states(plant, dt)
+    n = transition.shape[0]
+    p = params[0]
+    p["model_order"] = n
+    p["model_transition"][:n, :n] = transition
+    p["model_acc_input"][:n] = acc_input
+    p["model_command_input"][:n, : command_input.shape[1]] = command_input
+    p["feedback"][: gain.shape[0], : gain.shape[1]] = -gain
 
-    gain, _, _ = control.lqr(a, b, q, r, n)
-    return np.asarray(gain)[0]
+
+def write_damper_range(params: np.ndarray, damping: float, damper_map=None, top_speed: float = 3.0) -> None:
+    """The linearised strut damping (N s/m) and the CVD's feasible forces over strut speeds
+    (``force_range`` of the default map unless given) into a ``BUILTIN_PARAMS`` record: nodes
+    spaced as the square of their index, dense near the kink at rest, out to ``top_speed`` (m/s),
+    beyond which the end forces hold."""
+    from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+
+    dmap = damper_map or ParametricDamperMap(DamperMapParams())
+    s = np.linspace(-1.0, 1.0, DAMPER_RANGE_POINTS)
+    speeds = top_speed * np.sign(s) * s**2
+    low, high = dmap.force_range(speeds)
+    p = params[0]
+    p["damper_slope"] = damping
+    p["damper_range_speed"][:] = speeds
+    p["damper_range_low"][:] = low
+    p["damper_range_high"][:] = high
 
 
 @numba.njit(cache=True)
-def wheel_force(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel):
-    """The optimal force at the wheel ``-K x`` (N) from the measured states and the filter's."""
+def _command(params, state, row, y):
+    """LQ input ``row``, ``-K_row x``, on the measured and model states."""
     p = params[0]
     st = state[0]
-    # The dynamic wheel load m_s a_s + m_u a_u compresses the tire: z_u - z_r falls by it / k_t.
-    tire_deflection = -(p.sprung_mass * body_acc + p.unsprung_mass * wheel_acc) / p.tire_stiffness
-    x = (-wheel_travel, body_vel, tire_deflection, wheel_vel)
-    feedback = 0.0
-    for k in range(4):
-        feedback += p.gain[k] * x[k]
-    filtered = 0.0
-    for k in range(p.filter_order):
-        filtered += p.gain[4 + k] * st.filter[k]
-    return -feedback - filtered
+    m = y[0]
+    tire_compression = (p.sprung_mass * m.body_acc + p.unsprung_mass * m.wheel_acc) / p.tire_stiffness
+    f = p.feedback[row]
+    value = f[0] * m.wheel_travel + f[1] * m.body_vel + f[2] * tire_compression + f[3] * m.wheel_vel
+    for j in range(p.model_order):
+        value += f[4 + j] * st.model[j]
+    return value
 
 
 @numba.njit(cache=True)
-def _advance_filter(params, state, body_acc):
-    """The W_k filter one control period on, driven by the measured body acceleration."""
+def _advance_model(params, state, body_acc, first, second):
+    """The model states one control period on, driven by the measured body acceleration and
+    the two inputs as applied."""
     p = params[0]
     st = state[0]
-    n = p.filter_order
+    n = p.model_order
     advanced = np.empty(n)
     for k in range(n):
-        total = 0.0
+        total = p.model_acc_input[k] * body_acc + p.model_command_input[k, 0] * first
+        total += p.model_command_input[k, 1] * second
         for j in range(n):
-            total += p.filter_transition[k, j] * st.filter[j]
-        advanced[k] = total + p.filter_input[k] * body_acc
+            total += p.model_transition[k, j] * st.model[j]
+        advanced[k] = total
     for k in range(n):
-        st.filter[k] = advanced[k]
+        st.model[k] = advanced[k]
 
 
 @numba.njit(cache=True)
-def active_lqr_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
-    """Fully active LQR: the optimal wheel force as the parallel strut force ``u / i``."""
-    force = wheel_force(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel)
-    _advance_filter(params, state, body_acc)
+def feasible_damper_force(params, demand, strut_vel):
+    """``demand`` (N, > 0 resists extension) clipped to the CVD's feasible forces at
+    ``strut_vel`` (the tabulated range, linear between nodes)."""
+    p = params[0]
+    speeds = p.damper_range_speed
+    n = speeds.size
+    if not strut_vel == strut_vel:
+        return math.nan
+    k = min(max(np.searchsorted(speeds, strut_vel) - 1, 0), n - 2)
+    share = py_min(py_max((strut_vel - speeds[k]) / (speeds[k + 1] - speeds[k]), 0.0), 1.0)
+    low = p.damper_range_low[k] + share * (p.damper_range_low[k + 1] - p.damper_range_low[k])
+    high = p.damper_range_high[k] + share * (p.damper_range_high[k + 1] - p.damper_range_high[k])
+    return py_min(py_max(demand, low), high)
+
+
+@numba.njit(cache=True)
+def active_lq_update(params, state, y, commands):
+    """Fully active LQ: the parallel force demand within the force limit (its lag in the model)."""
+    p = params[0]
+    demand = _command(params, state, 0, y)
+    force = py_min(py_max(demand, -p.active_force_limit), p.active_force_limit)
+    _advance_model(params, state, y[0].body_acc, force, 0.0)
     c = commands[0]
-    c.active_force = force / params[0].transmission_ratio
+    c.active_force = force
     c.has_active_force = True
 
 
 @numba.njit(cache=True)
-def hybrid_lqr_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
-    """Hybrid LQR: the optimal wheel force split by a first-order low-pass; the slow part to the
-    series actuator (an extension ``dx`` changes the wheel force by ``i k dx``), the rest to the
-    damper as a force demand."""
+def _actuator_reference(params, state, y):
+    """The series actuator's LQ reference within the stroke less ``margin``."""
     p = params[0]
-    st = state[0]
-    force = wheel_force(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel)
-    _advance_filter(params, state, body_acc)
-    a = p.split_decay
-    low = a * st.low_force + (1.0 - a) * force
-    st.low_force = low
-    i = p.transmission_ratio
-    reference = p.actuator_operating_point + low / (i * p.spring_rate)
+    extension = _command(params, state, 0, y)
+    return py_min(py_max(p.actuator_operating_point + extension, p.margin), p.actuator_stroke - p.margin)
+
+
+@numba.njit(cache=True)
+def slow_active_lq_update(params, state, y, commands):
+    """Slow active LQ: the series actuator's reference (the CVD at its passive current)."""
+    p = params[0]
+    reference = _actuator_reference(params, state, y)
+    _advance_model(params, state, y[0].body_acc, reference - p.actuator_operating_point, 0.0)
     c = commands[0]
-    c.actuator_reference = py_min(py_max(reference, p.margin), p.actuator_stroke - p.margin)
+    c.actuator_reference = reference
     c.has_actuator_reference = True
-    c.damper_force = -(force - low) / i
+
+
+@numba.njit(cache=True)
+def hybrid_lq_update(params, state, y, commands):
+    """Hybrid clipped-optimal LQ: the series actuator's reference and the damper force, the
+    linearised damper's ``c v`` less the parallel force, clipped to what the CVD can give at the
+    measured strut velocity; the model advanced on both as applied."""
+    p = params[0]
+    m = y[0]
+    reference = _actuator_reference(params, state, y)
+    free = _command(params, state, 1, y)
+    linear = p.damper_slope * m.strut_vel
+    damper = feasible_damper_force(params, linear - free, m.strut_vel)
+    _advance_model(params, state, m.body_acc, reference - p.actuator_operating_point, linear - damper)
+    c = commands[0]
+    c.actuator_reference = reference
+    c.has_actuator_reference = True
+    c.damper_force = damper
     c.has_damper_force = True

@@ -13,15 +13,18 @@ import numpy as np
 
 from hybridsusp_mj.control import RigDescription
 
-__all__ = ["BUILTIN_PARAMS", "BUILTIN_STATE", "MAX_FILTER_ORDER", "fill_rig"]
+__all__ = ["BUILTIN_PARAMS", "BUILTIN_STATE", "MAX_MODEL_ORDER", "DAMPER_RANGE_POINTS", "fill_rig"]
 
-MAX_FILTER_ORDER = 6
-"""Most states of the W_k filter an LQR carries (:func:`~hybridsusp_mj.controllers.lqr.wk_state_space`)."""
+MAX_MODEL_ORDER = 11
+"""Most states an LQ controller runs itself (:mod:`hybridsusp_mj.controllers.lqr`): the W_k
+filter's 8, the series actuator's eq. 14 model's 2 and the force actuator's lag state."""
+DAMPER_RANGE_POINTS = 161
+"""Strut speeds at which a clipped-optimal controller tabulates the CVD's feasible forces."""
 
 BUILTIN_PARAMS = np.dtype([
     # the rig (RigDescription), at the wheel unless said
     ("transmission_ratio", "f8"),
-    ("spring_rate", "f8"),  # primary spring rate at the strut, wheel_rate / i^2 (N/m)
+    ("spring_rate", "f8"),  # primary spring rate at the strut as wheel_rate / i^2 (N/m)
     ("actuator_operating_point", "f8"),
     ("actuator_stroke", "f8"),
     ("travel_rebound_limit", "f8"),  # wheel travel at the rebound stop (m, < 0)
@@ -31,6 +34,7 @@ BUILTIN_PARAMS = np.dtype([
     ("tire_stiffness", "f8"),
     ("static_wheel_load", "f8"),
     ("control_period", "f8"),
+    ("active_force_limit", "f8"),  # at the strut (N)
     # skyhook family
     ("c_sky", "f8"),
     ("c_ground", "f8"),
@@ -40,18 +44,23 @@ BUILTIN_PARAMS = np.dtype([
     ("c_ground_comfort", "f8"),
     ("travel_threshold", "f8"),
     ("load_threshold", "f8"),
-    # LQR: state feedback on [stroke, body velocity, tire deflection, wheel velocity, W_k filter]
-    ("filter_order", "i8"),
-    ("gain", "f8", (4 + MAX_FILTER_ORDER,)),
-    ("filter_transition", "f8", (MAX_FILTER_ORDER, MAX_FILTER_ORDER)),
-    ("filter_input", "f8", (MAX_FILTER_ORDER,)),
-    ("split_decay", "f8"),  # HybridLQR: exp(-2 pi f_split T) of the actuator/damper split
+    # LQ family: each command a linear function of the state [wheel travel, body velocity, tire
+    # compression, wheel velocity, model states]; the model states advanced by the controller
+    ("model_order", "i8"),
+    ("model_transition", "f8", (MAX_MODEL_ORDER, MAX_MODEL_ORDER)),
+    ("model_acc_input", "f8", (MAX_MODEL_ORDER,)),  # per measured body acceleration
+    ("model_command_input", "f8", (MAX_MODEL_ORDER, 2)),  # per command as the rig applies it
+    ("feedback", "f8", (2, 4 + MAX_MODEL_ORDER)),  # -K: [input, state]
+    # clipped-optimal damper: the linearised strut damping and the CVD's feasible forces
+    ("damper_slope", "f8"),  # N s/m at the strut
+    ("damper_range_speed", "f8", (DAMPER_RANGE_POINTS,)),  # strut extension speeds (m/s), rising
+    ("damper_range_low", "f8", (DAMPER_RANGE_POINTS,)),  # lowest damper force there (N)
+    ("damper_range_high", "f8", (DAMPER_RANGE_POINTS,)),  # highest damper force there (N)
 ], align=True)
 
 BUILTIN_STATE = np.dtype([
     ("safety", "f8"),  # HybridSkyhook's comfort (0) to safety (1) blend
-    ("low_force", "f8"),  # HybridLQR's low-passed wheel force (N)
-    ("filter", "f8", (MAX_FILTER_ORDER,)),  # the LQR's W_k filter states
+    ("model", "f8", (MAX_MODEL_ORDER,)),  # the LQ controllers' model states
 ], align=True)
 
 
@@ -69,3 +78,4 @@ def fill_rig(params: np.ndarray, rig: RigDescription) -> None:
     p["tire_stiffness"] = rig.tire_stiffness
     p["static_wheel_load"] = rig.static_wheel_load
     p["control_period"] = rig.control_period
+    p["active_force_limit"] = rig.active_force_limit

@@ -1,7 +1,8 @@
 """Kernels of the skyhook family of built-in controllers (classes in
 :mod:`hybridsusp_mj.controllers.builtin`), on a :data:`~hybridsusp_mj.controllers.records.BUILTIN_PARAMS`
-record ``params``, a :data:`~hybridsusp_mj.controllers.records.BUILTIN_STATE` record ``state`` and
-a :data:`~hybridsusp_mj.control.COMMAND_RECORD` ``commands`` that receives the outputs.
+record ``params``, a :data:`~hybridsusp_mj.controllers.records.BUILTIN_STATE` record ``state``, the
+tick's measurements ``y`` (a :data:`~hybridsusp_mj.control.MEASUREMENT_RECORD`) and a
+:data:`~hybridsusp_mj.control.COMMAND_RECORD` ``commands`` that receives the outputs.
 
 Sign conventions: ``F_d > 0`` resists strut extension; with transmission ratio ``i`` it acts on
 the body as ``-i F_d`` (downwards) and on the wheel as ``+i F_d``. A parallel active force
@@ -44,34 +45,38 @@ def actuator_reference(params, wheel_travel, body_vel, weight):
 
 
 @numba.njit(cache=True)
-def skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
+def skyhook_update(params, state, y, commands):
     """Semi-active skyhook/groundhook: ``(c_sky v_body - c_ground v_wheel) / i`` as damper force."""
     p = params[0]
+    m = y[0]
     c = commands[0]
-    c.damper_force = damper_force(params, p.c_sky, p.c_ground, body_vel, wheel_vel)
+    c.damper_force = damper_force(params, p.c_sky, p.c_ground, m.body_vel, m.wheel_vel)
     c.has_damper_force = True
 
 
 @numba.njit(cache=True)
-def actuator_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
+def actuator_skyhook_update(params, state, y, commands):
     """Slow active body control through the series actuator (:func:`actuator_reference`)."""
+    m = y[0]
     c = commands[0]
-    c.actuator_reference = actuator_reference(params, wheel_travel, body_vel, 1.0)
+    c.actuator_reference = actuator_reference(params, m.wheel_travel, m.body_vel, 1.0)
     c.has_actuator_reference = True
 
 
 @numba.njit(cache=True)
-def hybrid_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
+def hybrid_skyhook_update(params, state, y, commands):
     """Hybrid skyhook: the actuator's body control and a damper skyhook, shifted towards wheel
     (groundhook) control as the travel or the dynamic wheel load approach their limits. The
     safety blend attacks at once and releases with a 0.5 s time constant."""
     p = params[0]
     st = state[0]
+    m = y[0]
+    wheel_travel, body_vel, wheel_vel = m.wheel_travel, m.body_vel, m.wheel_vel
     if wheel_travel > 0:
         travel_use = wheel_travel / p.travel_bump_limit
     else:
         travel_use = wheel_travel / p.travel_rebound_limit
-    load_estimate = abs(p.sprung_mass * body_acc + p.unsprung_mass * wheel_acc) / p.static_wheel_load
+    load_estimate = abs(p.sprung_mass * m.body_acc + p.unsprung_mass * m.wheel_acc) / p.static_wheel_load
     demand = py_max(
         (travel_use - p.travel_threshold) / (1.0 - p.travel_threshold),
         (load_estimate - p.load_threshold) / (1.0 - p.load_threshold),
@@ -90,9 +95,10 @@ def hybrid_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body
 
 
 @numba.njit(cache=True)
-def active_skyhook_update(params, state, body_acc, wheel_acc, wheel_travel, body_vel, wheel_vel, commands):
+def active_skyhook_update(params, state, y, commands):
     """Fully active skyhook/groundhook: parallel force ``(-c_sky v_body + c_ground v_wheel) / i``."""
     p = params[0]
+    m = y[0]
     c = commands[0]
-    c.active_force = (-p.c_sky * body_vel + p.c_ground * wheel_vel) / p.transmission_ratio
+    c.active_force = (-p.c_sky * m.body_vel + p.c_ground * m.wheel_vel) / p.transmission_ratio
     c.has_active_force = True

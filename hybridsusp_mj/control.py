@@ -11,8 +11,9 @@ the rig's measurements and returns its commands::
 Built-ins are registered by name (:data:`BUILTIN`); third-party controllers come from the Python
 entry-point group ``hybridsusp_mj.controllers`` or as ``path/to/file.py:ClassName``.
 
-Compiled code (the built-ins' kernels, the compiled run loop) hands commands over as a
-:data:`COMMAND_RECORD`; :func:`commands_from_record` makes the :class:`Commands` it holds.
+Compiled code (the built-ins' kernels, the compiled run loop) hands measurements over as a
+:data:`MEASUREMENT_RECORD` and commands as a :data:`COMMAND_RECORD`; :func:`commands_from_record`
+makes the :class:`Commands` it holds.
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ __all__ = [
     "Controller",
     "COMMAND_RECORD",
     "COMMAND_NAMES",
+    "MEASUREMENT_RECORD",
+    "fill_measurement_record",
     "commands_from_record",
     "BUILTIN",
     "ENTRY_POINT_GROUP",
@@ -64,6 +67,16 @@ class RigDescription:
     control_period: float
     damper_current_max: float
     active_force_limit: float
+    spring_rate: float
+    """Primary spring rate at the strut (N/m): extending the series actuator by ``x`` lifts the
+    body by ``transmission_ratio * spring_rate * x``."""
+    tire_damping: float
+    passive_current: float
+    """Valve current (A, both valves) of a damper the configuration does not control."""
+    active_bandwidth_hz: float
+    """Bandwidth of the fully active force actuator's first-order lag."""
+    actuator_bandwidth_hz: float
+    """Reference low-pass of the series actuator's position control (report eq. 14)."""
 
 
 @dataclass(frozen=True, init=False)
@@ -132,6 +145,21 @@ class Commands:
                 raise ValueError(f"controller command {name} is {value}")
 
 
+MEASUREMENT_RECORD = np.dtype([
+    ("body_acc", "f8"), ("wheel_acc", "f8"), ("wheel_travel", "f8"), ("strut_vel", "f8"), ("actuator_pos", "f8"),
+    ("cylinder_pressure", "f8"), ("current_c", "f8"), ("current_r", "f8"), ("body_vel", "f8"), ("wheel_vel", "f8"),
+])
+""":class:`Measurements` as a record for compiled code, in its order (``damper_currents`` is
+``(current_c, current_r)``): what the run loop hands a built-in controller's kernel."""
+
+
+def fill_measurement_record(record: np.ndarray, y: Measurements) -> None:
+    """A one-element :data:`MEASUREMENT_RECORD` array set to ``y``."""
+    i_c, i_r = y.damper_currents
+    record[0] = (y.body_acc, y.wheel_acc, y.wheel_travel, y.strut_vel, y.actuator_pos, y.cylinder_pressure,
+                 i_c, i_r, y.body_vel, y.wheel_vel)
+
+
 COMMAND_NAMES = ("actuator_reference", "damper_force", "damper_currents", "active_force")
 """The fields of :class:`Commands`."""
 
@@ -173,7 +201,8 @@ BUILTIN = {
     "actuator-skyhook": "hybridsusp_mj.controllers.builtin:ActuatorSkyhook",
     "active-skyhook": "hybridsusp_mj.controllers.builtin:ActiveSkyhook",
     "active-lqr": "hybridsusp_mj.controllers.builtin:ActiveLQR",
-    "hybrid-lqr": "hybridsusp_mj.controllers.builtin:HybridLQR",
+    "slow-active-lq": "hybridsusp_mj.controllers.builtin:SlowActiveLQ",
+    "hybrid-lq": "hybridsusp_mj.controllers.builtin:HybridLQ",
 }
 """Built-in controllers by name, as lazy ``module:Class`` strings."""
 

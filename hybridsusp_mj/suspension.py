@@ -276,6 +276,11 @@ class Suspension:
             control_period=self.control_period,
             damper_current_max=self.damper.map.i_max,
             active_force_limit=self.settings.active_force_limit,
+            spring_rate=rig.params.spring_rate,
+            tire_damping=rig.params.tire_damping,
+            passive_current=self.settings.passive_current,
+            active_bandwidth_hz=self.settings.active_bandwidth_hz,
+            actuator_bandwidth_hz=self.settings.actuator_bandwidth_hz,
         )
 
     def compiled_program(self, sim):

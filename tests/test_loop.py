@@ -57,7 +57,7 @@ def test_every_configuration_runs_inside_the_kernel(configuration, estimator):
     assert all(np.isfinite(v).all() for v in recording.signals.values())
 
 
-@pytest.mark.parametrize("scene, controller", [("fully_active", "active-lqr"), ("hybrid", "hybrid-lqr"),
+@pytest.mark.parametrize("scene, controller", [("fully_active", "active-lqr"), ("hybrid", "hybrid-lq"),
                                                ("semi_active", "groundhook"), ("slow_active", "actuator-skyhook")])
 def test_built_in_controllers_run_inside_the_kernel(scene, controller):
     sim = Scenario(scene=scene, controller=controller, road="iso:C:2").make_simulator()

@@ -1,191 +1,287 @@
-"""The LQR built-ins (hybridsusp_mj.controllers.lqr): the gains against the continuous
-algebraic Riccati equation (scipy) and python-control's ``lqr``, their optimality, a stabilising
-gain of the right sign, the W_k filter, and both controllers in the rig."""
+"""The LQ built-ins (hybridsusp_mj.controllers.lqr) against mathematics: the gain against the
+Riccati equation of an independently assembled quarter car, the kernel in closed loop with the
+exact sampled linear plant against the continuous covariance of the bound's design, its model
+states against the continuous filters, the clipped damper force inside the CVD's passive
+feasible set, sampled-data stability, and one short rig run each."""
 
-import control
+import dataclasses
+import math
+
 import numpy as np
 import pytest
-from hybridsusp_mj.controllers.lqr import lqr_design_model, lqr_gain
-from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
+from scipy.linalg import expm, solve_continuous_are, solve_continuous_lyapunov, solve_discrete_lyapunov
+from scipy.signal import cont2discrete, lsim
 
+from hybridsusp_mj.analysis.linear_models import QuarterCar, road_velocity_intensity, wk_state_space
 from hybridsusp_mj.control import Measurements, RigDescription, load_controller
+from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
 from hybridsusp_mj.scenario import Scenario, run_scenario
+from hybridsusp_mj.suspension import Suspension
 
 RIG = RigDescription(
     sprung_mass=498.9, unsprung_mass=70.0, wheel_rate=33_170.0, tire_stiffness=2.7e5,
     transmission_ratio=0.631, static_wheel_load=5659.0, actuator_operating_point=0.043,
     actuator_stroke=0.0859, travel_limits=(-0.08, 0.08), control_period=0.001,
-    damper_current_max=1.6, active_force_limit=4000.0,
+    damper_current_max=1.6, active_force_limit=4000.0, spring_rate=82_000.0, tire_damping=100.0,
+    passive_current=0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
 )
+INTENSITY = road_velocity_intensity("C", 20.0)
+NAMES = ("active-lqr", "slow-active-lq", "hybrid-lq")
 
 
-def _still(**changes):
-    values = dict(body_acc=0.0, wheel_acc=0.0, wheel_travel=0.0, strut_vel=0.0, actuator_pos=0.043,
-                  cylinder_pressure=67e5, damper_currents=(0.6, 0.6), body_vel=0.0, wheel_vel=0.0)
-    values.update(changes)
-    return Measurements(**values)
+def _reset(name, rig=RIG, **params):
+    controller = load_controller(name, **params)
+    controller.reset(rig)
+    return controller
 
 
-DESIGNS = {
-    "raw": {},
-    "raw_damped": {"model_damping": 1500.0, "q_deflection": 500.0, "q_tire": 20.0},
-    "wk4": {"weighting": "wk", "q_tire": 40.0, "q_deflection": 200.0},
-    "wk6": {"weighting": "wk", "wk_order": 6, "q_acc_raw": 0.05},
-}
+def _measured(body_acc=0.0, wheel_acc=0.0, wheel_travel=0.0, strut_vel=0.0, body_vel=0.0, wheel_vel=0.0):
+    return Measurements(body_acc, wheel_acc, wheel_travel, strut_vel, RIG.actuator_operating_point, 67e5,
+                        (0.6, 0.6), body_vel, wheel_vel)
 
 
-def _problem(**design):
-    settings = {"q_deflection": 2.0e3, "q_tire": 100.0, **design}
-    return lqr_design_model(RIG, **settings)
+def test_the_description_is_the_rigs_quarter_car(rig):
+    assert QuarterCar.from_description(Suspension(rig).description) == QuarterCar.from_rig(rig)
 
 
-@pytest.mark.parametrize("name", list(DESIGNS))
-def test_lqr_gain_solves_the_riccati_equation(name):
-    a, b, q, r, n = _problem(**DESIGNS[name])
-    gain = lqr_gain(a, b, q, r, n)
-    p = solve_continuous_are(a, b, q, r, s=n)
-    residual = a.T @ p + p @ a - (p @ b + n) @ np.linalg.solve(r, b.T @ p + n.T) + q
-    assert np.abs(residual).max() < 1e-8 * np.abs(q).max()
-    np.testing.assert_allclose(gain, np.linalg.solve(r, b.T @ p + n.T)[0], rtol=1e-8)
-    expected, _, poles = control.lqr(control.ss(a, b, np.eye(len(a)), 0), q, r, n)
-    np.testing.assert_allclose(gain, np.asarray(expected)[0], rtol=1e-10)
-    assert np.max(poles.real) < 0
-    controller = load_controller("active-lqr", **DESIGNS[name])
-    controller.reset(RIG)
-    assert np.array_equal(controller.gain, gain)
+# --- the gain -----------------------------------------------------------------------------------
+
+def _fully_active_plant(rig, damping, bandwidth_hz):
+    """The quarter car with a strut damper, the force actuator's lag and W_k, written out:
+    x = [s, v_s, d, v_u, W_k (8), F], wheel coordinates (s = z_u - z_s, d = z_r - z_u)."""
+    m_s, m_u, i = rig.sprung_mass, rig.unsprung_mass, rig.transmission_ratio
+    k, k_t, c_t, c = rig.wheel_rate, rig.tire_stiffness, rig.tire_damping, damping * i**2
+    omega = 2 * math.pi * bandwidth_hz
+    wk = wk_state_space()
+    body = np.array([k, -c, 0.0, c]) / m_s  # a_s = body @ [s, v_s, d, v_u] + i F / m_s
+    A = np.zeros((13, 13))
+    A[0, [1, 3]] = -1.0, 1.0
+    A[1, :4], A[1, 12] = body, i / m_s
+    A[2, 3] = -1.0
+    A[3, :4], A[3, 12] = [-k / m_u, c / m_u, k_t / m_u, -(c + c_t) / m_u], -i / m_u
+    A[4:12, 4:12] = wk.A
+    A[4:12, :4] = np.outer(wk.B[:, 0], body)
+    A[4:12, 12] = wk.B[:, 0] * i / m_s
+    A[12, 12] = -omega
+    B = np.zeros((13, 1))
+    B[12, 0] = omega
+    road = np.zeros(13)
+    road[2], road[3] = 1.0, c_t / m_u
+    outputs = {"a_w": np.concatenate([np.zeros(4), wk.C[0], [0.0]]), "body_acc": A[1].copy(),
+               "wheel_load": np.eye(13)[2] * k_t / rig.static_wheel_load, "travel": np.eye(13)[0]}
+    return A, B, road, outputs
 
 
-def _closed_loop_cost(a, b, q, r, n, gain):
-    """``trace P`` of the closed loop ``u = -K x``: the cost summed over unit initial states."""
-    k = gain[None, :]
-    closed = a - b @ k
-    weight = q - n @ k - k.T @ n.T + k.T @ r @ k
-    return np.trace(solve_continuous_lyapunov(closed.T, -weight))
+def test_active_gain_solves_the_riccati_equation_of_an_independent_plant():
+    q_t, q_s, r = 1.3, 0.4, 0.01
+    ctrl = _reset("active-lqr", wheel_load_weight=q_t, travel_weight=q_s, control_weight=r)
+    A, B, road, out = _fully_active_plant(RIG, ctrl.damping, RIG.active_bandwidth_hz)
+    passive = A[:12, :12]  # without the force
+    P = solve_continuous_lyapunov(passive, -INTENSITY * np.outer(road[:12], road[:12]))
+    ref = {name: math.sqrt(c[:12] @ P @ c[:12]) for name, c in out.items()}
+    weights = {"a_w": 1.0, "body_acc": 0.1, "wheel_load": q_t, "travel": q_s}
+    Q = sum(w / ref[name] ** 2 * np.outer(out[name], out[name]) for name, w in weights.items())
+    R = np.array([[r / RIG.static_wheel_load**2]])
+    X = solve_continuous_are(A, B, Q, R)
+    np.testing.assert_allclose(ctrl.gain, np.linalg.solve(R, B.T @ X), rtol=1e-6, atol=1e-9 * np.abs(ctrl.gain).max())
+    # and its closed loop is the design's covariance figure
+    closed = A - B @ ctrl.gain
+    P = solve_continuous_lyapunov(closed, -INTENSITY * np.outer(road, road))
+    bound = ctrl.bound()
+    assert math.sqrt(out["a_w"] @ P @ out["a_w"]) == pytest.approx(bound["body_acc_wk_rms"], rel=1e-6)
+    load = out["wheel_load"]
+    assert math.sqrt(load @ P @ load) == pytest.approx(bound["wheel_load_ratio_rms"], rel=1e-6)
 
 
-@pytest.mark.parametrize("name", ["raw", "wk4"])
-def test_lqr_gain_minimises_the_quadratic_cost(name):
-    a, b, q, r, n = _problem(**DESIGNS[name])
-    gain = lqr_gain(a, b, q, r, n)
-    best = _closed_loop_cost(a, b, q, r, n, gain)
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        perturbed = gain * (1.0 + 0.02 * rng.standard_normal(gain.size))
-        assert _closed_loop_cost(a, b, q, r, n, perturbed) > best
+def _design_cost(ctrl):
+    """``(A, B, Q, R, N)`` of the controller's normalised cost on its design plant."""
+    plant, ref = ctrl.design.plant, ctrl.design.reference
+    weights = {"a_w": 1.0 / ref["a_w"] ** 2, "body_acc": 0.1 / ref["body_acc"] ** 2,
+               "wheel_load": ctrl.wheel_load_weight / ref["wheel_load"] ** 2,
+               "travel": ctrl.travel_weight / ref["travel"] ** 2}
+    n, m = plant.A.shape[0], plant.inputs
+    Q, N = np.zeros((n, n)), np.zeros((n, m))
+    R = np.diag(ctrl.control_weight / np.asarray(ctrl.design.input_scale) ** 2)
+    for name, w in weights.items():
+        c, d = plant.C[name], plant.D[name]
+        Q, N, R = Q + w * np.outer(c, c), N + w * np.outer(c, d), R + w * np.outer(d, d)
+    return plant.A, plant.B_control, Q, R, N
 
 
-def test_lqr_gain_stabilises_the_undamped_quarter_car():
-    ctrl = load_controller("active-lqr")
-    ctrl.reset(RIG)
-    ms, mu, k, kt = RIG.sprung_mass, RIG.unsprung_mass, RIG.wheel_rate, RIG.tire_stiffness
-    a = np.array([[0, 1, 0, -1], [-k / ms, 0, 0, 0], [0, 0, 0, 1], [k / mu, 0, -kt / mu, 0]])
-    b = np.array([[0], [1 / ms], [0], [-1 / mu]])
-    closed = a - b @ ctrl.gain[None, :]
-    assert np.max(np.linalg.eigvals(closed).real) < -0.1
-    # The open loop (no damper) is only marginally stable: the gain adds the damping.
-    assert np.max(np.linalg.eigvals(a).real) == pytest.approx(0.0, abs=1e-9)
+@pytest.mark.parametrize("name", ["slow-active-lq", "hybrid-lq"])
+def test_gain_is_optimal_for_its_cost(name):
+    """Riccati: the gain is ``R^-1 (B' X + N')`` with ``X`` the stabilising solution, and every
+    small perturbation of it costs more (trace of the closed loop's cost Gramian)."""
+    ctrl = _reset(name)
+    A, B, Q, R, N = _design_cost(ctrl)
+    X = solve_continuous_are(A, B, Q, R, s=N)
+    np.testing.assert_allclose(ctrl.gain, np.linalg.solve(R, B.T @ X + N.T), rtol=1e-6,
+                               atol=1e-9 * np.abs(ctrl.gain).max())
+
+    def cost(K):
+        closed = A - B @ K
+        return np.trace(solve_continuous_lyapunov(closed.T, -(Q - N @ K - K.T @ N.T + K.T @ R @ K)))
+
+    best = cost(ctrl.gain)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        assert cost(ctrl.gain * (1 + 0.01 * rng.standard_normal(ctrl.gain.shape))) > best
 
 
-def test_lqr_pushes_a_rising_body_down():
-    ctrl = load_controller("active-lqr")
-    ctrl.reset(RIG)
-    assert ctrl.update(0.0, _still(body_vel=0.1)).active_force < 0
-    assert ctrl.update(0.0, _still()).active_force == pytest.approx(0.0, abs=1e-9)
+# --- the kernel in closed loop with the linear plant -----------------------------------------------
+
+def _kernel_maps(ctrl, channels):
+    """The controller's kernel as the linear map it is (within its clips): its input and next
+    model state per unit measurement channel and per unit model state."""
+    n_z = ctrl.model_state.size
+    rows = []
+    for k in range(len(channels) + n_z):
+        state = np.zeros(len(ctrl.get_state()))
+        if k >= len(channels):
+            state[1 + k - len(channels)] = 1e-6  # the state record: safety, then the model
+        ctrl.set_state(state)
+        values = {name: (1e-6 if j == k else 0.0) for j, name in enumerate(channels)}
+        cmd = ctrl.update(0.0, _measured(**values))
+        u = cmd.active_force if cmd.active_force is not None else cmd.actuator_reference - RIG.actuator_operating_point
+        rows.append(np.concatenate([[u], ctrl.model_state]) / 1e-6)
+    maps = np.array(rows).T
+    return maps[:1, : len(channels)], maps[:1, len(channels):], maps[1:, : len(channels)], maps[1:, len(channels):]
 
 
-def test_lqr_runs_in_the_fully_active_rig_within_the_force_limit():
-    result = run_scenario(
-        Scenario(scene="fully_active", controller="active-lqr", road="iso:C:20", duration=2.0),
-        out_root=None,
-    )
-    force = result.recording["active_force"]
-    assert np.all(np.isfinite(force)) and np.max(np.abs(force)) <= 4000.0 + 1e-9
-    assert np.max(np.abs(force)) > 10.0
+@pytest.mark.parametrize("name", ["active-lqr", "slow-active-lq"])
+def test_the_kernel_on_the_sampled_plant_gives_the_designs_covariance(name):
+    """The kernel at 1 kHz, on measurements of the exact zero-order-hold plant (stiff tire, so
+    that ``m_s a_s + m_u a_u`` is the tire's force), gives the continuous design's RMS figures
+    within 2 % (discrete Lyapunov equation, noise by Van Loan's integral)."""
+    rig = dataclasses.replace(RIG, tire_damping=0.0)
+    ctrl = _reset(name, rig)
+    plant = ctrl.design.plant
+    channels = ("wheel_travel", "body_vel", "wheel_vel", "body_acc", "wheel_acc")
+    index = {"wheel_travel": 0, "body_vel": 1, "wheel_vel": 3}
+    n, dt = plant.A.shape[0], rig.control_period
+    assert np.all(plant.D["body_acc"] == 0) and np.all(plant.B_control[3] == 0)  # the inputs act through states
+    M = np.array([np.eye(n)[index[c]] if c in index else plant.C["body_acc"] if c == "body_acc" else plant.A[3]
+                  for c in channels])
+    u_y, u_z, z_y, z_z = _kernel_maps(ctrl, channels)
+    Ad, Bd, *_ = cont2discrete((plant.A, plant.B_control, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
+    n_z = z_z.shape[0]
+    closed = np.block([[Ad + Bd @ u_y @ M, Bd @ u_z], [z_y @ M, z_z]])
+    van_loan = expm(np.block([[-plant.A, INTENSITY * np.outer(plant.B_road, plant.B_road)],
+                              [np.zeros((n, n)), plant.A.T]]) * dt)
+    noise = np.zeros((n + n_z, n + n_z))
+    noise[:n, :n] = van_loan[n:, n:].T @ van_loan[:n, n:]
+    assert np.max(np.abs(np.linalg.eigvals(closed))) < 1
+    P = solve_discrete_lyapunov(closed, noise)[:n, :n]
+    bound = ctrl.bound()
+    figures = (("a_w", "body_acc_wk_rms"), ("wheel_load", "wheel_load_ratio_rms"), ("travel", "deflection_rms"))
+    for output, key in figures:
+        c = plant.C[output]
+        assert math.sqrt(c @ P @ c) == pytest.approx(bound[key], rel=0.02), output
 
 
-def test_hybrid_lqr_sends_slow_force_to_the_actuator_and_fast_force_to_the_damper():
-    ctrl = load_controller("hybrid-lqr")
-    ctrl.reset(RIG)
-    y = _still(body_vel=0.02)
-    first = ctrl.update(0.0, y)
-    # A sudden demand goes to the damper first ...
-    wheel_force = -ctrl.gain[1] * y.body_vel  # the only non-zero state
-    assert abs(first.damper_force) > 0.9 * abs(wheel_force) / RIG.transmission_ratio
-    for k in range(3000):  # 3 s at 1 kHz, far beyond the 2 Hz split
-        last = ctrl.update(k * 1e-3, y)
-    # ... and a lasting one to the actuator, within its stroke.
-    assert abs(last.damper_force) < 1e-3 * abs(first.damper_force)
-    assert ctrl.margin <= last.actuator_reference <= RIG.actuator_stroke - ctrl.margin
-    assert last.actuator_reference != RIG.actuator_operating_point
-
-
-# --- W_k-weighted LQR (weighting="wk") -----------------------------------------------------------
-
-def _response(a, b, c, d, f):
-    return np.array([(c @ np.linalg.solve(2j * np.pi * fi * np.eye(len(a)) - a, b) + d)[0, 0] for fi in f])
-
-
-@pytest.mark.parametrize("order, bound, bound_above_1hz", [(4, 0.19, 0.015), (6, 0.002, 0.002)])
-def test_wk_state_space_fits_the_iso_weighting_over_the_ride_band(order, bound, bound_above_1hz):
-    from hybridsusp_mj.controllers.builtin import wk_state_space
-
-    from hybridsusp_mj.metrics import wk_analog_response
-
-    f = np.geomspace(0.5, 20.0, 300)
-    a, b, c, d = wk_state_space(order)
-    assert a.shape == (order, order)
-    assert np.max(np.linalg.eigvals(a).real) < 0
-    error = np.abs(np.abs(_response(a, b, c, d, f)) / np.abs(wk_analog_response(f)) - 1.0)
-    assert np.max(error) < bound
-    assert np.max(error[f >= 1.0]) < bound_above_1hz
-
-
-@pytest.mark.parametrize("order", [4, 6])
-def test_wk_lqr_stabilises_the_augmented_quarter_car(order):
-    ctrl = load_controller("active-lqr", weighting="wk", wk_order=order, q_tire=40.0, q_deflection=200.0)
-    ctrl.reset(RIG)
-    a, b, q, r, n = ctrl.design_model(RIG)
-    assert a.shape == (4 + order, 4 + order) and ctrl.gain.shape == (4 + order,)
-    assert np.max(np.linalg.eigvals(a - b @ ctrl.gain[None, :]).real) < -0.1
-    # The quarter-car part alone, with the filter states as known inputs, is also damped.
-    assert np.max(np.linalg.eigvals(a[:4, :4] - b[:4] @ ctrl.gain[None, :4]).real) < 0
-    # Same sign as the raw design: a rising body is pushed down (filter states at rest).
-    assert ctrl.update(0.0, _still(body_vel=0.1)).active_force < 0
-
-
-def test_wk_lqr_filter_tracks_the_continuous_filter_on_the_measured_acceleration():
-    from hybridsusp_mj.controllers.builtin import wk_state_space
-    from scipy.signal import lsim
-
-    ctrl = load_controller("active-lqr", weighting="wk")
-    ctrl.reset(RIG)
-    t = np.arange(2000) * RIG.control_period
-    acc = np.sin(2 * np.pi * 4.0 * t)
-    states = []
+def test_the_model_states_are_the_continuous_filters_on_the_samples():
+    """W_k on the measured body acceleration and the force lag on the commands, against lsim of
+    the continuous systems with the samples held (zero-order hold)."""
+    ctrl = _reset("active-lqr")
+    t = np.arange(1500) * RIG.control_period
+    acc = 2.0 * np.sin(2 * np.pi * 4.0 * t) + np.sin(2 * np.pi * 11.0 * t)
+    states, forces = [], []
     for ti, ai in zip(t, acc):
-        states.append(ctrl.filter_state)
-        ctrl.update(ti, _still(body_acc=ai))
-    a, b, c, d = wk_state_space(4)
-    _, _, x = lsim((a, b, c, d), acc, t, interp=False)
-    assert np.allclose(np.array(states), x, rtol=1e-6, atol=1e-9 * np.max(np.abs(x)))
+        states.append(ctrl.model_state)
+        forces.append(ctrl.update(ti, _measured(body_acc=ai, body_vel=0.01 * ai)).active_force)
+    states = np.array(states)
+    wk = wk_state_space()
+    _, _, x = lsim((wk.A, wk.B, wk.C, wk.D), acc, t, interp=False)
+    np.testing.assert_allclose(states[:, :8], x, rtol=0, atol=1e-9 * np.abs(x).max())
+    omega = 2 * np.pi * RIG.active_bandwidth_hz
+    _, _, lag = lsim(([[-omega]], [[omega]], [[1.0]], [[0.0]]), np.array(forces), t, interp=False)
+    np.testing.assert_allclose(states[:, 8], lag.ravel(), rtol=0, atol=1e-9 * np.abs(lag).max())
 
 
-def test_weighting_is_checked():
-    with pytest.raises(ValueError, match="weighting"):
-        load_controller("active-lqr", weighting="iso").reset(RIG)
-    with pytest.raises(ValueError, match="q_acc_raw"):
-        load_controller("active-lqr", weighting="wk", q_acc_raw=0.0).reset(RIG)
+# --- the clipped damper ---------------------------------------------------------------------------
+
+def test_the_hybrids_damper_force_is_never_active():
+    """Whatever it measures, the hybrid demands a damper force inside the CVD's feasible set at
+    the measured strut velocity (the map's 0 A and i_max curves, to the table's interpolation),
+    so it never asks the damper for power: ``F v >= 0``."""
+    ctrl = _reset("hybrid-lq")
+    dmap = ParametricDamperMap(DamperMapParams())
+    rng = np.random.default_rng(4)
+    at_edge = 0
+    for _ in range(400):
+        v = rng.normal(0.0, 0.3)
+        y = _measured(body_acc=rng.normal(0, 2), wheel_acc=rng.normal(0, 20), wheel_travel=rng.normal(0, 0.01),
+                      strut_vel=v, body_vel=rng.normal(0, 0.1), wheel_vel=rng.normal(0, 0.3))
+        force = ctrl.update(0.0, y).damper_force
+        low, high = (float(f[0]) for f in dmap.force_range(np.array([v])))
+        assert force * v >= 0.0
+        assert low - 0.02 * abs(low) - 1.0 <= force <= high + 0.02 * abs(high) + 1.0
+        at_edge += min(abs(force - low), abs(force - high)) <= 0.02 * max(abs(low), abs(high)) + 1.0
+    assert 0 < at_edge < 400  # the demand leaves the feasible set, not always
 
 
-@pytest.mark.parametrize("scene, name", [("fully_active", "active-lqr"), ("hybrid", "hybrid-lqr")])
-def test_wk_lqr_runs_in_the_rig_within_the_force_limit(scene, name):
-    params = {"weighting": "wk", "q_deflection": 200.0, "q_tire": 40.0, "q_acc_raw": 0.05}
-    result = run_scenario(
-        Scenario(scene=scene, controller=name, road="iso:C:20", duration=2.0, controller_params=params),
-        out_root=None,
-    )
-    assert np.isfinite(result.metrics["body_acc_wk_rms"]) and result.metrics["stop_share"] == 0.0
-    if scene == "fully_active":
-        force = result.recording["active_force"]
-        assert np.all(np.isfinite(force)) and np.max(np.abs(force)) <= 4000.0 + 1e-9
-        assert np.max(np.abs(force)) > 10.0
+# --- stability ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", NAMES)
+def test_closed_loops_are_stable_continuous_and_sampled(name):
+    ctrl = _reset(name)
+    plant = ctrl.design.plant
+    closed = plant.A - plant.B_control @ ctrl.gain
+    assert np.max(np.linalg.eigvals(closed).real) < -0.5
+    n = plant.A.shape[0]
+    Ad, Bd, *_ = cont2discrete((plant.A, plant.B_control, np.eye(n), np.zeros((n, plant.inputs))),
+                               RIG.control_period, method="zoh")
+    assert np.max(np.abs(np.linalg.eigvals(Ad - Bd @ ctrl.gain))) < 1
+
+
+def test_the_bounds_control_weight_gives_a_gain_no_1_khz_controller_runs():
+    """The bound's near-cheap control (weight 1e-6) closes the force lag far beyond the control
+    rate: sampled at 1 kHz that loop is unstable, which is why the controllers weigh 0.1."""
+    ctrl = _reset("active-lqr", control_weight=1e-6)
+    plant = ctrl.design.plant
+    assert np.max(np.linalg.eigvals(plant.A - plant.B_control @ ctrl.gain).real) < 0
+    n = plant.A.shape[0]
+    Ad, Bd, *_ = cont2discrete((plant.A, plant.B_control, np.eye(n), np.zeros((n, 1))), RIG.control_period,
+                               method="zoh")
+    assert np.max(np.abs(np.linalg.eigvals(Ad - Bd @ ctrl.gain))) > 1
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"wheel_load_weight": 0.0}, "wheel_load_weight must be a finite number > 0"),
+    ({"travel_weight": math.inf}, "travel_weight must be a finite number > 0"),
+    ({"control_weight": -1.0}, "control_weight must be a finite number > 0"),
+    ({"design_road": "step:0.05"}, "ISO 8608 random road"),
+])
+def test_design_parameters_are_checked(params, match):
+    with pytest.raises(ValueError, match=match):
+        _reset("active-lqr", **params)
+
+
+def test_the_hybrids_damper_lag_is_checked():
+    with pytest.raises(ValueError, match="damper_time_constant"):
+        _reset("hybrid-lq", damper_time_constant=-0.01)
+
+
+# --- the rig --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("configuration, name, mode", [
+    ("fully_active", "active-lqr", "hydraulic"),
+    # the series actuator's concepts in the eq. 14 servo mode: the rig's hydraulic loop is not
+    # eq. 14 (README), and their laws are designed on it
+    ("slow_active", "slow-active-lq", "servo"),
+    ("hybrid", "hybrid-lq", "servo"),
+])
+def test_each_lq_controller_beats_passive_in_the_rig(configuration, name, mode):
+    """The default (matched) design on a class C road: healthy, inside the stops, lower a_w than
+    passive on the same road at no more than 5 % more wheel load."""
+    road = "iso:C:20:seed=5"
+
+    def metrics(cfg, controller):
+        scenario = Scenario(scene="hybrid", configuration=cfg, controller=controller, road=road, duration=4.0,
+                            actuator_mode=mode)
+        return run_scenario(scenario, out_root=None).metrics
+
+    passive, lq = metrics("passive", None), metrics(configuration, name)
+    assert lq["stop_share"] == 0.0
+    assert lq["body_acc_wk_rms"] < 0.95 * passive["body_acc_wk_rms"]
+    assert lq["wheel_load_ratio_rms"] < 1.05 * passive["wheel_load_ratio_rms"]

@@ -323,7 +323,8 @@ def test_hybrid_skyhook_attacks_at_once_and_releases_with_half_a_second(descript
     ("hybrid-skyhook", "actuator_reference", "wheel_travel"),
     ("active-skyhook", "active_force", "wheel_vel"),
     ("active-lqr", "active_force", "body_vel"),
-    ("hybrid-lqr", "actuator_reference", "body_acc"),
+    ("slow-active-lq", "actuator_reference", "wheel_travel"),
+    ("hybrid-lq", "actuator_reference", "body_acc"),
 ])
 def test_a_non_finite_command_raises_naming_it(name, field, measurement, description):
     controller = _reset(name, description)
@@ -343,10 +344,11 @@ def test_only_exact_builtin_classes_run_compiled(description):
         pass
 
     kinds = [compiled_kind(_reset(name, description)) for name in
-             ("passive", "skyhook", "actuator-skyhook", "hybrid-skyhook", "active-skyhook", "active-lqr", "hybrid-lqr")]
+             ("passive", "skyhook", "actuator-skyhook", "hybrid-skyhook", "active-skyhook", "active-lqr",
+              "slow-active-lq", "hybrid-lq")]
     assert len(set(kinds)) == len(kinds) and min(kinds) >= 0
     assert compiled_kind(Softer()) == -1 and compiled_kind(object()) == -1
-    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 8
+    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 9
 
 
 _PLAIN_PYTHON = """
@@ -355,12 +357,13 @@ from hybridsusp_mj.control import Measurements, load_controller
 from tests.test_lqr import RIG
 from hybridsusp_mj.estimation import KalmanEstimator
 out = {}
-for name, params in [("hybrid-skyhook", {}), ("active-lqr", {"weighting": "wk"}), ("hybrid-lqr", {})]:
+for name, params in [("hybrid-skyhook", {}), ("active-lqr", {}), ("hybrid-lq", {})]:
     c = load_controller(name, **params)
     c.reset(RIG)
     values = []
     for k in range(200):
-        y = Measurements(0.3 * (k % 7 - 3), -2.0 * (k % 5 - 2), 0.0004 * k, 0.0, 0.043, 6e6, (0.6, 0.6), 0.01, -0.02)
+        y = Measurements(0.3 * (k % 7 - 3), -2.0 * (k % 5 - 2), 0.0004 * k, 0.05 * (k % 3 - 1), 0.043, 6e6, (0.6, 0.6),
+                         0.01, -0.02)
         cmd = c.update(0.001 * k, y)
         values.append([cmd.actuator_reference, cmd.damper_force, cmd.active_force])
     out[name] = [values, list(c.get_state())]

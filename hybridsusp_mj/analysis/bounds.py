@@ -36,7 +36,7 @@ body motion above W_k's band; each point carries ``a``'s RMS and its variance sh
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from typing import Callable
 
 import control
@@ -57,7 +57,8 @@ from hybridsusp_mj.analysis.linear_models import (
     road_velocity_intensity,
 )
 
-__all__ = ["CONCEPTS", "covariance", "lq_gain", "cvd_linearisation", "linear_bounds", "bounds_table"]
+__all__ = ["CONCEPTS", "LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain",
+           "cvd_linearisation", "linear_bounds", "bounds_table"]
 
 CONCEPTS = {
     "passive": "linear strut damper, swept",
@@ -177,20 +178,28 @@ def _gaussian_exceedance(rms: float, limit: float) -> float:
     return float(erfc(limit / (math.sqrt(2.0) * rms))) if rms > 0 else 0.0
 
 
-class _LqConcept:
+class LqConcept:
     """One LQ concept: its plant, input scales and the travel-constrained solve. Outputs in the
-    cost are normalised by the passive reference's RMS values, so the weights are of order one."""
+    cost are normalised by the passive reference's RMS values, so the weights are of order one:
+    ``gain(q_t, q_s)`` is the law of the front point with wheel-load weight ``q_t`` and travel
+    weight ``q_s`` (the built-in LQ controllers run these gains)."""
 
     def __init__(self, plant: LinearPlant, input_scale: list[float], intensity: float,
-                 limits: dict[str, float], reference: dict[str, float]) -> None:
+                 limits: dict[str, float], reference: dict[str, float],
+                 control_weight: float = CONTROL_WEIGHT) -> None:
         self.plant, self.input_scale, self.intensity, self.limits = plant, input_scale, intensity, limits
-        self.reference = reference
+        self.reference, self.control_weight = reference, control_weight
+
+    def with_control_weight(self, control_weight: float) -> "LqConcept":
+        """The same concept with another weight on its normalised inputs."""
+        return LqConcept(self.plant, self.input_scale, self.intensity, self.limits, self.reference, control_weight)
 
     def gain(self, q_t: float, q_s: float) -> np.ndarray:
+        """The LQ gain ``K`` (``u = -K x``, one row per input) of the normalised cost."""
         ref = self.reference
         weights = {"a_w": 1.0 / ref["a_w"] ** 2, "body_acc": BODY_ACC_WEIGHT / ref["body_acc"] ** 2,
                    "wheel_load": q_t / ref["wheel_load"] ** 2, "travel": q_s / ref["travel"] ** 2}
-        return lq_gain(self.plant, weights, self.input_scale)
+        return lq_gain(self.plant, weights, self.input_scale, self.control_weight)
 
     def evaluate(self, q_t: float, q_s: float, low_share: bool = False) -> dict[str, float]:
         return covariance(self.plant, self.intensity, self.gain(q_t, q_s), low_share)
@@ -239,12 +248,68 @@ class _LqConcept:
         return self.point(math.exp(log_q), q_s)
 
 
+@dataclass
+class ConceptDesigns:
+    """The LQ concepts on one road: the passive reference they are normalised by (the CVD at its
+    current as a linear strut damper, which also acts in parallel in every concept but the ideal
+    one) and each concept's :class:`LqConcept`."""
+
+    damping: float
+    """The reference's linear strut damping (N s/m)."""
+    reference: dict[str, float]
+    """RMS outputs of the passive reference (:func:`covariance`)."""
+    limits: dict[str, float]
+    """The force limit (N) and the half stroke (m) the concepts report their shares against."""
+    concepts: dict[str, LqConcept]
+    """``active_ideal``, ``active_lag``, ``slow_active``, ``hybrid_bound``."""
+
+
+def concept_designs(car: QuarterCar, intensity: float, current: float, *, active_bandwidth_hz: float,
+                    actuator_bandwidth_hz: float, force_limit: float, stroke_limit: float,
+                    damper_map=None, damper_time_constant: float = 0.0) -> ConceptDesigns:
+    """The LQ concepts of :data:`CONCEPTS` on ``car`` under road velocity of ``intensity``, the
+    CVD at ``current`` (A) linearised on that road (:func:`cvd_linearisation`): the fully active
+    force through a first-order lag of ``active_bandwidth_hz``, the series actuator through its
+    eq. 14 model at ``actuator_bandwidth_hz``. Inputs are scaled by the static wheel load (forces)
+    and ``stroke_limit`` (the series actuator's reference). With ``damper_time_constant`` (s) > 0
+    the hybrid's parallel force acts through a first-order lag of it, as a CVD's valve and force
+    dynamics do: a design plant for a controller of the real damper, no longer the bound."""
+    from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
+
+    damping, _ = cvd_linearisation(car, intensity, current, damper_map)
+    reference = covariance(quarter_car_plant(car, damping), intensity)
+    limits = {"force": force_limit, "stroke": stroke_limit}
+    servo = ClosedLoopActuatorModel(bandwidth_hz=actuator_bandwidth_hz)
+    force_scale = car.static_wheel_load
+
+    def concept(plant: LinearPlant, input_scale: list[float]) -> LqConcept:
+        return LqConcept(plant, input_scale, intensity, limits, reference)
+
+    ideal = quarter_car_plant(car, 0.0)
+    add_force(ideal)
+    lag = quarter_car_plant(car, damping)
+    add_lagged_force(lag, active_bandwidth_hz)
+    slow = quarter_car_plant(car, damping)
+    add_series_actuator(slow, car, *servo.matrices())
+    hybrid = quarter_car_plant(car, damping)
+    add_series_actuator(hybrid, car, *servo.matrices())
+    if damper_time_constant > 0:
+        add_lagged_force(hybrid, 1.0 / (2 * math.pi * damper_time_constant))
+    else:
+        add_force(hybrid)
+    return ConceptDesigns(damping, reference, limits, {
+        "active_ideal": concept(ideal, [force_scale]),
+        "active_lag": concept(lag, [force_scale]),
+        "slow_active": concept(slow, [stroke_limit]),
+        "hybrid_bound": concept(hybrid, [stroke_limit, force_scale]),
+    })
+
+
 def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | None = None,
                   progress: Callable[[str], None] | None = None) -> dict:
     """Fronts of every concept of :data:`CONCEPTS` on ``road`` (an ISO 8608 spec), their points
     at the passive reference's wheel load and travel, and the improvement of a_w over it (%)."""
     from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
-    from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
     from hybridsusp_mj.rig import build_rig
     from hybridsusp_mj.suspension import SuspensionSettings
 
@@ -266,7 +331,7 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
         offset = car.transmission_ratio * mean_force / car.wheel_rate
         return damping, rms, _point(rms, damping_Ns_per_m=damping, current_A=current, deflection_mean_m=offset)
 
-    c_ref, ref_rms, reference = cvd_point(current)
+    c_ref, _, reference = cvd_point(current)
     travel, wheel_load = reference["deflection_rms"], reference["wheel_load_ratio_rms"]
     fronts = {
         "passive": [_point(covariance(quarter_car_plant(car, c), intensity), damping_Ns_per_m=float(c))
@@ -276,23 +341,11 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
 
     stroke = rig.params.hydraulics.stroke
     x0 = rig.params.actuator_operating_point
-    limits = {"force": settings.active_force_limit, "stroke": min(x0, stroke - x0)}
-    servo = ClosedLoopActuatorModel(bandwidth_hz=settings.actuator_bandwidth_hz)
-    force_scale = car.static_wheel_load
-    concepts = {}
-    plant = quarter_car_plant(car, 0.0)
-    add_force(plant)
-    concepts["active_ideal"] = _LqConcept(plant, [force_scale], intensity, limits, ref_rms)
-    plant = quarter_car_plant(car, c_ref)
-    add_lagged_force(plant, settings.active_bandwidth_hz)
-    concepts["active_lag"] = _LqConcept(plant, [force_scale], intensity, limits, ref_rms)
-    plant = quarter_car_plant(car, c_ref)
-    add_series_actuator(plant, car, *servo.matrices())
-    concepts["slow_active"] = _LqConcept(plant, [limits["stroke"]], intensity, limits, ref_rms)
-    plant = quarter_car_plant(car, c_ref)
-    add_series_actuator(plant, car, *servo.matrices())
-    add_force(plant)
-    concepts["hybrid_bound"] = _LqConcept(plant, [limits["stroke"], force_scale], intensity, limits, ref_rms)
+    designs = concept_designs(car, intensity, current, active_bandwidth_hz=settings.active_bandwidth_hz,
+                              actuator_bandwidth_hz=settings.actuator_bandwidth_hz,
+                              force_limit=settings.active_force_limit, stroke_limit=min(x0, stroke - x0),
+                              damper_map=dmap)
+    concepts, limits = designs.concepts, designs.limits
 
     at_reference = {"passive": reference, "cvd": reference}
     for name, concept in concepts.items():

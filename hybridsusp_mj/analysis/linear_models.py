@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from hybridsusp_mj.control import RigDescription
 from hybridsusp_mj.metrics import WK, WkParameters, _wk_sections
 from hybridsusp_mj.rig import Rig
 from hybridsusp_mj.roads import ISO8608_N0, ISO8608_WAVINESS, IsoRoad, iso8608_psd, parse_road_spec
@@ -60,6 +61,20 @@ class QuarterCar:
             tire_stiffness=rig.params.tire_stiffness,
             tire_damping=rig.params.tire_damping,
             static_wheel_load=rig.static.tire_force,
+        )
+
+    @classmethod
+    def from_description(cls, rig: RigDescription) -> "QuarterCar":
+        """The same quarter car from what a controller knows of the rig."""
+        return cls(
+            sprung_mass=rig.sprung_mass,
+            unsprung_mass=rig.unsprung_mass,
+            wheel_rate=rig.wheel_rate,
+            spring_rate=rig.spring_rate,
+            transmission_ratio=rig.transmission_ratio,
+            tire_stiffness=rig.tire_stiffness,
+            tire_damping=rig.tire_damping,
+            static_wheel_load=rig.static_wheel_load,
         )
 
     @property
@@ -115,13 +130,16 @@ class LinearPlant:
 
     ``strut_force`` is ``dx'/dF`` for a force F along the strut pushing body and wheel apart:
     how an actuator, a damper or the series actuator's spring force enters (body, wheel and the
-    W_k input, which is the body acceleration)."""
+    W_k input, which is the body acceleration). ``body_acc_input`` is ``dx'/da_s``, how the body
+    acceleration drives the W_k states: ``A`` and ``B_control`` hold it times the body
+    acceleration's row, so a controller that measures ``a_s`` can run those states itself."""
 
     A: np.ndarray
     B_road: np.ndarray
     B_control: np.ndarray
     strut_force: np.ndarray
     body_acc_per_strut_force: float
+    body_acc_input: np.ndarray
     states: list[str]
     C: dict[str, np.ndarray] = field(default_factory=dict)
     D: dict[str, np.ndarray] = field(default_factory=dict)
@@ -141,6 +159,7 @@ class LinearPlant:
         self.B_road = np.pad(self.B_road, (0, 1))
         self.B_control = np.pad(self.B_control, ((0, 1), (0, 0)))
         self.strut_force = np.pad(self.strut_force, (0, 1))
+        self.body_acc_input = np.pad(self.body_acc_input, (0, 1))
         self.C = {key: np.pad(row, (0, 1)) for key, row in self.C.items()}
         self.states.append(name)
         return len(self.states) - 1
@@ -191,6 +210,7 @@ def quarter_car_plant(car: QuarterCar, damping: float) -> LinearPlant:
         B_control=np.zeros((n, 0)),
         strut_force=strut_force,
         body_acc_per_strut_force=i / m_s,
+        body_acc_input=wk_input,
         states=["travel", "body_vel", "tire_compression", "wheel_vel"] + [f"wk{j}" for j in range(n_w)],
     )
     plant.output("a_w", np.concatenate([np.zeros(4), wk.C[0]]))

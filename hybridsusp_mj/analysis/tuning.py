@@ -46,6 +46,10 @@ from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
     "SPACES",
+    "CONTROLLER_SPACES",
+    "LOG_SCALE_PARAMETERS",
+    "OPTIMAL_CONTROLLERS",
+    "search_space",
     "PENALTY_WHEEL_LOAD",
     "PENALTY_STOPS",
     "FAILED_OBJECTIVE",
@@ -84,11 +88,27 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
 """Searched parameters of each configuration's default controller and their (low, high) box;
 fields not named (e.g. the actuator's stop ``margin``) keep their defaults."""
 
+_LQ_WEIGHTS = {"wheel_load_weight": (0.1, 10.0), "travel_weight": (0.01, 3.0)}
+
 CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
-    "active-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (1.0, 1000.0), "model_damping": (0.0, 3000.0)},
-    "hybrid-lqr": {"q_deflection": (10.0, 2e4), "q_tire": (1.0, 1000.0), "split_hz": (0.5, 5.0)},
+    "active-lqr": _LQ_WEIGHTS,
+    "slow-active-lq": _LQ_WEIGHTS,
+    "hybrid-lq": _LQ_WEIGHTS,
 }
-"""Searched parameters of controllers other than a configuration's default (``controller=``)."""
+"""Searched parameters of controllers other than a configuration's default (``controller=``).
+The LQ controllers' are the linear bounds' normalised weights ``(q_t, q_s)``, around their point
+at passive's wheel load and travel (0.86, 0.28)."""
+
+LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS)
+"""Parameters whose box spans decades (cost weights): a search samples them log-uniformly."""
+
+OPTIMAL_CONTROLLERS = {
+    "slow_active": "slow-active-lq",
+    "fully_active": "active-lqr",
+    "hybrid": "hybrid-lq",
+}
+"""Each configuration's controller designed on its linear bound's plant and cost
+(:mod:`hybridsusp_mj.controllers.lqr`), where it has one."""
 
 
 def search_space(configuration: str, controller: str | None = None) -> dict[str, tuple[float, float]]:

@@ -27,6 +27,7 @@ import numpy as np
 from hybridsusp_mj.compiled import kernels_cached
 from hybridsusp_mj.compiled.mujoco_c import call_model_data
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.control import MEASUREMENT_RECORD
 from hybridsusp_mj.controllers.builtin import controller_update
 from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE
 from hybridsusp_mj.damper.law import ELEMENT as DAMPER_ELEMENT
@@ -141,10 +142,7 @@ PROGRESS = np.dtype([
 """Where a run is (one per run)."""
 
 
-MEASUREMENTS = np.dtype([
-    ("body_acc", "f8"), ("wheel_acc", "f8"), ("wheel_travel", "f8"), ("strut_vel", "f8"), ("actuator_pos", "f8"),
-    ("cylinder_pressure", "f8"), ("current_c", "f8"), ("current_r", "f8"), ("body_vel", "f8"), ("wheel_vel", "f8"),
-])
+MEASUREMENTS = MEASUREMENT_RECORD
 """What the controller is given at a tick (:class:`hybridsusp_mj.control.Measurements`), noise
 and estimates included; the commands come back in a ``control.COMMAND_RECORD``."""
 
@@ -438,9 +436,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                     if controller_kind < 0:
                         p.phase = PH_COMMANDS
                         return NEED_COMMANDS
-                    ym = y[0]
-                    controller_update(controller_kind, controller_params, controller_state, ym.body_acc, ym.wheel_acc,
-                                      ym.wheel_travel, ym.body_vel, ym.wheel_vel, commands)
+                    controller_update(controller_kind, controller_params, controller_state, y, commands)
                     status = _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds, cp, cs,
                                     pcp, pcs, svc, svs)
                     if status != DONE:
