@@ -19,12 +19,14 @@ import numpy as np
 from hybridsusp_mj.controllers.lqr import (
     active_lq_update,
     concept_designs_for,
+    hybrid_adaptive_update,
     hybrid_lq_update,
+    release_rate,
     slow_active_lq_update,
     write_damper_range,
     write_design,
 )
-from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, fill_rig
+from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, MAX_GAIN_SETS, fill_rig
 from hybridsusp_mj.controllers.skyhook import (
     active_skyhook_update,
     actuator_skyhook_update,
@@ -46,12 +48,12 @@ from hybridsusp_mj.records import new_record
 
 __all__ = [
     "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
-    "ActiveLQR", "SlowActiveLQ", "HybridLQ", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS", "compiled_kind",
+    "ActiveLQR", "SlowActiveLQ", "HybridLQ", "HybridAdaptive", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS", "compiled_kind",
     "controller_update",
 ]
 
 KIND_PASSIVE, KIND_SKYHOOK, KIND_ACTUATOR_SKYHOOK, KIND_HYBRID_SKYHOOK = 0, 1, 2, 3
-KIND_ACTIVE_SKYHOOK, KIND_ACTIVE_LQ, KIND_SLOW_ACTIVE_LQ, KIND_HYBRID_LQ = 4, 5, 6, 7
+KIND_ACTIVE_SKYHOOK, KIND_ACTIVE_LQ, KIND_SLOW_ACTIVE_LQ, KIND_HYBRID_LQ, KIND_HYBRID_ADAPTIVE = 4, 5, 6, 7, 8
 
 
 @numba.njit(cache=True)
@@ -83,6 +85,8 @@ def controller_update(kind, params, state, y, commands):
         slow_active_lq_update(params, state, y, commands)
     elif kind == KIND_HYBRID_LQ:
         hybrid_lq_update(params, state, y, commands)
+    elif kind == KIND_HYBRID_ADAPTIVE:
+        hybrid_adaptive_update(params, state, y, commands)
 
 
 def _real(controller, name: str) -> float:
@@ -250,12 +254,17 @@ class _LqBuiltin(_Builtin):
     def _weights(self) -> tuple[float, float]:
         return self._positive("wheel_load_weight"), self._positive("travel_weight")
 
+    def _gain_weights(self) -> list[tuple[float, float]]:
+        """The ``(q_t, q_s)`` of each gain set."""
+        return [self._weights()]
+
     def _design(self, rig: RigDescription) -> None:
         designs = concept_designs_for(rig, self.design_road, self._damper_time_constant())
         self.design = designs.concepts[self.concept].with_control_weight(self._positive("control_weight"))
         self.damping = designs.damping
-        self.gain = self.design.gain(*self._weights())
-        write_design(self.params, self.design.plant, self.gain, rig.control_period)
+        gains = [self.design.gain(q_t, q_s) for q_t, q_s in self._gain_weights()]
+        self.gain = gains[0]
+        write_design(self.params, self.design.plant, gains, rig.control_period)
         if "actuator_reference" in self.outputs:
             self.params["margin"] = _real(self, "margin")
         if "damper_force" in self.outputs:
@@ -329,8 +338,60 @@ class HybridLQ(SlowActiveLQ):
         return value
 
 
+@dataclass
+class HybridAdaptive(HybridLQ):
+    """Hybrid adaptive: a bank of :class:`HybridLQ` laws from the comfort-oriented weights
+    (``wheel_load_weight``, ``travel_weight``) to safety-oriented ones
+    (``safety_wheel_load_weight``, ``safety_travel_weight``; ``gain_sets`` laws, the weights
+    geometrically spaced), interpolated by how critical the driving state is: the larger of
+    ``|F_dyn| / F_stat`` and the travel over its stop, each past its threshold as a share of what
+    is left to 1, through an envelope that rises at once and falls with ``release_time``.
+
+    Reconstructed from the report's description of its references [4]-[6] (Koch et al.: a
+    controller that adapts the suspension's behaviour to the driving state, for the most comfort
+    the wheel-load and travel limits allow); the report gives no equations, so the bank, the
+    measure of criticality and the envelope are this project's."""
+
+    kind = KIND_HYBRID_ADAPTIVE
+    _fields = ("travel_threshold", "load_threshold")
+
+    wheel_load_weight: float = 0.6
+    travel_weight: float = 0.28
+    safety_wheel_load_weight: float = 1.5
+    safety_travel_weight: float = 1.0
+    gain_sets: int = 3
+    """Laws in the bank (2 to 5)."""
+    travel_threshold: float = 0.5
+    """Share of the travel to the stops where the shift to safety begins."""
+    load_threshold: float = 0.3
+    """Share of the static wheel load (dynamic part) where the shift to safety begins."""
+    release_time: float = 0.5
+    """Time constant (s) of the envelope's fall."""
+
+    def _gain_weights(self) -> list[tuple[float, float]]:
+        n = self.gain_sets
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 2 <= n <= MAX_GAIN_SETS:
+            raise ValueError(f"HybridAdaptive.gain_sets must be an integer in 2..{MAX_GAIN_SETS}, got {n!r}")
+        comfort = np.log(self._weights())
+        safety = np.log([self._positive("safety_wheel_load_weight"), self._positive("safety_travel_weight")])
+        return [tuple(np.exp(comfort + share * (safety - comfort))) for share in np.linspace(0.0, 1.0, n)]
+
+    def _design(self, rig: RigDescription) -> None:
+        for name in ("travel_threshold", "load_threshold"):
+            if not 0.0 <= self.params[name][0] < 1.0:
+                raise ValueError(f"HybridAdaptive.{name} must lie in [0, 1), got {self.params[name][0]!r}")
+        super()._design(rig)
+        self.params["release_rate"] = release_rate(self._positive("release_time"), rig.control_period)
+
+    @property
+    def safety(self) -> float:
+        """The schedule: 0 the comfort law, 1 the safety law."""
+        return float(self.state["safety"][0])
+
+
 BUILTIN_KINDS = {cls: cls.kind for cls in (Passive, SkyhookDamper, GroundhookDamper, ActuatorSkyhook,
-                                           HybridSkyhook, ActiveSkyhook, ActiveLQR, SlowActiveLQ, HybridLQ)}
+                                           HybridSkyhook, ActiveSkyhook, ActiveLQR, SlowActiveLQ, HybridLQ,
+                                           HybridAdaptive)}
 """The built-in classes and their kernel ``kind``."""
 
 

@@ -1,5 +1,5 @@
 """The LQ built-ins (:class:`~hybridsusp_mj.controllers.builtin.ActiveLQR`, ``SlowActiveLQ``,
-``HybridLQ``): their design from the linear bounds' plants, and their kernels.
+``HybridLQ``, ``HybridAdaptive``): their design from the linear bounds' plants, and their kernels.
 
 Design (Python, at reset): the controller's plant is the bound's own
 (:func:`hybridsusp_mj.analysis.bounds.concept_designs` on the rig's quarter car, the CVD at its
@@ -31,15 +31,17 @@ from scipy.linalg import expm
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
-from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_MODEL_ORDER
+from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_GAIN_SETS, MAX_MODEL_ORDER
 
 __all__ = [
     "MEASURED_STATES",
     "active_lq_update",
     "concept_designs_for",
     "feasible_damper_force",
+    "hybrid_adaptive_update",
     "hybrid_lq_update",
     "model_of_unmeasured_states",
+    "release_rate",
     "slow_active_lq_update",
     "write_damper_range",
     "write_design",
@@ -88,9 +90,11 @@ def model_of_unmeasured_states(plant, dt: float) -> tuple[np.ndarray, np.ndarray
     return step[:n_z, :n_z], step[:n_z, n_z], step[:n_z, n_z + 1:]
 
 
-def write_design(params: np.ndarray, plant, gain: np.ndarray, dt: float) -> None:
-    """The model (:func:`model_of_unmeasured_states`) and the feedback rows ``-K`` into a
-    ``BUILTIN_PARAMS`` record."""
+def write_design(params: np.ndarray, plant, gains: list[np.ndarray], dt: float) -> None:
+    """The model (:func:`model_of_unmeasured_states`) and each gain set's feedback rows ``-K``
+    into a ``BUILTIN_PARAMS`` record."""
+    if not 1 <= len(gains) <= MAX_GAIN_SETS:
+        raise ValueError(f"1 to {MAX_GAIN_SETS} gain sets, got {len(gains)}")
     transition, acc_input, command_input = model_of_unmeasured_states(plant, dt)
     n = transition.shape[0]
     p = params[0]
@@ -98,7 +102,9 @@ def write_design(params: np.ndarray, plant, gain: np.ndarray, dt: float) -> None
     p["model_transition"][:n, :n] = transition
     p["model_acc_input"][:n] = acc_input
     p["model_command_input"][:n, : command_input.shape[1]] = command_input
-    p["feedback"][: gain.shape[0], : gain.shape[1]] = -gain
+    p["gain_sets"] = len(gains)
+    for k, gain in enumerate(gains):
+        p["feedback"][k, : gain.shape[0], : gain.shape[1]] = -gain
 
 
 def write_damper_range(params: np.ndarray, damping: float, damper_map=None, top_speed: float = 3.0) -> None:
@@ -120,16 +126,31 @@ def write_damper_range(params: np.ndarray, damping: float, damper_map=None, top_
 
 
 @numba.njit(cache=True)
-def _command(params, state, row, y):
-    """LQ input ``row``, ``-K_row x``, on the measured and model states."""
+def _feedback(params, state, gain_set, row, m, tire_compression):
+    """LQ input ``row`` of gain set ``gain_set``, ``-K_row x``, on the measured and model states."""
     p = params[0]
     st = state[0]
-    m = y[0]
-    tire_compression = (p.sprung_mass * m.body_acc + p.unsprung_mass * m.wheel_acc) / p.tire_stiffness
-    f = p.feedback[row]
+    f = p.feedback[gain_set, row]
     value = f[0] * m.wheel_travel + f[1] * m.body_vel + f[2] * tire_compression + f[3] * m.wheel_vel
     for j in range(p.model_order):
         value += f[4 + j] * st.model[j]
+    return value
+
+
+@numba.njit(cache=True)
+def _command(params, state, row, y, schedule):
+    """LQ input ``row``, the gain sets interpolated at ``schedule`` (0: the first, 1: the last)."""
+    p = params[0]
+    m = y[0]
+    tire_compression = (p.sprung_mass * m.body_acc + p.unsprung_mass * m.wheel_acc) / p.tire_stiffness
+    position = schedule * (p.gain_sets - 1)
+    if not position >= 0.0:  # a NaN measurement: NaN commands, which the run loop reports
+        return math.nan
+    lower = min(int(position), p.gain_sets - 1)
+    value = _feedback(params, state, lower, row, m, tire_compression)
+    share = position - lower
+    if share > 0.0:
+        value += share * (_feedback(params, state, lower + 1, row, m, tire_compression) - value)
     return value
 
 
@@ -171,7 +192,7 @@ def feasible_damper_force(params, demand, strut_vel):
 def active_lq_update(params, state, y, commands):
     """Fully active LQ: the parallel force demand within the force limit (its lag in the model)."""
     p = params[0]
-    demand = _command(params, state, 0, y)
+    demand = _command(params, state, 0, y, 0.0)
     force = py_min(py_max(demand, -p.active_force_limit), p.active_force_limit)
     _advance_model(params, state, y[0].body_acc, force, 0.0)
     c = commands[0]
@@ -180,10 +201,10 @@ def active_lq_update(params, state, y, commands):
 
 
 @numba.njit(cache=True)
-def _actuator_reference(params, state, y):
+def _actuator_reference(params, state, y, schedule):
     """The series actuator's LQ reference within the stroke less ``margin``."""
     p = params[0]
-    extension = _command(params, state, 0, y)
+    extension = _command(params, state, 0, y, schedule)
     return py_min(py_max(p.actuator_operating_point + extension, p.margin), p.actuator_stroke - p.margin)
 
 
@@ -191,7 +212,7 @@ def _actuator_reference(params, state, y):
 def slow_active_lq_update(params, state, y, commands):
     """Slow active LQ: the series actuator's reference (the CVD at its passive current)."""
     p = params[0]
-    reference = _actuator_reference(params, state, y)
+    reference = _actuator_reference(params, state, y, 0.0)
     _advance_model(params, state, y[0].body_acc, reference - p.actuator_operating_point, 0.0)
     c = commands[0]
     c.actuator_reference = reference
@@ -199,14 +220,14 @@ def slow_active_lq_update(params, state, y, commands):
 
 
 @numba.njit(cache=True)
-def hybrid_lq_update(params, state, y, commands):
-    """Hybrid clipped-optimal LQ: the series actuator's reference and the damper force, the
-    linearised damper's ``c v`` less the parallel force, clipped to what the CVD can give at the
-    measured strut velocity; the model advanced on both as applied."""
+def _hybrid_commands(params, state, y, commands, schedule):
+    """The series actuator's reference and the damper force, the linearised damper's ``c v``
+    less the parallel force, clipped to what the CVD can give at the measured strut velocity;
+    the model advanced on both as applied."""
     p = params[0]
     m = y[0]
-    reference = _actuator_reference(params, state, y)
-    free = _command(params, state, 1, y)
+    reference = _actuator_reference(params, state, y, schedule)
+    free = _command(params, state, 1, y, schedule)
     linear = p.damper_slope * m.strut_vel
     damper = feasible_damper_force(params, linear - free, m.strut_vel)
     _advance_model(params, state, m.body_acc, reference - p.actuator_operating_point, linear - damper)
@@ -215,3 +236,37 @@ def hybrid_lq_update(params, state, y, commands):
     c.has_actuator_reference = True
     c.damper_force = damper
     c.has_damper_force = True
+
+
+@numba.njit(cache=True)
+def hybrid_lq_update(params, state, y, commands):
+    """Hybrid clipped-optimal LQ (:func:`_hybrid_commands`)."""
+    _hybrid_commands(params, state, y, commands, 0.0)
+
+
+@numba.njit(cache=True)
+def hybrid_adaptive_update(params, state, y, commands):
+    """Hybrid adaptive: the clipped-optimal law of the bank scheduled by how critical the driving
+    state is, the larger of the dynamic wheel load over the static and the travel over its stop,
+    each past its threshold as a share of what is left to 1; the schedule follows a rise at once
+    and falls at ``release_rate`` per control period."""
+    p = params[0]
+    st = state[0]
+    m = y[0]
+    if m.wheel_travel > 0:
+        travel_use = m.wheel_travel / p.travel_bump_limit
+    else:
+        travel_use = m.wheel_travel / p.travel_rebound_limit
+    load_use = abs(p.sprung_mass * m.body_acc + p.unsprung_mass * m.wheel_acc) / p.static_wheel_load
+    demand = py_max((travel_use - p.travel_threshold) / (1.0 - p.travel_threshold),
+                    (load_use - p.load_threshold) / (1.0 - p.load_threshold))
+    target = py_min(py_max(demand, 0.0), 1.0)
+    safety = st.safety
+    safety = target if target > safety else safety + (target - safety) * p.release_rate
+    st.safety = safety
+    _hybrid_commands(params, state, y, commands, safety)
+
+
+def release_rate(release_time: float, control_period: float) -> float:
+    """Per-period share of the gap that a first-order fall of ``release_time`` (s) closes."""
+    return 1.0 - math.exp(-control_period / release_time)

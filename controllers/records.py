@@ -13,11 +13,13 @@ import numpy as np
 
 from hybridsusp_mj.control import RigDescription
 
-__all__ = ["BUILTIN_PARAMS", "BUILTIN_STATE", "MAX_MODEL_ORDER", "DAMPER_RANGE_POINTS", "fill_rig"]
+__all__ = ["BUILTIN_PARAMS", "BUILTIN_STATE", "MAX_MODEL_ORDER", "MAX_GAIN_SETS", "DAMPER_RANGE_POINTS", "fill_rig"]
 
 MAX_MODEL_ORDER = 11
 """Most states an LQ controller runs itself (:mod:`hybridsusp_mj.controllers.lqr`): the W_k
 filter's 8, the series actuator's eq. 14 model's 2 and the force actuator's lag state."""
+MAX_GAIN_SETS = 5
+"""Most LQ gain sets of a scheduled controller (``hybrid-adaptive``'s bank)."""
 DAMPER_RANGE_POINTS = 161
 """Strut speeds at which a clipped-optimal controller tabulates the CVD's feasible forces."""
 
@@ -50,7 +52,9 @@ BUILTIN_PARAMS = np.dtype([
     ("model_transition", "f8", (MAX_MODEL_ORDER, MAX_MODEL_ORDER)),
     ("model_acc_input", "f8", (MAX_MODEL_ORDER,)),  # per measured body acceleration
     ("model_command_input", "f8", (MAX_MODEL_ORDER, 2)),  # per command as the rig applies it
-    ("feedback", "f8", (2, 4 + MAX_MODEL_ORDER)),  # -K: [input, state]
+    ("gain_sets", "i8"),
+    ("feedback", "f8", (MAX_GAIN_SETS, 2, 4 + MAX_MODEL_ORDER)),  # -K: [set, input, state]
+    ("release_rate", "f8"),  # hybrid-adaptive: per control period, of its schedule's fall
     # clipped-optimal damper: the linearised strut damping and the CVD's feasible forces
     ("damper_slope", "f8"),  # N s/m at the strut
     ("damper_range_speed", "f8", (DAMPER_RANGE_POINTS,)),  # strut extension speeds (m/s), rising
@@ -59,7 +63,7 @@ BUILTIN_PARAMS = np.dtype([
 ], align=True)
 
 BUILTIN_STATE = np.dtype([
-    ("safety", "f8"),  # HybridSkyhook's comfort (0) to safety (1) blend
+    ("safety", "f8"),  # comfort (0) to safety (1): HybridSkyhook's blend, HybridAdaptive's schedule
     ("model", "f8", (MAX_MODEL_ORDER,)),  # the LQ controllers' model states
 ], align=True)
 

@@ -203,6 +203,7 @@ BUILTIN = {
     "active-lqr": "hybridsusp_mj.controllers.builtin:ActiveLQR",
     "slow-active-lq": "hybridsusp_mj.controllers.builtin:SlowActiveLQ",
     "hybrid-lq": "hybridsusp_mj.controllers.builtin:HybridLQ",
+    "hybrid-adaptive": "hybridsusp_mj.controllers.builtin:HybridAdaptive",
 }
 """Built-in controllers by name, as lazy ``module:Class`` strings."""
 

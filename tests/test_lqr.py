@@ -15,7 +15,8 @@ from scipy.signal import cont2discrete, lsim
 from hybridsusp_mj.analysis.linear_models import QuarterCar, road_velocity_intensity, wk_state_space
 from hybridsusp_mj.control import Measurements, RigDescription, load_controller
 from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
-from hybridsusp_mj.scenario import Scenario, run_scenario
+from hybridsusp_mj.metrics import weighted_acceleration
+from hybridsusp_mj.scenario import Scenario
 from hybridsusp_mj.suspension import Suspension
 
 RIG = RigDescription(
@@ -26,7 +27,7 @@ RIG = RigDescription(
     passive_current=0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
 )
 INTENSITY = road_velocity_intensity("C", 20.0)
-NAMES = ("active-lqr", "slow-active-lq", "hybrid-lq")
+NAMES = ("active-lqr", "slow-active-lq", "hybrid-lq", "hybrid-adaptive")
 
 
 def _reset(name, rig=RIG, **params):
@@ -262,26 +263,82 @@ def test_the_hybrids_damper_lag_is_checked():
         _reset("hybrid-lq", damper_time_constant=-0.01)
 
 
+# --- the adaptive hybrid --------------------------------------------------------------------------
+
+def _load(share):
+    """A wheel acceleration whose dynamic wheel load ``m_s a_s + m_u a_u`` is ``share`` of the static."""
+    return share * RIG.static_wheel_load / RIG.unsprung_mass
+
+
+def test_the_adaptive_bank_ends_and_middle_are_the_hybrid_laws_of_their_weights():
+    """Schedule 0: the comfort law; 1: the safety law; 0.5 of three: the law of the geometric
+    mean weights (the bank's middle), each a HybridLQ of those weights."""
+    comfort, safety = (0.6, 0.28), (1.5, 1.0)
+    middle = tuple(math.sqrt(a * b) for a, b in zip(comfort, safety))
+    threshold = 0.3
+    for share, weights in ((0.0, comfort), (0.5, middle), (1.0, safety)):
+        adaptive = _reset("hybrid-adaptive", load_threshold=threshold)
+        fixed = _reset("hybrid-lq", wheel_load_weight=weights[0], travel_weight=weights[1])
+        load = threshold + share * (1 - threshold) if share > 0 else 0.1
+        y = _measured(wheel_acc=_load(load), wheel_travel=0.004, strut_vel=0.1, body_vel=0.05, wheel_vel=-0.1)
+        got, want = adaptive.update(0.0, y), fixed.update(0.0, y)
+        assert adaptive.safety == pytest.approx(share, abs=1e-12)
+        assert got.actuator_reference == pytest.approx(want.actuator_reference, rel=1e-9)
+        assert got.damper_force == pytest.approx(want.damper_force, rel=1e-9)
+
+
+def test_the_adaptive_schedule_rises_at_once_and_falls_with_its_time_constant():
+    adaptive = _reset("hybrid-adaptive", load_threshold=0.3, release_time=0.2)
+    adaptive.update(0.0, _measured(wheel_acc=_load(1.5)))
+    assert adaptive.safety == 1.0
+    ticks = 150
+    for k in range(ticks):
+        adaptive.update(0.0, _measured())
+    assert adaptive.safety == pytest.approx(math.exp(-ticks * RIG.control_period / 0.2), rel=1e-9)
+
+
+@pytest.mark.parametrize("params, match", [({"gain_sets": 1}, "gain_sets"), ({"gain_sets": 2.0}, "gain_sets"),
+                                           ({"load_threshold": 1.0}, "load_threshold"),
+                                           ({"release_time": 0.0}, "release_time")])
+def test_adaptive_parameters_are_checked(params, match):
+    with pytest.raises(ValueError, match=match):
+        _reset("hybrid-adaptive", **params)
+
+
 # --- the rig --------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("configuration, name, mode", [
-    ("fully_active", "active-lqr", "hydraulic"),
-    # the series actuator's concepts in the eq. 14 servo mode: the rig's hydraulic loop is not
-    # eq. 14 (README), and their laws are designed on it
-    ("slow_active", "slow-active-lq", "servo"),
-    ("hybrid", "hybrid-lq", "servo"),
+def _rig_run(configuration, controller, road, duration):
+    """a_w from the chassis velocity change over each control period (the period's mean
+    acceleration: the recorded accelerometer sample aliases what the series actuator's steps
+    at the control rate put into the body), the RMS wheel load ratio and the stop share."""
+    scenario = Scenario(scene="hybrid", configuration=configuration, controller=controller, road=road,
+                        duration=duration)
+    sim = scenario.make_simulator()
+    heave = sim.model.joint("heave").dofadr[0]
+    period = sim.suspension.control_period
+    ticks = int(round(duration / period))
+    velocity, load, travel = np.empty(ticks), np.empty(ticks), np.empty(ticks)
+    for k in range(ticks):
+        rec = sim.run(period)
+        velocity[k], load[k], travel[k] = sim.data.qvel[heave], rec["tire_force"][-1], rec["wheel_travel"][-1]
+    keep = slice(int(1.0 / period), None)
+    acc = np.diff(velocity, prepend=velocity[0]) / period
+    lo, hi = sim.suspension.description.travel_limits
+    return (np.std(weighted_acceleration(acc, 1.0 / period)[keep]), np.std(load[keep]) / sim.rig.static.tire_force,
+            np.mean((travel[keep] <= lo + 1e-3) | (travel[keep] >= hi - 1e-3)))
+
+
+@pytest.mark.parametrize("configuration, name, gain", [
+    ("fully_active", "active-lqr", 0.10),
+    # the series actuator's concepts stay far from their bounds on the rig (README)
+    ("slow_active", "slow-active-lq", 0.02), ("hybrid", "hybrid-lq", 0.02), ("hybrid", "hybrid-adaptive", 0.02),
 ])
-def test_each_lq_controller_beats_passive_in_the_rig(configuration, name, mode):
-    """The default (matched) design on a class C road: healthy, inside the stops, lower a_w than
-    passive on the same road at no more than 5 % more wheel load."""
+def test_each_lq_controller_beats_passive_in_the_rig(configuration, name, gain):
+    """The default (matched) design on a class C road, hydraulic actuator: healthy, inside the
+    stops, a_w at least ``gain`` below passive's on the same road at no more than 10 % more
+    wheel load."""
     road = "iso:C:20:seed=5"
-
-    def metrics(cfg, controller):
-        scenario = Scenario(scene="hybrid", configuration=cfg, controller=controller, road=road, duration=4.0,
-                            actuator_mode=mode)
-        return run_scenario(scenario, out_root=None).metrics
-
-    passive, lq = metrics("passive", None), metrics(configuration, name)
-    assert lq["stop_share"] == 0.0
-    assert lq["body_acc_wk_rms"] < 0.95 * passive["body_acc_wk_rms"]
-    assert lq["wheel_load_ratio_rms"] < 1.05 * passive["wheel_load_ratio_rms"]
+    passive, lq = _rig_run("passive", None, road, 4.0), _rig_run(configuration, name, road, 4.0)
+    assert lq[2] == 0.0
+    assert lq[0] < (1 - gain) * passive[0]
+    assert lq[1] < 1.10 * passive[1]

@@ -325,6 +325,7 @@ def test_hybrid_skyhook_attacks_at_once_and_releases_with_half_a_second(descript
     ("active-lqr", "active_force", "body_vel"),
     ("slow-active-lq", "actuator_reference", "wheel_travel"),
     ("hybrid-lq", "actuator_reference", "body_acc"),
+    ("hybrid-adaptive", "actuator_reference", "wheel_acc"),
 ])
 def test_a_non_finite_command_raises_naming_it(name, field, measurement, description):
     controller = _reset(name, description)
@@ -345,10 +346,10 @@ def test_only_exact_builtin_classes_run_compiled(description):
 
     kinds = [compiled_kind(_reset(name, description)) for name in
              ("passive", "skyhook", "actuator-skyhook", "hybrid-skyhook", "active-skyhook", "active-lqr",
-              "slow-active-lq", "hybrid-lq")]
+              "slow-active-lq", "hybrid-lq", "hybrid-adaptive")]
     assert len(set(kinds)) == len(kinds) and min(kinds) >= 0
     assert compiled_kind(Softer()) == -1 and compiled_kind(object()) == -1
-    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 9
+    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 10
 
 
 _PLAIN_PYTHON = """
@@ -357,7 +358,7 @@ from hybridsusp_mj.control import Measurements, load_controller
 from tests.test_lqr import RIG
 from hybridsusp_mj.estimation import KalmanEstimator
 out = {}
-for name, params in [("hybrid-skyhook", {}), ("active-lqr", {}), ("hybrid-lq", {})]:
+for name, params in [("hybrid-skyhook", {}), ("active-lqr", {}), ("hybrid-lq", {}), ("hybrid-adaptive", {})]:
     c = load_controller(name, **params)
     c.reset(RIG)
     values = []

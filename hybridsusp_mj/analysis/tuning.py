@@ -90,16 +90,20 @@ fields not named (e.g. the actuator's stop ``margin``) keep their defaults."""
 
 _LQ_WEIGHTS = {"wheel_load_weight": (0.1, 10.0), "travel_weight": (0.01, 3.0)}
 
+_SAFETY_WEIGHTS = {"safety_wheel_load_weight": (0.5, 20.0), "safety_travel_weight": (0.05, 10.0)}
+
 CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "active-lqr": _LQ_WEIGHTS,
     "slow-active-lq": _LQ_WEIGHTS,
     "hybrid-lq": _LQ_WEIGHTS,
+    "hybrid-adaptive": {**_LQ_WEIGHTS, **_SAFETY_WEIGHTS, "load_threshold": (0.1, 0.8),
+                        "travel_threshold": (0.2, 0.9)},
 }
 """Searched parameters of controllers other than a configuration's default (``controller=``).
 The LQ controllers' are the linear bounds' normalised weights ``(q_t, q_s)``, around their point
 at passive's wheel load and travel (0.86, 0.28)."""
 
-LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS)
+LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS) | frozenset(_SAFETY_WEIGHTS)
 """Parameters whose box spans decades (cost weights): a search samples them log-uniformly."""
 
 OPTIMAL_CONTROLLERS = {
