@@ -27,6 +27,8 @@ METRIC_LABELS: dict[str, tuple[str, str, float]] = {
     "duration": ("analysed time", "s", 1.0),
     **{key: (label, unit, scale) for key, label, unit, scale in HEADLINE_METRICS},
     "stop_share": ("time at a travel stop", "% of time", 100.0),
+    "actuator_end_share": ("series actuator within 1 mm of a stroke end", "% of time", 100.0),
+    "active_force_limit_share": ("parallel force at its limit", "% of time", 100.0),
     "valve_voltage_rms": ("valve voltage RMS", "V", 1.0),
     "hydraulic_energy": ("hydraulic supply energy", "J", 1.0),
     "damper_energy": ("energy dissipated in the damper", "J", 1.0),

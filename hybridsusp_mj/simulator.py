@@ -179,6 +179,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         self._engine_config = self._engine_kernel_config()
         c = self._engine_config[0][0]
         self._sensor_addresses = tuple(int(c[f"adr_{name}"]) for name in loop.SENSOR_SIGNALS[:-1])
+        self._velocity_addresses = (int(c["adr_body_vel"]), int(c["adr_wheel_vel"]))
         self._prescribe_ram()
         mujoco.mj_forward(m, d)
         self._loop_state[0]["lock_violation"] = self._lock_violation_now()
@@ -208,15 +209,21 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         return self.data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
 
     def sensor_values(self) -> tuple[float, float, float, float, float, float, float, float]:
-        """What the rig measures now, in SI units (accelerations without gravity), in the order
-        of :data:`~hybridsusp_mj.compiled.loop.SENSOR_SIGNALS`."""
+        """What the rig measures now, in SI units (accelerations without gravity, the means since
+        the last row as rows record them), in the order of
+        :data:`~hybridsusp_mj.compiled.loop.SENSOR_SIGNALS`."""
         s = self.data.sensordata
         i0, i1, i2, i3, i4, i5, i6 = self._sensor_addresses
-        return (s.item(i0) - GRAVITY, s.item(i1) - GRAVITY, s.item(i2) - self.rig.design_wheel_height,
+        st = self._loop_state[0]
+        steps, h = int(st["row_steps"]), self._h
+        v_body, v_wheel = s.item(self._velocity_addresses[0]), s.item(self._velocity_addresses[1])
+        body_acc = loop.mean_acc(v_body, float(st["row_body_vel"]), steps, h, s.item(i0) - GRAVITY)
+        wheel_acc = loop.mean_acc(v_wheel, float(st["row_wheel_vel"]), steps, h, s.item(i1) - GRAVITY)
+        return (body_acc, wheel_acc, s.item(i2) - self.rig.design_wheel_height,
                 s.item(i3), s.item(i4), s.item(i5), s.item(i6), self.data.qpos.item(self._ram_qpos))
 
     def sensor_measurements(self) -> dict[str, float]:
-        """:meth:`sensor_values` by name, without the signal sources (what a controller reads)."""
+        """:meth:`sensor_values` by name, without the signal sources (a row's sensor columns)."""
         return dict(zip(loop.SENSOR_SIGNALS, self.sensor_values()))
 
     def measurements(self) -> dict[str, float]:
@@ -486,7 +493,7 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         names = loop.SENSOR_SIGNALS + program.signals
         rows = np.full((len(names), 1), np.nan)
         arrays = program.arrays
-        loop.record_row(config, arrays[0], self.data.sensordata, self.data.qpos, rows, arrays[4], arrays[5],
+        loop.record_row(config, self._loop_state, arrays[0], self.data.sensordata, self.data.qpos, rows, arrays[4], arrays[5],
                         arrays[6])
         return dict(zip(names[len(loop.SENSOR_SIGNALS):], rows[len(loop.SENSOR_SIGNALS):, 0].tolist()))
 

@@ -186,3 +186,22 @@ def test_a_control_tick_runs_after_the_suspensions_own_at_every_tick():
     assert np.allclose(np.diff([t for t, _ in seen]), sim.control_period)
     # it sees the currents the skyhook has just commanded at this tick
     assert len({currents for _, currents in seen}) > 10
+
+
+@pytest.mark.parametrize("actuator_mode", ["hydraulic", "servo"])
+def test_recorded_body_acceleration_is_the_mean_over_the_period_the_velocity_change_says(actuator_mode):
+    """A row's body acceleration is the body's mean acceleration since the last row: times the
+    period, it is the change of the body's velocity between rows (a single accelerometer sample
+    is not: MuJoCo's implicit damping and the series actuator's command steps at the control
+    rate make it differ, and sampling folds the latter onto low frequencies)."""
+    sim = Scenario(scene="hybrid", road="iso:C:20:seed=2", actuator_mode=actuator_mode,
+                   control_period=0.002).make_simulator()
+    # the body's velocity sensor (the IMU site's world velocity, as of the last mj_step1 like every sensor in a row)
+    address = int(sim.model.sensor_adr[sim.model.sensor("body_vel").id]) + 2
+    sim.signal_sources.append(lambda: {"heave_vel": float(sim.data.sensordata[address])})
+    recording = sim.run(0.4)
+    period = recording.time[1] - recording.time[0]
+    assert period == pytest.approx(0.002)
+    change = np.diff(recording["heave_vel"]) / period
+    mean = recording["body_acc"][1:]
+    assert np.max(np.abs(mean - change)) < 1e-9 * np.max(np.abs(change)) + 1e-9

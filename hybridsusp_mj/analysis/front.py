@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridsusp_mj.analysis.tuning import EvalTask, default_params, evaluate, search_space
+from hybridsusp_mj.analysis.tuning import LOG_SCALE_PARAMETERS, EvalTask, default_params, evaluate, search_space
 from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
@@ -304,7 +304,8 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
         raise ValueError(f"budget must be an integer >= 1, got {budget!r}")
     budget = budget if settings.space else 1
     reclaim_abandoned(study)
-    distributions = {k: FloatDistribution(lo, hi) for k, (lo, hi) in settings.space.items()}
+    distributions = {k: FloatDistribution(lo, hi, log=k in LOG_SCALE_PARAMETERS and lo > 0)
+                     for k, (lo, hi) in settings.space.items()}
     if settings.space and not study.get_trials(deepcopy=False):
         defaults = default_params(settings.configuration, settings.controller)
         study.enqueue_trial({k: min(max(defaults[k], lo), hi) for k, (lo, hi) in settings.space.items()})

@@ -127,6 +127,9 @@ STATE = np.dtype([
     ("ram_vel", "f8"),  # the prescribed ram velocity (m/s)
     ("time", "f8"),  # MuJoCo's time, accumulated as mj_step does (time += h)
     ("lock_violation", "f8"),  # the actuator lock's efc_pos at the last mj_step1 (m)
+    # the body's and the wheel's velocity sensors at the last row (m/s) and the physics steps
+    # since: a row's accelerations are the mean accelerations since the last row
+    ("row_body_vel", "f8"), ("row_wheel_vel", "f8"), ("row_steps", "i8"),
 ])
 """The engine's loop state that lives between runs (the simulator owns the record)."""
 
@@ -148,7 +151,15 @@ and estimates included; the commands come back in a ``control.COMMAND_RECORD``."
 
 SENSOR_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "actuator_pos", "strut_length", "strut_vel",
                   "tire_force", "road")
-"""What the rig measures (SI units, accelerations without gravity), the first columns of every row."""
+"""What the rig measures (SI units, accelerations without gravity), the first columns of every row.
+In a row the two accelerations are the mean accelerations since the last row, the velocity
+sensors' change over that time (an accelerometer with a boxcar anti-aliasing filter over the
+sampling period), so that ride metrics see the accelerations the bodies really had: a single
+accelerometer sample folds what the control period's command steps put into the body at 1 kHz
+and its harmonics down onto 0 Hz and the W_k band, and MuJoCo's implicit damping makes the
+velocity change, not the sampled ``qacc``, the acceleration of the step. A controller reads the
+accelerometers' samples at its tick (a mean would delay them by half a period, which its
+estimator's model has no term for)."""
 SUSPENSION_SIGNALS = ("damper_force", "damper_current_c", "damper_current_r", "damper_power",
                       "actuator_reference", "active_force", "active_power")
 """The Suspension's inputs and powers, the next columns."""
@@ -205,6 +216,13 @@ def _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy, site_xpos,
         return False
     v = s.ram_vel
     return energy[1] - 0.5 * c.ram_mass * v * v <= c.kinetic_energy_limit
+
+
+@numba.njit(cache=True)
+def mean_acc(velocity, velocity_before, steps, h, sample):
+    """The mean acceleration over ``steps`` physics steps of ``h`` from the velocity change; the
+    accelerometer's ``sample`` where no step was taken yet."""
+    return (velocity - velocity_before) / (steps * h) if steps > 0 else sample
 
 
 @numba.njit(cache=True)
@@ -311,11 +329,21 @@ def _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds
 
 
 @numba.njit(cache=True)
-def _record_sensors(c, sensordata, qpos, rows, row):
+def _start_row_period(c, s, sensordata):
+    """A row was taken: the next row's mean accelerations count from here."""
+    s.row_body_vel = sensordata[c.adr_body_vel]
+    s.row_wheel_vel = sensordata[c.adr_wheel_vel]
+    s.row_steps = 0
+
+
+@numba.njit(cache=True)
+def _record_sensors(c, s, sensordata, qpos, rows, row):
     """The engine's part of a row: ``Simulator.sensor_measurements()`` (:data:`SENSOR_SIGNALS`)."""
     g = c.gravity
-    rows[0, row] = sensordata[c.adr_body_acc] - g
-    rows[1, row] = sensordata[c.adr_wheel_acc] - g
+    rows[0, row] = mean_acc(sensordata[c.adr_body_vel], s.row_body_vel, s.row_steps, c.h,
+                            sensordata[c.adr_body_acc] - g)
+    rows[1, row] = mean_acc(sensordata[c.adr_wheel_vel], s.row_wheel_vel, s.row_steps, c.h,
+                            sensordata[c.adr_wheel_acc] - g)
     rows[2, row] = sensordata[c.adr_wheel_travel] - c.design_wheel_height
     rows[3, row] = sensordata[c.adr_actuator_pos]
     rows[4, row] = sensordata[c.adr_strut_length]
@@ -347,10 +375,10 @@ def _record_suspension(c, ss, sensordata, rows, row, ds, cp, cs):
 
 
 @numba.njit(cache=True)
-def record_row(config, suspension_state, sensordata, qpos, rows, ds, cp, cs):
+def record_row(config, state, suspension_state, sensordata, qpos, rows, ds, cp, cs):
     """One row (sensors, then the suspension's signals) into column 0 of ``rows``, outside a run."""
     c = config[0]
-    _record_sensors(c, sensordata, qpos, rows, 0)
+    _record_sensors(c, state[0], sensordata, qpos, rows, 0)
     _record_suspension(c, suspension_state[0], sensordata, rows, 0, ds, cp, cs)
 
 
@@ -406,8 +434,9 @@ def advance(n_steps, config, state, progress, y, commands, info,
         phase = p.phase
         if phase == PH_START:
             if (n - p.run_start) % every == 0:
-                if p.skip_first == 1:
+                if p.skip_first == 1:  # the row the checkpoint holds
                     p.skip_first = 0
+                    _start_row_period(c, s, sensordata)
                 else:
                     if not _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy,
                                     site_xpos, connects, eq_active, ds, cs):
@@ -415,11 +444,12 @@ def advance(n_steps, config, state, progress, y, commands, info,
                     if c.record:
                         row = p.row
                         times[row] = s.time
-                        _record_sensors(c, sensordata, qpos, rows, row)
+                        _record_sensors(c, s, sensordata, qpos, rows, row)
                         if suspension:
                             _record_suspension(c, ss, sensordata, rows, row, ds, cp, cs)
                         if not python_row:
                             p.row = row + 1
+                    _start_row_period(c, s, sensordata)
                     if python_row:  # Python fills the rest of the row (and counts it)
                         p.phase = PH_ROW_DONE
                         return NEED_ROW
@@ -469,6 +499,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                 p.phase = PH_FORCES_DONE
                 return NEED_FORCES
         call_model_data(step2, m, d)
+        s.row_steps += 1
         if suspension:
             damper_commit(damper_law, damper_table, dp, ds, h, qvel[strut_v])
             if has_cylinder:
