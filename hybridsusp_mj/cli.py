@@ -429,6 +429,8 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
 
 def _read_front(path: Path, road: str) -> dict:
     """A front.json of ``road`` (one clear error if it is not one)."""
+    from hybridsusp_mj.analysis.answer import same_road_spectrum
+
     try:
         front = json.loads(path.read_text())
     except OSError as exc:
@@ -438,7 +440,7 @@ def _read_front(path: Path, road: str) -> dict:
     if not (isinstance(front, dict) and isinstance(front.get("points"), list) and "studies" in front
             and any(p.get("configuration") == "passive" for p in front["points"])):
         raise ValueError(f"--fronts {path}: not a front.json of hybridsusp front (no passive point and studies)")
-    if front.get("road") != road:
+    if not (isinstance(front.get("road"), str) and front["road"].startswith("iso") and same_road_spectrum(front["road"], road)):
         raise ValueError(f"--fronts {path} is on road {front.get('road')!r}, the bounds on {road!r} (give --road)")
     return front
 

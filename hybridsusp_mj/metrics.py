@@ -117,7 +117,7 @@ def weighted_acceleration(a: np.ndarray, fs: float, params: WkParameters = WK) -
 
 SIGNALS = {
     "time": "s, uniformly sampled (required)",
-    "body_acc": "body vertical acceleration, m/s^2",
+    "body_acc": "body vertical acceleration (its mean over each sample's period), m/s^2",
     "wheel_load": "tire force on the road, N, positive in compression",
     "static_wheel_load": "static tire force, N (scalar, > 0)",
     "deflection": "suspension deflection z_body - z_wheel from its static value, m",

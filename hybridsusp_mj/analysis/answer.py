@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer"]
+__all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer", "same_road_spectrum"]
 
 BOUND_OF = {
     "passive": ("cvd",),
@@ -33,6 +33,22 @@ rig configuration is held against (passive: the CVD's fixed-current family, draw
 semi-active damper has no linear bound of its own."""
 
 COLOURS = {"passive": "black", "semi_active": "C4", "slow_active": "C2", "hybrid": "C3", "fully_active": "C1"}
+
+
+def same_road_spectrum(a: str, b: str) -> bool:
+    """Whether two ISO 8608 road specs have the same class and speed (seed and length aside)."""
+    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+
+    x, y = parse_iso_road(a), parse_iso_road(b)
+    return (x.road_class, x.speed) == (y.road_class, y.speed)
+
+
+def parse_road_title(spec: str) -> str:
+    """``class C at 20 m/s`` of an ISO 8608 road spec."""
+    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+
+    road = parse_iso_road(spec)
+    return f"class {road.road_class} at {road.speed:g} m/s"
 
 
 def _passive(front: dict[str, Any]) -> dict[str, Any]:
@@ -118,11 +134,11 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if front["road"] != bounds["road"]:
+    if not same_road_spectrum(front["road"], bounds["road"]):
         raise ValueError(f"the front is on {front['road']}, the bounds on {bounds['road']}")
     ref = bounds["reference"]
     passive = _passive(front)
-    fig, ax = plt.subplots(figsize=(10.5, 6.0))
+    fig, ax = plt.subplots(figsize=(10.0, 8.2))
     drawn = set()
     for configuration, names in BOUND_OF.items():
         for name in names:
@@ -149,8 +165,9 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
         if not points:
             continue
         changes = [_paired_improvement(p, passive) for p in points]
+        marker = "s" if study["controller"].endswith(("-lq", "-lqr")) else "^" if "adaptive" in study["controller"] else "o"
         ax.errorbar([p["wheel_load_ratio_rms"] / passive["wheel_load_ratio_rms"] for p in points],
-                    [c for c, _ in changes], yerr=[se for _, se in changes], fmt="o", ms=6, capsize=2,
+                    [c for c, _ in changes], yerr=[se for _, se in changes], fmt=marker, ms=6, capsize=2,
                     color=COLOURS[study["configuration"]], mec="white", mew=0.6,
                     label=f"rig: {study['configuration']} ({study['controller']}), {len(points)} front points")
     ax.plot([1.0], [0.0], "k*", ms=15, label="passive (each its own: rig CVD at 0.6 A, linearised CVD)", zorder=6)
@@ -160,15 +177,15 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     ax.set_ylim(-35, 40)
     ax.set_xlabel("RMS dynamic wheel load relative to passive's (1 = passive)")
     ax.set_ylabel("a_w change relative to passive (%)")
-    ax.set_title(f"Does the hybrid come close to fully active? Road {front['road']}\n"
-                 f"rig (markers): held-out fronts over {front['samples']} samples of {front['duration']:g} s, "
-                 f"passive a_w {passive['body_acc_wk_rms']:.3f} m/s² at wheel load "
-                 f"{100 * passive['wheel_load_ratio_rms']:.1f} %, bars: one paired standard error\n"
-                 f"linear bounds (lines) at RMS travel <= passive's, passive a_w {ref['body_acc_wk_rms']:.3f} m/s² "
-                 f"at wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %",
-                 fontsize=9)
+    road = parse_road_title(front["road"])
+    ax.set_title(f"Does the hybrid come close to fully active? ISO 8608 {road}\n"
+                 f"rig (markers): held-out fronts, {front['samples']} samples of {front['duration']:g} s; passive "
+                 f"a_w {passive['body_acc_wk_rms']:.3f} m/s² at wheel load {100 * passive['wheel_load_ratio_rms']:.1f} %; "
+                 f"bars: paired standard error\n"
+                 f"linear bounds (lines) at RMS travel <= passive's; passive a_w {ref['body_acc_wk_rms']:.3f} m/s² "
+                 f"at wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %", fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
