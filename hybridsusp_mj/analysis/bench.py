@@ -25,7 +25,7 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
 * ``length_scaling``: cost of runs of growing length (linear: cost per simulated second flat) and
   the peak traced Python memory while streaming to a sink (flat);
 * ``front``: candidates per second of a ``hybridsusp front`` search and the estimated wall time
-  of the five-concept study at the published budget (:func:`front_rate`);
+  of the published study (:func:`front_rate`);
 * ``soak`` (``--soak-hours``): an ISO class E run of that length with the hybrid controller and
   the hydraulic actuator, streamed to disk: real-time factor, MuJoCo warnings, non-finite
   samples and peak traced memory.
@@ -359,21 +359,24 @@ def length_scaling(durations: list[float]) -> dict:
     return {"runs": rows}
 
 
-FRONT_CONCEPTS = 4
-"""Searched concepts of the published study (semi-active, slow active, hybrid, fully active),
-beside passive's one evaluation."""
+PUBLISHED_SEARCHES = 8
+"""Controllers the published study (README, ``docs/fronts.json``) searches: the four
+configurations' defaults and the four LQ controllers, beside passive's one evaluation."""
+PUBLISHED_BUDGET = 48
+"""Candidates per controller of the published study."""
 
 
 def front_rate(candidates: int) -> dict:
     """Candidates per second of a ``hybridsusp front`` search on this machine, and the wall time
-    of the whole five-concept study at the published budget estimated from it.
+    of the whole published study (:data:`PUBLISHED_SEARCHES` at :data:`PUBLISHED_BUDGET`)
+    estimated from it.
 
     Hybrid with the hydraulic actuator (the costliest configuration), the default samples and
     sample duration, one worker per core, a SQLite study in a temporary folder; the clock runs
     over one batch of ``candidates`` after passive's reference has warmed the pool. The estimate
-    counts passive's evaluation and its held-out re-run, ``FRONT_CONCEPTS`` searches of
-    ``DEFAULT_BUDGET`` candidates and, as an assumption, a held-out re-run of one population's
-    worth of front points per concept.
+    counts passive's evaluation and its held-out re-run, the searches and, as an assumption, a
+    held-out re-run of one population's worth of front points per search; every configuration
+    is counted at the hybrid's cost, so the estimate errs long.
     """
     from hybridsusp_mj.analysis import front
     from hybridsusp_mj.analysis.executors import make_executor
@@ -389,10 +392,11 @@ def front_rate(candidates: int) -> dict:
         front.search(study, hybrid, candidates, executor, reference)
         wall = time.perf_counter() - t0
     rate = candidates / wall
-    evaluations = 2 + FRONT_CONCEPTS * (front.DEFAULT_BUDGET + front.POPULATION)
+    evaluations = 2 + PUBLISHED_SEARCHES * (PUBLISHED_BUDGET + front.POPULATION)
     return {"candidates": candidates, "samples": hybrid.samples, "sample_s": hybrid.duration,
             "workers": os.cpu_count(), "wall_s": wall, "candidates_per_s": rate,
-            "study_budget": front.DEFAULT_BUDGET, "study_evaluations": evaluations,
+            "study_searches": PUBLISHED_SEARCHES, "study_budget": PUBLISHED_BUDGET,
+            "study_evaluations": evaluations,
             "study_estimate_s": evaluations / rate}
 
 
@@ -494,8 +498,9 @@ def format_table(r: dict) -> str:
                      f"peak traced {row['peak_traced_MiB_streamed']:.2f} MiB (streamed)")
     f = r["front"]
     lines.append(f"front search (hybrid, {f['samples']} samples of {f['sample_s']:g} s, {f['workers']} workers): "
-                 f"{f['candidates_per_s']:.3f} candidates/s; five-concept study at budget {f['study_budget']} "
-                 f"({f['study_evaluations']} evaluations): about {f['study_estimate_s'] / 60:.1f} min "
+                 f"{f['candidates_per_s']:.3f} candidates/s; published study ({f['study_searches']} controllers "
+                 f"at budget {f['study_budget']}, "
+                 f"{f['study_evaluations']} evaluations): about {f['study_estimate_s'] / 60:.1f} min "
                  "(goal: under 20 min on 2 cores)")
     if "soak" in r:
         k = r["soak"]
