@@ -67,6 +67,7 @@ td.unit { color: var(--muted); white-space: nowrap; }
 table.metrics td:first-child { white-space: nowrap; }
 code, td.key, pre { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; }
 td.key { color: var(--muted); font-size: 12.5px; }
+td.params { color: var(--muted); font-size: 12.5px; min-width: 16em; overflow-wrap: anywhere; }
 figure { margin: 14px 0 22px; }
 figure img, figure video { display: block; max-width: 100%; height: auto; border: 1px solid var(--rule); }
 figcaption { color: var(--muted); font-size: 13px; margin-top: 5px; }
@@ -88,7 +89,7 @@ def _e(value: Any) -> str:
 
 
 def report_kind(folder: Path) -> str:
-    """``"run"``, ``"comparison"`` or ``"tune"`` for a folder the page can be made of;
+    """``"run"``, ``"comparison"``, ``"tune"`` or ``"front"`` for a folder the page can be made of;
     ValueError saying what the folder is otherwise."""
     if not folder.exists():
         raise ValueError(f"{folder} does not exist")
@@ -100,12 +101,14 @@ def report_kind(folder: Path) -> str:
         return "comparison"
     if _tune_files(folder):
         return "tune"
+    if (folder / "front.json").is_file():
+        return "front"
     for marker, what in (("DIVERGED.txt", "a diverged run"), ("ERROR.txt", "a run stopped by an error"),
                          ("comparison.partial.json", "an interrupted comparison")):
         if (folder / marker).is_file():
             raise ValueError(f"{folder} holds {what} ({marker}), not a finished result: nothing to report")
     raise ValueError(f"{folder} is not a result folder: no metrics.json (run, demo), comparison.json "
-                     "(compare) or CONFIGURATION.json with a '_tune' entry (tune)")
+                     "(compare), CONFIGURATION.json with a '_tune' entry (tune) or front.json (front)")
 
 
 def _tune_files(folder: Path) -> list[Path]:
@@ -308,7 +311,35 @@ def _tune_body(folder: Path) -> Body:
     return "controller tuning", "Tuning", facts, body, ""
 
 
-BODIES = {"run": _run_body, "comparison": _comparison_body, "tune": _tune_body}
+def _front_body(folder: Path) -> Body:
+    result = _read_json(folder / "front.json")
+    if not (isinstance(result, dict) and isinstance(result.get("points"), list) and "studies" in result):
+        raise ValueError(f"{folder / 'front.json'}: not a front.json of hybridsusp front (no points and studies)")
+    rows = ""
+    for p in result["points"]:
+        params = ", ".join(f"{k}={significant(v, 4)}" if _number(v) else f"{k}={v}"
+                           for k, v in (p.get("controller_params") or {}).items()) or "defaults"
+        power = p.get("mean_power_W")
+        cells = (f"{significant(p['body_acc_wk_rms'], 4)} ± {significant(p['body_acc_wk_rms_se'], 2)}",
+                 significant(100 * p["wheel_load_ratio_rms"], 4), significant(1e3 * p["deflection_rms"], 4),
+                 significant(power, 4) if _number(power) else "-")
+        rows += (f"<tr><td>{_e(p.get('configuration'))}</td><td>{_e(p.get('controller'))}</td>"
+                 + "".join(f'<td class="value">{_e(c)}</td>' for c in cells) + f'<td class="params">{_e(params)}</td></tr>')
+    body = ("<h2>Front points (held-out samples)</h2><table><thead><tr><th>configuration</th><th>controller</th>"
+            '<th class="value">a_w (m/s²)</th><th class="value">wheel load RMS (% static)</th>'
+            '<th class="value">travel RMS (mm)</th><th class="value">power (W)</th>'
+            f"<th>parameters</th></tr></thead><tbody>{rows}</tbody></table>")
+    seeds = result.get("held_out_seeds") or ["?"]
+    facts = [("road", result.get("road")),
+             ("samples", f"{result.get('samples')} of {result.get('duration')} s per candidate, held-out seeds "
+                         f"{seeds[0]}..{seeds[-1]}"),
+             ("budget", f"{result.get('budget')} candidates per controller"),
+             ("studies", ", ".join(result["studies"]))]
+    return f"Pareto fronts on road {result.get('road')}", "Front", facts, body, (
+        "<h2>Studies</h2>" + _json_block(result["studies"]))
+
+
+BODIES = {"run": _run_body, "comparison": _comparison_body, "tune": _tune_body, "front": _front_body}
 
 
 def report_page(folder: Path, page: Path, video_limit: int = VIDEO_EMBED_LIMIT) -> str:

@@ -256,3 +256,22 @@ def test_comparison_and_tuning_reports_show_their_json(browser, tmp_path):
         finally:
             page.close()
         assert problems == [], folder
+
+
+def test_a_front_folder_becomes_a_table_of_its_points(tmp_path):
+    from hybridsusp_mj.report_html import report_kind, write_report
+
+    point = {"configuration": "hybrid", "controller": "hybrid-lq", "controller_params": {"travel_weight": 0.25},
+             "body_acc_wk_rms": 1.2061, "body_acc_wk_rms_se": 0.0049, "wheel_load_ratio_rms": 0.1897,
+             "deflection_rms": 0.01005, "mean_power_W": 461.2}
+    front = {"road": "iso:C:20", "samples": 8, "duration": 20.0, "budget": 48, "held_out_seeds": [1000, 1007],
+             "studies": {"hybrid (hybrid-lq)": {"evaluated": 48}}, "points": [point]}
+    (tmp_path / "front.json").write_text(json.dumps(front))
+    assert report_kind(tmp_path) == "front"
+    page = write_report(tmp_path).read_text()
+    row = page[page.index("<td>hybrid</td>"):]
+    for shown in ("hybrid-lq", "1.206 ± 0.0049", "18.97", "10.05", "461.2", "travel_weight=0.25"):
+        assert shown in row[:row.index("</tr>")], shown
+    (tmp_path / "front.json").write_text(json.dumps({"points": "no"}))
+    with pytest.raises(ValueError, match="not a front.json"):
+        write_report(tmp_path)
