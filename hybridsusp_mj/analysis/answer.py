@@ -169,7 +169,8 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
         ax.errorbar([p["wheel_load_ratio_rms"] / passive["wheel_load_ratio_rms"] for p in points],
                     [c for c, _ in changes], yerr=[se for _, se in changes], fmt=marker, ms=6, capsize=2,
                     color=COLOURS[study["configuration"]], mec="white", mew=0.6,
-                    label=f"rig: {study['configuration']} ({study['controller']}), {len(points)} front points")
+                    label=f"rig: {study['configuration']} ({study['controller']}), {len(points)} front "
+                          f"point{'s' if len(points) > 1 else ''}")
     ax.plot([1.0], [0.0], "k*", ms=15, label="passive (each its own: rig CVD at 0.6 A, linearised CVD)", zorder=6)
     ax.axvline(1.0, color="0.6", lw=0.8)
     ax.axhline(0.0, color="0.6", lw=0.8)
