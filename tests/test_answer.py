@@ -72,9 +72,22 @@ def test_table_and_figure(tmp_path):
                            for name in ("cvd", "hybrid_bound", "hybrid_clipped")}}
     table = answer_table(front, bounds)
     assert "| hybrid, hybrid-lq | 1.147 ± 0.029 | -10.0 ± 0.0 % | -17.0 % (hybrid_bound), -17.0 % (hybrid_clipped)" in table
-    assert "| semi_active, skyhook | no point at passive's wheel load and travel (16 evaluated) | - | - |" in table
+    assert "| semi_active, skyhook | no point at passive's wheel load and travel within the constraints (16 evaluated) | - | - |" in table
     assert "| passive, passive | 1.275 ± 0.032 | - | - | 17.0 % | 12.00 | 0 |" in table
     plot_answer(front, bounds, tmp_path / "answer.png")
     assert (tmp_path / "answer.png").stat().st_size > 10_000
     with pytest.raises(ValueError, match="the front is on iso:C:20, the bounds on iso:D:20"):
         plot_answer(front, {**bounds, "road": "iso:D:20"}, tmp_path / "other.png")
+
+
+def test_a_point_that_breaks_a_constraint_on_the_held_out_samples_does_not_count():
+    front = _front()
+    front["points"][1]["front"]["constraints"] = {"stop_share": 1e-3, "deflection_rms": -0.01}
+    assert best_at_passive(front, "hybrid (hybrid-lq)") is None
+
+
+def test_a_bound_that_does_not_reach_passive_is_left_out():
+    bounds = {"concepts": {"hybrid_bound": {"body_acc_wk_improvement_pct": None},
+                           "hybrid_clipped": {"body_acc_wk_improvement_pct": 16.0}}}
+    rows = {r["label"]: r for r in concept_table(_front(), bounds)}
+    assert rows["hybrid (hybrid-lq)"]["bounds_pct"] == {"hybrid_clipped": -16.0}

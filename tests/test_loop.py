@@ -204,4 +204,7 @@ def test_recorded_body_acceleration_is_the_mean_over_the_period_the_velocity_cha
     assert period == pytest.approx(0.002)
     change = np.diff(recording["heave_vel"]) / period
     mean = recording["body_acc"][1:]
+    # the first row's velocity is mj_forward's of the start state, later ones the last mj_step1's,
+    # one step behind: the first period has one step less
+    change[0] = (recording["heave_vel"][1] - recording["heave_vel"][0]) / (period - sim.timestep)
     assert np.max(np.abs(mean - change)) < 1e-9 * np.max(np.abs(change)) + 1e-9

@@ -68,11 +68,14 @@ def _paired_improvement(point: dict[str, Any], passive: dict[str, Any]) -> tuple
 
 def best_at_passive(front: dict[str, Any], label: str) -> dict[str, Any] | None:
     """The study ``label``'s held-out front point with the lowest a_w among those whose RMS
-    wheel load and travel are no worse than passive's; None if it has none."""
+    wheel load and travel are no worse than passive's and that keep the search's constraints on
+    the held-out samples too (no time at the stops, the actuator off its ends, the force off its
+    limit); None if it has none."""
     passive = _passive(front)
     admissible = [p for p in front["points"] if p["front"]["label"] == label
                   and p["wheel_load_ratio_rms"] <= passive["wheel_load_ratio_rms"]
-                  and p["deflection_rms"] <= passive["deflection_rms"]]
+                  and p["deflection_rms"] <= passive["deflection_rms"]
+                  and all(v <= 0.0 for v in p["front"].get("constraints", {}).values())]
     return min(admissible, key=lambda p: p["body_acc_wk_rms"], default=None)
 
 
@@ -95,8 +98,9 @@ def concept_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) -
                        deflection_rms=point["deflection_rms"], mean_power_W=point["mean_power_W"],
                        controller_params=point["controller_params"])
         if bounds is not None and study["configuration"] != "passive":
-            row["bounds_pct"] = {name: -bounds["concepts"][name]["body_acc_wk_improvement_pct"]
-                                 for name in BOUND_OF[study["configuration"]] if name in bounds["concepts"]}
+            row["bounds_pct"] = {name: -gain for name in BOUND_OF[study["configuration"]]
+                                 if name in bounds["concepts"]
+                                 and (gain := bounds["concepts"][name]["body_acc_wk_improvement_pct"]) is not None}
         rows.append(row)
     return rows
 
@@ -114,7 +118,7 @@ def answer_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) ->
         name = f"{row['configuration']}, {row['controller']}"
         bound = ", ".join(f"{v:+.1f} % ({k})" for k, v in row.get("bounds_pct", {}).items()) or "-"
         if row["point"] is None:
-            lines.append(f"| {name} | no point at passive's wheel load and travel ({row['evaluated']} evaluated) "
+            lines.append(f"| {name} | no point at passive's wheel load and travel within the constraints ({row['evaluated']} evaluated) "
                          f"| - | {bound} | - | - | - |")
             continue
         change = "-" if row["configuration"] == "passive" else (

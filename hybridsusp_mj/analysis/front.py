@@ -115,7 +115,11 @@ class FrontSettings:
         return {"configuration": self.configuration, "controller": self.controller, "road": self.road,
                 "samples": self.samples, "duration": self.duration, "discard": DISCARD,
                 "space": {k: list(v) for k, v in self.space.items()}, "seeds": self.seeds(),
-                "held_out_seeds": self.seeds(True)}
+                "held_out_seeds": self.seeds(True), "log_scale": sorted(self.log_scale())}
+
+    def log_scale(self) -> set[str]:
+        """The searched parameters sampled log-uniformly (cost weights with a positive box)."""
+        return {k for k, (lo, _) in self.space.items() if k in LOG_SCALE_PARAMETERS and lo > 0}
 
 
 def _road(spec: str):
@@ -304,8 +308,8 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
         raise ValueError(f"budget must be an integer >= 1, got {budget!r}")
     budget = budget if settings.space else 1
     reclaim_abandoned(study)
-    distributions = {k: FloatDistribution(lo, hi, log=k in LOG_SCALE_PARAMETERS and lo > 0)
-                     for k, (lo, hi) in settings.space.items()}
+    log_scale = settings.log_scale()
+    distributions = {k: FloatDistribution(lo, hi, log=k in log_scale) for k, (lo, hi) in settings.space.items()}
     if settings.space and not study.get_trials(deepcopy=False):
         defaults = default_params(settings.configuration, settings.controller)
         study.enqueue_trial({k: min(max(defaults[k], lo), hi) for k, (lo, hi) in settings.space.items()})
@@ -319,10 +323,6 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
     evaluated = 0
     while (size := min(POPULATION, budget - taken())) > 0:
         batch = {}
-        for _ in range(size):
-            trial = study.ask(distributions)
-            trial.set_user_attr("worker", _worker())
-            batch[trial.number] = trial
 
         def told(number: int, outs: list[dict[str, Any]]) -> None:
             nonlocal evaluated
@@ -341,6 +341,10 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
             evaluated += 1
 
         try:
+            for _ in range(size):
+                trial = study.ask(distributions)
+                trial.set_user_attr("worker", _worker())
+                batch[trial.number] = trial
             run_jobs(executor, [(n, settings.tasks(t.params)) for n, t in batch.items()], told)
         except BaseException:  # an interruption: what finished is told, the rest marked failed
             for trial in batch.values():

@@ -130,6 +130,7 @@ STATE = np.dtype([
     # the body's and the wheel's velocity sensors at the last row (m/s) and the physics steps
     # since: a row's accelerations are the mean accelerations since the last row
     ("row_body_vel", "f8"), ("row_wheel_vel", "f8"), ("row_steps", "i8"),
+    ("sensors_fresh", "i8"),  # 1: the sensors hold the current state (mj_forward), not the last mj_step1's
 ])
 """The engine's loop state that lives between runs (the simulator owns the record)."""
 
@@ -330,10 +331,12 @@ def _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds
 
 @numba.njit(cache=True)
 def _start_row_period(c, s, sensordata):
-    """A row was taken: the next row's mean accelerations count from here."""
+    """A row was taken: the next row's mean accelerations count from the velocity sensors now,
+    which in a run hold the last mj_step1's state (one step behind), after mj_forward the current
+    one (a step less to count)."""
     s.row_body_vel = sensordata[c.adr_body_vel]
     s.row_wheel_vel = sensordata[c.adr_wheel_vel]
-    s.row_steps = 0
+    s.row_steps = -s.sensors_fresh
 
 
 @numba.njit(cache=True)
@@ -500,6 +503,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                 return NEED_FORCES
         call_model_data(step2, m, d)
         s.row_steps += 1
+        s.sensors_fresh = 0
         if suspension:
             damper_commit(damper_law, damper_table, dp, ds, h, qvel[strut_v])
             if has_cylinder:
