@@ -183,7 +183,6 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         self._prescribe_ram()
         mujoco.mj_forward(m, d)
         self._loop_state[0]["lock_violation"] = self._lock_violation_now()
-        self._loop_state[0]["sensors_fresh"] = 1
         self.energy_ledger: EnergyLedger | None = None
         if suspension is not None:
             suspension.attach(self)

@@ -130,7 +130,6 @@ STATE = np.dtype([
     # the body's and the wheel's velocity sensors at the last row (m/s) and the physics steps
     # since: a row's accelerations are the mean accelerations since the last row
     ("row_body_vel", "f8"), ("row_wheel_vel", "f8"), ("row_steps", "i8"),
-    ("sensors_fresh", "i8"),  # 1: the sensors hold the current state (mj_forward), not the last mj_step1's
 ])
 """The engine's loop state that lives between runs (the simulator owns the record)."""
 
@@ -330,13 +329,13 @@ def _apply(c, ss, ctrl, eq_data, y, commands, info, damper_law, damper_table, ds
 
 
 @numba.njit(cache=True)
-def _start_row_period(c, s, sensordata):
-    """A row was taken: the next row's mean accelerations count from the velocity sensors now,
-    which in a run hold the last mj_step1's state (one step behind), after mj_forward the current
-    one (a step less to count)."""
+def _start_row_period(c, s, sensordata, step):
+    """A row was taken at physics step ``step``: the next row's mean accelerations count from the
+    velocity sensors now, which hold the last mj_step1's state (one step behind), or at step 0
+    the simulator's mj_forward of the current one (a step less to count)."""
     s.row_body_vel = sensordata[c.adr_body_vel]
     s.row_wheel_vel = sensordata[c.adr_wheel_vel]
-    s.row_steps = -s.sensors_fresh
+    s.row_steps = -1 if step == 0 else 0
 
 
 @numba.njit(cache=True)
@@ -439,7 +438,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
             if (n - p.run_start) % every == 0:
                 if p.skip_first == 1:  # the row the checkpoint holds
                     p.skip_first = 0
-                    _start_row_period(c, s, sensordata)
+                    _start_row_period(c, s, sensordata, n)
                 else:
                     if not _healthy(c, s, qpos, qvel, qacc, warnings, warnings0, energy,
                                     site_xpos, connects, eq_active, ds, cs):
@@ -452,7 +451,7 @@ def advance(n_steps, config, state, progress, y, commands, info,
                             _record_suspension(c, ss, sensordata, rows, row, ds, cp, cs)
                         if not python_row:
                             p.row = row + 1
-                    _start_row_period(c, s, sensordata)
+                    _start_row_period(c, s, sensordata, n)
                     if python_row:  # Python fills the rest of the row (and counts it)
                         p.phase = PH_ROW_DONE
                         return NEED_ROW
@@ -503,7 +502,6 @@ def advance(n_steps, config, state, progress, y, commands, info,
                 return NEED_FORCES
         call_model_data(step2, m, d)
         s.row_steps += 1
-        s.sensors_fresh = 0
         if suspension:
             damper_commit(damper_law, damper_table, dp, ds, h, qvel[strut_v])
             if has_cylinder:
