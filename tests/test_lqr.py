@@ -13,19 +13,13 @@ from scipy.linalg import expm, solve_continuous_are, solve_continuous_lyapunov, 
 from scipy.signal import cont2discrete, lsim
 
 from hybridsusp_mj.analysis.linear_models import QuarterCar, road_velocity_intensity, wk_state_space
-from hybridsusp_mj.control import Measurements, RigDescription, load_controller
+from hybridsusp_mj.control import Measurements, load_controller
 from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
 from hybridsusp_mj.metrics import weighted_acceleration
 from hybridsusp_mj.scenario import Scenario
 from hybridsusp_mj.suspension import Suspension
+from tests.test_estimation import RIG  # the hand-written quarter car both suites design on
 
-RIG = RigDescription(
-    sprung_mass=498.9, unsprung_mass=70.0, wheel_rate=33_170.0, tire_stiffness=2.7e5,
-    transmission_ratio=0.631, static_wheel_load=5659.0, actuator_operating_point=0.043,
-    actuator_stroke=0.0859, travel_limits=(-0.08, 0.08), control_period=0.001,
-    damper_current_max=1.6, active_force_limit=4000.0, spring_rate=82_000.0, tire_damping=100.0,
-    passive_current=0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
-)
 INTENSITY = road_velocity_intensity("C", 20.0)
 NAMES = ("active-lqr", "slow-active-lq", "hybrid-lq", "hybrid-adaptive")
 
