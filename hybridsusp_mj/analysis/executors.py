@@ -44,9 +44,13 @@ _PR_SET_PDEATHSIG = 1
 
 
 def _worker_init(parent: int) -> None:
-    """In each pool worker: Ctrl-C is the parent's to handle (it stops the pool), and on Linux
-    the worker gets SIGTERM when its parent dies, however it died (no orphan workers)."""
+    """In each pool worker: Ctrl-C is the parent's to handle (it stops the pool); SIGTERM ends the
+    worker at once, as the operating system does by default (a forked worker would otherwise
+    inherit the CLI's handler and unwind Python and its extensions mid-simulation, which can
+    abort in a C destructor); and on Linux the worker gets SIGTERM when its parent dies, however
+    it died (no orphan workers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
