@@ -8,6 +8,10 @@ lock's position and the ``static`` keyframe (pose, cylinder force, parallel supp
 setpoint). ``hybridsusp statics --write`` runs it; ``tests/test_scenes.py`` checks that the
 file holds what ``build_rig`` computes.
 
+The file stores each value to :data:`STORED_DIGITS` significant digits and the check compares
+with :data:`STATICS_RTOL`: the solve's last bits move between numerical stacks (another mujoco,
+numpy or BLAS gives 2e-15 relative), and a model file must not go stale with them.
+
 The file is edited with :mod:`xml.etree.ElementTree` and written back in its own layout: comments,
 blank lines and indentation stay, attributes wrap at :data:`LINE_WIDTH` columns aligned under
 the first one.
@@ -21,22 +25,47 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
+from hybridsusp_mj.atomic_files import write_text_atomic
 from hybridsusp_mj.resources import model_path
 from hybridsusp_mj.rig import Rig, build_rig
 
-__all__ = ["LINE_WIDTH", "static_attributes", "write_statics", "stale_statics"]
+__all__ = ["LINE_WIDTH", "STATICS_RTOL", "STORED_DIGITS", "same_numbers", "static_attributes", "stale_statics",
+           "write_statics"]
 
 LINE_WIDTH = 100
 """Longest line the writer makes when it wraps an element's attributes."""
 
 
+STORED_DIGITS = 13
+"""Significant digits of each static value in the file: a rounding error of at most 5e-14."""
+
+STATICS_RTOL = 1e-12
+"""Relative tolerance (of each attribute's largest magnitude) within which the file's static values
+count as the solve's: above the stored rounding plus the spread between numerical stacks (2e-15),
+far below anything physical (1e-12 m of a 1 m pose, 5e-9 N of a 4.6 kN force)."""
+
+
 def _numbers(values) -> str:
-    """Shortest text that reads back as the same doubles (``repr``), integers without ``.0``."""
+    """``values`` to :data:`STORED_DIGITS` significant digits, integers without a decimal point."""
     texts = []
     for value in np.atleast_1d(np.asarray(values, dtype=float)):
-        text = repr(float(value))
-        texts.append(text[:-2] if text.endswith(".0") else text)
+        text = f"{float(value) + 0.0:.{STORED_DIGITS}g}"
+        texts.append("0" if text == "-0" else text)
     return " ".join(texts)
+
+
+def same_numbers(text: str | None, expected: str) -> bool:
+    """Whether the attribute ``text`` holds the numbers of ``expected`` within :data:`STATICS_RTOL`
+    of their largest magnitude (and as many of them)."""
+    try:
+        now = np.array(text.split(), dtype=float) if text is not None else None
+    except ValueError:
+        return False
+    want = np.array(expected.split(), dtype=float)
+    if now is None or now.shape != want.shape or not np.isfinite(now).all():
+        return False
+    scale = float(np.max(np.abs(want), initial=0.0))
+    return bool(np.all(np.abs(now - want) <= STATICS_RTOL * scale))
 
 
 def static_attributes(rig: Rig) -> dict[tuple[str, str, str], str]:
@@ -126,15 +155,15 @@ def _render(tree: ET.ElementTree) -> str:
 
 def stale_statics(path: Path | None = None, rig: Rig | None = None) -> list[str]:
     """The attributes of the MJCF file ``path`` (default ``models/hybrid_corner.xml``) that
-    differ from ``rig``'s static operating point (default: ``build_rig`` of that file), one
-    line each."""
+    differ from ``rig``'s static operating point (default: ``build_rig`` of that file) by more
+    than :data:`STATICS_RTOL`, one line each."""
     path = Path(path or model_path("hybrid_corner.xml"))
     root = _parse(path).getroot()
     stale = []
     for (tag, name, attribute), text in static_attributes(rig or build_rig(xml=path)).items():
         found = [e for e in root.iter(tag) if e.get("name") == name]
         now = found[0].get(attribute) if found else None
-        if now != text:
+        if not same_numbers(now, text):
             stale.append(f"<{tag} name={name!r}> {attribute}: {now!r} in the file, "
                          f"{text!r} from the statics")
     return stale
@@ -143,7 +172,8 @@ def stale_statics(path: Path | None = None, rig: Rig | None = None) -> list[str]
 def write_statics(path: Path | None = None) -> list[str]:
     """Write the static operating point of the default rig into the MJCF file ``path`` (default
     ``models/hybrid_corner.xml``); returns what changed (:func:`stale_statics`), empty when the
-    file was up to date (then it is left untouched)."""
+    file was up to date (then it is left untouched). The file is replaced atomically: a write cut
+    short leaves the old model, never a truncated one."""
     path = Path(path or model_path("hybrid_corner.xml"))
     rig = build_rig(xml=path)
     changed = stale_statics(path, rig)
@@ -151,5 +181,5 @@ def write_statics(path: Path | None = None) -> list[str]:
         tree = _parse(path)
         for (tag, name, attribute), text in static_attributes(rig).items():
             _element(tree.getroot(), tag, name).set(attribute, text)
-        path.write_text(_render(tree))
+        write_text_atomic(path, _render(tree))
     return changed

@@ -129,7 +129,7 @@
       </body>
     </body>
 
-    <body name="ram_plate" pos="0 0.8 0.06096003146666665" gravcomp="1">
+    <body name="ram_plate" pos="0 0.8 0.06096003146667" gravcomp="1">
       <joint name="ram" type="slide" axis="0 0 1"/>
       <inertial pos="0 0 -0.05" mass="50" diaginertia="1 1 1"/>
       <geom name="ram_plate" class="visual" type="box" pos="0 0 -0.015" size="0.2 0.2 0.015"
@@ -154,7 +154,7 @@
   <tendon>
     <!-- Primary spring: length change = strut extension - actuator extension (series actuator). -->
     <fixed name="primary_spring" stiffness="82000"
-           springlength="-0.003202770980318584 0.9967972290196814">
+           springlength="-0.003202770980319 0.9967972290197">
       <joint joint="strut" coef="1"/>
       <joint joint="actuator" coef="-1"/>
     </fixed>
@@ -208,6 +208,6 @@
 
   <keyframe>
     <key name="static" qpos="0 0 0 0 0 0.04295 0 0"
-         ctrl="3166.6209999999996 0 0 4597.118313361857 0.002829604248 0"/>
+         ctrl="3166.621 0 0 4597.118313362 0.002829604248 0"/>
   </keyframe>
 </mujoco>

@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from hybridsusp_mj.model_statics import stale_statics, static_attributes, write_statics
+from hybridsusp_mj.model_statics import (STATICS_RTOL, STORED_DIGITS, same_numbers, stale_statics, static_attributes,
+                                         write_statics)
 from hybridsusp_mj.resources import list_scenes, model_path, scene_path
 from hybridsusp_mj.rig import build_rig
 
@@ -22,7 +23,7 @@ FORCE_NOISE = 50.0
 RAM_NOISE = 1e-4
 """Standard deviation (m) of the noise on the ram servo's position setpoint."""
 STATIC_FIELDS = ("key_qpos", "key_ctrl", "tendon_lengthspring", "body_pos", "eq_data", "eq_active0")
-"""Model arrays that hold the static operating point: equal to build_rig's bit for bit."""
+"""Model arrays that hold the static operating point: build_rig's to the file's stored digits."""
 
 
 def _plain(scene: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -44,8 +45,9 @@ def _rest_coordinates(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 
 @pytest.mark.parametrize("scene", SCENES)
 def test_the_scene_file_holds_build_rigs_model(scene):
-    """Loaded with plain MuJoCo, the scene is build_rig's model: the static operating point bit for
-    bit, every other array to rounding (the file writes the parameter defaults in decimal)."""
+    """Loaded with plain MuJoCo, the scene is build_rig's model: the static operating point to the
+    file's stored digits, integers exactly, every other array to rounding (the file writes the
+    parameter defaults in decimal)."""
     plain = mujoco.MjModel.from_xml_path(str(scene_path(scene)))
     built = build_rig(xml=scene_path(scene)).model
     compared = 0
@@ -54,8 +56,11 @@ def test_the_scene_file_holds_build_rigs_model(scene):
         if name.startswith("_") or not isinstance(value, np.ndarray):
             continue
         expected = getattr(built, name)
-        if name in STATIC_FIELDS or value.dtype.kind not in "f":
+        if value.dtype.kind not in "f":
             np.testing.assert_array_equal(value, expected, err_msg=name)
+        elif name in STATIC_FIELDS:
+            scale = np.max(np.abs(expected), initial=0.0)
+            np.testing.assert_allclose(value, expected, rtol=0, atol=STATICS_RTOL * scale, err_msg=name)
         else:
             np.testing.assert_allclose(value, expected, rtol=1e-12, atol=1e-12, err_msg=name)
         compared += 1
@@ -67,8 +72,10 @@ def test_the_model_file_is_up_to_date_with_the_statics():
 
 
 def test_write_statics_restores_the_file_from_a_stale_copy(tmp_path):
-    """Spring preload and ram plate changed, keyframe removed: writing gives back the shipped
-    file character for character (comments and layout kept), and a second write changes nothing."""
+    """Spring preload and ram plate changed, keyframe removed: writing gives back the shipped file
+    (comments and layout character for character, the static values within the tolerance: the
+    stored last digit may round the other way on another numerical stack), and a second write
+    changes nothing."""
     shipped = model_path("hybrid_corner.xml")
     copy = tmp_path / "hybrid_corner.xml"
     shutil.copy(shipped, copy)
@@ -83,8 +90,33 @@ def test_write_statics_restores_the_file_from_a_stale_copy(tmp_path):
     assert len(stale) == len(static_attributes(build_rig())) - 1  # the lock's position is right
 
     assert write_statics(copy) == stale
-    assert copy.read_text() == shipped.read_text()
+    written, expected = copy.read_text(), shipped.read_text()
+    for (tag, name, attribute), text in static_attributes(build_rig()).items():
+        ours = ET.parse(copy).getroot().iter(tag)
+        ours = next(e for e in ours if e.get("name") == name).get(attribute)
+        theirs = next(e for e in ET.parse(shipped).getroot().iter(tag) if e.get("name") == name).get(attribute)
+        assert same_numbers(ours, text) and same_numbers(theirs, text), (tag, name, attribute)
+        written = written.replace(f'{attribute}="{ours}"', f'{attribute}="{theirs}"')
+    assert written == expected
     assert write_statics(copy) == []
+
+
+def test_the_model_file_stores_rounded_values_that_a_stack_change_does_not_stale(tmp_path):
+    """A static value moved by far more than a numerical stack moves it (1e-14 relative, five
+    times the spread seen between mujoco releases) still counts as up to date; one moved by 1e-9
+    is stale. Stored values carry at most STORED_DIGITS significant digits."""
+    rig = build_rig()
+    attributes = static_attributes(rig)
+    for text in attributes.values():
+        for number in text.split():
+            assert len(number.lstrip("-").replace(".", "").lstrip("0").split("e")[0]) <= STORED_DIGITS
+    key = ("key", "static", "ctrl")
+    values = np.array(attributes[key].split(), dtype=float)
+    nudged = " ".join(repr(float(v)) for v in values * (1 + 1e-14))
+    moved = " ".join(repr(float(v)) for v in values * (1 + 1e-9))
+    assert same_numbers(nudged, attributes[key])
+    assert not same_numbers(moved, attributes[key])
+    assert not same_numbers("1 2", attributes[key]) and not same_numbers("nan " * len(values), attributes[key])
 
 
 @pytest.mark.parametrize("cylinder", ["static force", "off"])
