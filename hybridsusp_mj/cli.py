@@ -18,6 +18,7 @@ import threading
 from dataclasses import asdict
 from pathlib import Path
 
+from hybridsusp_mj.atomic_files import write_text_atomic
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
 from hybridsusp_mj.terminal import HEADLINE_METRICS, headline_metrics, progress_counter, progress_fraction, significant
@@ -212,7 +213,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
                                                       if k != "points_per_map")
                  + f" of {result['passivity_violations']['points_per_map']} points",
                  f"tabulated vs parametric: max {significant(result['tabulated_vs_parametric']['max_abs_N'])} N"]
-    (folder / "validation.json").write_text(json.dumps(result, indent=1))
+    write_text_atomic(folder / "validation.json", json.dumps(result, indent=1))
     if args.json:
         json.dump(result, sys.stdout, indent=1)
         sys.stdout.write("\n")
@@ -239,9 +240,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     params = None
     if args.params:
+        from hybridsusp_mj.safe_read import read_text
+
         try:
-            params = json.loads(args.params.read_text(encoding="utf-8-sig"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            params = json.loads(read_text(args.params, "--params"))
+        except json.JSONDecodeError as exc:
             raise ValueError(f"--params {args.params}: {exc}") from None
         params = params_of(params)
         check_params(params, f"--params {args.params}")
@@ -278,7 +281,7 @@ def _partial_on_interrupt(path):
         partial = getattr(exc, "partial", None)
         if partial is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(partial, indent=1, default=float))
+            write_text_atomic(path, json.dumps(partial, indent=1, default=float))
             exc.partial_path = path
         raise
 
@@ -299,8 +302,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"{args.configuration}.json"
     # compare --params reads the configuration's entry as it is; "_tune" is the whole search.
-    path.write_text(json.dumps({args.configuration: {"controller": controller, **result.params},
-                                "_tune": result.to_dict()}, indent=1, default=float))
+    write_text_atomic(path, json.dumps({args.configuration: {"controller": controller, **result.params},
+                                       "_tune": result.to_dict()}, indent=1, default=float))
     if args.json:
         json.dump(result.to_dict(), sys.stdout, indent=1, default=float)
         sys.stdout.write("\n")
@@ -431,10 +434,12 @@ def _read_front(path: Path, road: str) -> dict:
     """A front.json of ``road`` (one clear error if it is not one)."""
     from hybridsusp_mj.analysis.answer import same_road_spectrum
 
+    from hybridsusp_mj.safe_read import ReadError, read_text
+
     try:
-        front = json.loads(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"--fronts {path}: cannot read it ({exc.strerror or exc})") from None
+        front = json.loads(read_text(path, "--fronts"))
+    except ReadError as exc:
+        raise ValueError(f"--fronts {path}: cannot read it ({exc.reason})") from None
     except json.JSONDecodeError as exc:
         raise ValueError(f"--fronts {path}: not JSON ({exc.msg}, line {exc.lineno})") from None
     if not (isinstance(front, dict) and isinstance(front.get("points"), list) and "studies" in front

@@ -28,6 +28,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from hybridsusp_mj.safe_read import MAX_SOURCE_BYTES, check_regular_file
+
 __all__ = [
     "RigDescription",
     "Measurements",
@@ -250,8 +252,7 @@ def _import_target(target: str):
 def _load_from_file(spec: str):
     path_text, _, cls_name = spec.rpartition(":")
     path = Path(path_text)
-    if not path.is_file():
-        raise ValueError(f"controller file {path} does not exist")
+    check_regular_file(path, "controller file", MAX_SOURCE_BYTES)  # a FIFO would block the import
     module_spec = importlib.util.spec_from_file_location(f"hybridsusp_user_{path.stem}", path)
     module = importlib.util.module_from_spec(module_spec)
     try:

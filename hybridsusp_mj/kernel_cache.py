@@ -14,6 +14,8 @@ import hashlib
 import importlib.util
 from pathlib import Path
 
+from hybridsusp_mj.atomic_files import write_text_atomic
+
 __all__ = ["kernel_sources", "drop_stale_kernel_cache"]
 
 
@@ -44,6 +46,6 @@ def drop_stale_kernel_cache() -> None:
             for path in list(folder.glob("*.nbi")) + list(folder.glob("*.nbc")):
                 path.unlink(missing_ok=True)
         stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(digest)
+        write_text_atomic(stamp, digest)
     except OSError:  # a read-only tree: nothing cached here to go stale
         pass

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from hybridsusp_mj.atomic_files import save_figure  # noqa: E402
 from hybridsusp_mj.roads import (  # noqa: E402
     ISO8608_BAND,
     ISO8608_N0,
@@ -40,7 +41,7 @@ def plot_kinematics(kin, out: Path) -> None:
         ax.set_xlabel("wheel travel, bump + (mm)")
         ax.grid(True, alpha=0.3)
     fig.suptitle("hybrid_corner kinematics (actuator at its operating point)")
-    fig.savefig(out, dpi=110)
+    save_figure(fig, out, dpi=110)
     plt.close(fig)
 
 
@@ -75,7 +76,7 @@ def plot_time_histories(recordings: Mapping[str, object], out: Path, title: str 
     axes[-1].set_xlabel("time (s)")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.savefig(out, dpi=100)
+    save_figure(fig, out, dpi=100)
     plt.close(fig)
 
 

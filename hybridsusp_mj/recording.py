@@ -9,6 +9,8 @@ from typing import Protocol
 
 import numpy as np
 
+from hybridsusp_mj.atomic_files import atomic_path
+
 __all__ = ["Recording", "RecordingSink", "NpyChunkSink", "RowBuffer"]
 
 
@@ -38,7 +40,8 @@ class RecordingSink(Protocol):
 
 class NpyChunkSink:
     """Writes each chunk of recorded rows as ``folder/chunk_000000.npz`` (uncompressed numpy, one
-    array per signal plus ``time``); :meth:`load` concatenates them back into a Recording."""
+    array per signal plus ``time``, each file whole or absent); :meth:`load` concatenates them
+    back into a Recording."""
 
     def __init__(self, folder: Path | str, chunk_rows: int = 10_000) -> None:
         if not (isinstance(chunk_rows, int) and chunk_rows >= 1):
@@ -52,7 +55,8 @@ class NpyChunkSink:
     def write(self, time: np.ndarray, signals: dict[str, np.ndarray]) -> None:
         if time.size == 0:
             return
-        np.savez(self.folder / f"chunk_{self.chunks:06d}.npz", time=time, **signals)
+        with atomic_path(self.folder / f"chunk_{self.chunks:06d}.npz") as temporary:
+            np.savez(temporary, time=time, **signals)
         self.chunks += 1
         self.rows += time.size
 

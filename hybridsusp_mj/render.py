@@ -11,15 +11,19 @@ map and 8x multisampling on the model before rendering, for a slow, smooth rende
 
 from __future__ import annotations
 
+import contextlib
 import os
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["QUALITY", "LivePanel", "RenderError", "VideoSettings", "ensure_gl_backend", "prepare_model", "render_video"]
+from hybridsusp_mj.atomic_files import WriteError, atomic_path, make_folder
+
+__all__ = ["PIXEL_FORMAT", "QUALITY", "LivePanel", "RenderError", "VideoSettings", "ensure_gl_backend", "prepare_model",
+           "render_video"]
 
 QUALITY = {"fast": None, "high": {"shadowsize": 4096, "offsamples": 8}}
 """Render quality: ``fast`` keeps the scene file's settings, ``high`` sets these ``visual/quality``
@@ -28,6 +32,11 @@ ENCODER_PRESET = {"fast": "ultrafast", "high": "slow"}
 """The H.264 encoder's speed preset for each quality. At the same quantiser the image is the same
 and the file differs: ultrafast encodes the panel video about 1.3x faster than x264's default
 (medium) into a file about twice as large (about 150 kB per second of 1120x480 video)."""
+
+
+PIXEL_FORMAT = "yuv420p"
+"""The encoded pixel format: the one H.264 profile (High) that every browser plays; it needs even
+sizes, which :class:`VideoSettings` requires."""
 
 
 class RenderError(RuntimeError):
@@ -60,6 +69,9 @@ class VideoSettings:
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 1920 and 16 <= self.height <= 1080):
             raise ValueError(f"video size {self.width}x{self.height} must lie within 16x16..1920x1080")
+        if self.width % 2 or self.height % 2:
+            raise ValueError(f"video size {self.width}x{self.height}: width and height must be even (the "
+                             f"{PIXEL_FORMAT} H.264 that browsers play halves the colour resolution)")
         if not (1.0 <= self.fps <= 240.0):
             raise ValueError(f"fps must lie in 1..240, got {self.fps}")
         if not (0.01 <= self.speed <= 10.0):
@@ -94,7 +106,8 @@ def render_video(
 ) -> int:
     """Run ``sim`` for ``duration`` s, rendering a frame every ``settings.frame_interval`` of
     simulated time, and stream an MP4 to ``out`` (ffmpeg encodes in its own process while the
-    next frame is simulated and rendered); returns the number of frames."""
+    next frame is simulated and rendered; the file appears whole when done); returns the number
+    of frames."""
     ensure_gl_backend()
     import imageio_ffmpeg
     import mediapy
@@ -113,24 +126,46 @@ def render_video(
     except Exception as exc:  # the GL backend reports failures with several exception types
         raise RenderError(f"offscreen rendering with MUJOCO_GL={os.environ.get('MUJOCO_GL')} failed: {exc}") from exc
     width = settings.width + (settings.height if panel is not None else 0)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    writer = mediapy.VideoWriter(str(out), shape=(settings.height, width), fps=settings.fps, qp=20,
-                                 ffmpeg_args=["-preset", ENCODER_PRESET[settings.quality]])
-    with renderer, writer:
-        for i in range(n_frames):
-            ahead = i * settings.frame_interval - sim.time
-            if ahead > 0.5 * sim.timestep:
-                recording = sim.run(ahead, record=panel is not None)
+    make_folder(out.parent)
+    with renderer, atomic_path(out) as temporary:
+        writer = mediapy.VideoWriter(str(temporary), shape=(settings.height, width), fps=settings.fps, qp=20,
+                                     encoded_format=PIXEL_FORMAT,
+                                     ffmpeg_args=["-preset", ENCODER_PRESET[settings.quality]])
+        with _encoder_errors(out):
+            writer.__enter__()
+        try:
+            for i in range(n_frames):
+                ahead = i * settings.frame_interval - sim.time
+                if ahead > 0.5 * sim.timestep:
+                    recording = sim.run(ahead, record=panel is not None)
+                    if panel is not None:
+                        panel.add(recording)
+                renderer.update_scene(sim.data, camera=settings.camera)
+                image = renderer.render()
                 if panel is not None:
-                    panel.add(recording)
-            renderer.update_scene(sim.data, camera=settings.camera)
-            image = renderer.render()
-            if panel is not None:
-                image = np.hstack([image, panel.draw(sim.time)])
-            writer.add_image(image)
-            if on_frame is not None:
-                on_frame(i)
+                    image = np.hstack([image, panel.draw(sim.time)])
+                with _encoder_errors(out):
+                    writer.add_image(image)
+                if on_frame is not None:
+                    on_frame(i)
+        except BaseException:
+            with contextlib.suppress(Exception):  # the first error is the one to report
+                writer.close()
+            raise
+        with _encoder_errors(out):
+            writer.close()
     return n_frames
+
+
+@contextlib.contextmanager
+def _encoder_errors(out: Path) -> Iterator[None]:
+    """ffmpeg stopping (disk full, a broken pipe) as a :class:`WriteError` naming ``out`` with the
+    encoder's last line, not mediapy's multi-line message about the temporary file."""
+    try:
+        yield
+    except (RuntimeError, OSError) as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        raise WriteError(out, RuntimeError(lines[-1] if lines else type(exc).__name__)) from exc
 
 
 PANEL_CHANNELS = (

@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from hybridsusp_mj.atomic_files import write_text_atomic
+from hybridsusp_mj.safe_read import MAX_IMAGE_BYTES, MAX_JSON_BYTES, MAX_MEDIA_BYTES, ReadError, read_bytes, read_text
 from hybridsusp_mj.terminal import HEADLINE_METRICS, significant
 
 __all__ = ["METRIC_LABELS", "VIDEO_EMBED_LIMIT", "report_kind", "report_page", "write_report"]
@@ -95,13 +97,13 @@ def report_kind(folder: Path) -> str:
         raise ValueError(f"{folder} does not exist")
     if not folder.is_dir():
         raise ValueError(f"{folder} is not a folder (give a result, comparison or tune folder)")
-    if (folder / "metrics.json").is_file():
+    if (folder / "metrics.json").exists():  # a FIFO or device of that name is refused when read
         return "run"
-    if (folder / "comparison.json").is_file():
+    if (folder / "comparison.json").exists():
         return "comparison"
     if _tune_files(folder):
         return "tune"
-    if (folder / "front.json").is_file():
+    if (folder / "front.json").exists():
         return "front"
     for marker, what in (("DIVERGED.txt", "a diverged run"), ("ERROR.txt", "a run stopped by an error"),
                          ("comparison.partial.json", "an interrupted comparison")):
@@ -127,8 +129,10 @@ def _tune_files(folder: Path) -> list[Path]:
 
 def _read_json(path: Path) -> Any:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return json.loads(read_text(path, "report input", MAX_JSON_BYTES))
+    except ReadError as exc:
+        raise ValueError(f"{path}: cannot read it ({exc.reason})") from None
+    except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: cannot read it as JSON ({' '.join(str(exc).split())})") from None
 
 
@@ -165,8 +169,8 @@ def _json_block(data: Any) -> str:
     return f"<pre>{_e(json.dumps(data, indent=2))}</pre>"
 
 
-def _data_uri(path: Path, mime: str) -> str:
-    return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
+def _data_uri(path: Path, mime: str, limit: int) -> str:
+    return f"data:{mime};base64,{base64.b64encode(read_bytes(path, 'report input', limit)).decode('ascii')}"
 
 
 def _size(n_bytes: int) -> str:
@@ -186,7 +190,7 @@ def _plots(folder: Path) -> str:
                                                         else len(PLOT_ORDER), p.name))
     if not pngs:
         return ""
-    figures = "".join(f'<figure><img alt="{_e(p.stem)}" src="{_data_uri(p, "image/png")}">'
+    figures = "".join(f'<figure><img alt="{_e(p.stem)}" src="{_data_uri(p, "image/png", MAX_IMAGE_BYTES)}">'
                       f"<figcaption>{_e(p.name)}</figcaption></figure>" for p in pngs)
     return f"<h2>Plots</h2>{figures}"
 
@@ -196,7 +200,8 @@ def _videos(folder: Path, page_folder: Path, limit: int) -> str:
     for path in sorted(folder.glob("*.mp4")):
         size = path.stat().st_size
         if size <= limit:
-            parts.append(f'<figure><video controls muted loop preload="auto" src="{_data_uri(path, "video/mp4")}">'
+            uri = _data_uri(path, "video/mp4", min(limit, MAX_MEDIA_BYTES))
+            parts.append(f'<figure><video controls muted loop preload="auto" src="{uri}">'
                          f"</video><figcaption>{_e(path.name)} (MP4, {_size(size)}, embedded)</figcaption></figure>")
         else:
             parts.append(f'<p class="warning">{_e(path.name)} is {_size(size)}, above the {_size(limit)} '
@@ -240,7 +245,7 @@ def _run_body(folder: Path) -> Body:
     metrics = _read_json(folder / "metrics.json")
     if not isinstance(metrics, dict):
         raise ValueError(f"{folder / 'metrics.json'}: expected a table of metrics, got {type(metrics).__name__}")
-    scenario = _read_json(folder / "scenario.json") if (folder / "scenario.json").is_file() else {}
+    scenario = _read_json(folder / "scenario.json") if (folder / "scenario.json").exists() else {}
     if not isinstance(scenario, dict):
         raise ValueError(f"{folder / 'scenario.json'}: expected a scenario table, got {type(scenario).__name__}")
     scene = Path(str(scenario.get("scene", folder.name))).stem
@@ -380,7 +385,8 @@ def write_report(folder: Path, out: Path | None = None, video_limit: int = VIDEO
         raise ValueError(f"cannot write the report to {out}: {blocking} is a file, not a folder")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text, encoding="utf-8")
+        write_text_atomic(out, text)
     except OSError as exc:
-        raise ValueError(f"cannot write the report to {out}: {exc.strerror or exc}") from None
+        reason = getattr(exc, "reason", None) or exc.strerror or exc
+        raise ValueError(f"cannot write the report to {out}: {reason}") from None
     return out

@@ -7,6 +7,7 @@ final name only when complete, so an interrupted run leaves a folder clearly mar
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from hybridsusp_mj.atomic_files import atomic_path, make_folder, write_marker, write_text_atomic
 from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
 from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
@@ -100,14 +102,12 @@ class Scenario:
         fields; ``overrides`` (not None) win over the file."""
         import tomllib
 
+        from hybridsusp_mj.safe_read import read_text
+
+        text = read_text(path, "scenario file")
         try:
-            text = Path(path).read_text()
             # A result folder's scenario.json re-runs as it is.
             data = json.loads(text) if Path(path).suffix == ".json" else tomllib.loads(text)
-        except FileNotFoundError:
-            raise ValueError(f"scenario file {path} does not exist") from None
-        except UnicodeDecodeError as exc:
-            raise ValueError(f"scenario file {path} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"scenario file {path} is not valid {Path(path).suffix[1:].upper() or 'TOML'}: {exc}") from None
         if not isinstance(data, dict):
@@ -251,12 +251,14 @@ def metrics_discard_used(discard: float, time: np.ndarray) -> float:
 
 
 def write_signals(recording: Recording, folder: Path) -> None:
-    """Signals as CSV (one column per signal, SI units) and as compressed numpy."""
+    """Signals as CSV (one column per signal, SI units) and as compressed numpy, each atomically."""
     names = sorted(recording.signals)
     table = np.column_stack([recording.time] + [recording.signals[n] for n in names])
     header = ",".join(["time"] + names)
-    np.savetxt(folder / "signals.csv", table, delimiter=",", header=header, comments="", fmt="%.9g")
-    np.savez_compressed(folder / "signals.npz", time=recording.time, **recording.signals)
+    with atomic_path(folder / "signals.csv") as temporary:
+        np.savetxt(temporary, table, delimiter=",", header=header, comments="", fmt="%.9g")
+    with atomic_path(folder / "signals.npz") as temporary:
+        np.savez_compressed(temporary, time=recording.time, **recording.signals)
 
 
 PROGRESS_CHUNKS = 50
@@ -317,35 +319,55 @@ def run_scenario(
             name = f"{base}-{counter}"
         folder = Path(out_root) / name
         partial = folder.with_name(name + ".partial")
-        partial.mkdir(parents=True)
-        (partial / "scenario.json").write_text(json.dumps(asdict(scenario), indent=1))
+        make_folder(partial, exist_ok=False)
     try:
-        recording = _simulate(sim, duration, progress)
-    except Exception as exc:  # divergence, a controller's error
         if folder is not None:
-            # Keep what was computed, clearly marked: the folder stays NAME.partial, the reason beside it.
+            write_text_atomic(partial / "scenario.json", json.dumps(asdict(scenario), indent=1))
+        try:
+            recording = _simulate(sim, duration, progress)
+        except Exception as exc:  # divergence, a controller's error: keep the signals computed so far
             partial_recording = getattr(exc, "recording", None)
-            if partial_recording is not None and partial_recording.time.size:
-                write_signals(partial_recording, partial)
-            reason = "DIVERGED.txt" if isinstance(exc, SimulationDiverged) else "ERROR.txt"
-            (partial / reason).write_text(f"{exc}\n")
-            exc.args = (f"{exc} (partial results in {partial})",)
+            if folder is not None and partial_recording is not None and partial_recording.time.size:
+                with contextlib.suppress(OSError):  # the run's own error is the one to report
+                    write_signals(partial_recording, partial)
+            raise
+        metrics = ride_metrics(recording, sim.rig, discard,
+                               sim.suspension.description if sim.suspension is not None else None)
+        if folder is not None:
+            _write_results(scenario, sim, recording, metrics, partial, duration, video)
+            partial.rename(folder)
+    except BaseException as exc:
+        if folder is not None:
+            _mark_partial(partial, exc)
         raise
-    metrics = ride_metrics(recording, sim.rig, discard,
-                           sim.suspension.description if sim.suspension is not None else None)
-    if folder is not None:
-        write_signals(recording, partial)
-        (partial / "metrics.json").write_text(json.dumps(metrics, indent=1))
-        from hybridsusp_mj.plots import plot_time_histories
-
-        title = scenario_title(scenario, sim)
-        plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png", title=title)
-        if video is not None:
-            from dataclasses import replace
-
-            from hybridsusp_mj.render import render_video
-
-            render_video(scenario.make_simulator(), duration, partial / "video.mp4",
-                         replace(video, title=video.title or title))
-        partial.rename(folder)
     return RunResult(folder=folder, recording=recording, metrics=metrics)
+
+
+def _write_results(scenario: Scenario, sim: Simulator, recording: Recording, metrics: dict[str, float],
+                   partial: Path, duration: float, video: "VideoSettings | None") -> None:
+    """A finished run's files in its partial folder: signals, metrics, plot and video."""
+    from hybridsusp_mj.plots import plot_time_histories
+
+    write_signals(recording, partial)
+    write_text_atomic(partial / "metrics.json", json.dumps(metrics, indent=1))
+    title = scenario_title(scenario, sim)
+    plot_time_histories({Path(scenario.scene).stem: recording}, partial / "time_histories.png", title=title)
+    if video is not None:
+        from dataclasses import replace
+
+        from hybridsusp_mj.render import render_video
+
+        render_video(scenario.make_simulator(), duration, partial / "video.mp4",
+                     replace(video, title=video.title or title))
+
+
+def _mark_partial(partial: Path, exc: BaseException) -> None:
+    """The reason a run stopped beside what it left: ``DIVERGED.txt`` or ``ERROR.txt`` in its
+    folder (kept as ``NAME.partial``), and the folder named in the exception's message."""
+    reason = "DIVERGED.txt" if isinstance(exc, SimulationDiverged) else "ERROR.txt"
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if not isinstance(exc, Exception):
+        text = f"interrupted ({type(exc).__name__})"
+    write_marker(partial / reason, f"{text}\n")
+    if isinstance(exc, Exception):
+        exc.args = (f"{exc} (partial results in {partial})",)

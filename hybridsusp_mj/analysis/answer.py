@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridsusp_mj.atomic_files import save_figure
+
 __all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer", "same_road_spectrum"]
 
 BOUND_OF = {
@@ -194,5 +196,5 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

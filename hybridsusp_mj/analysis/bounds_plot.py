@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hybridsusp_mj.atomic_files import save_figure
+
 __all__ = ["plot_bounds"]
 
 
@@ -48,5 +50,5 @@ def plot_bounds(result: dict, path: Path) -> None:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

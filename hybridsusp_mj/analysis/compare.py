@@ -36,6 +36,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from hybridsusp_mj.atomic_files import atomic_paths, make_folder
 from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
@@ -343,7 +344,15 @@ def _jsonable(x: Any) -> Any:
 
 def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Path]:
     """Write ``comparison.json`` (without ``_series``), ``comparison.md`` and the plots
-    ``time_histories.png``, ``frequency_response.png``, ``tradeoff.png``; returns their paths."""
+    ``time_histories.png``, ``frequency_response.png``, ``tradeoff.png``, all landing together
+    (:func:`hybridsusp_mj.atomic_files.atomic_paths`: a failed write leaves the old set); returns
+    their paths."""
+    out = make_folder(Path(outdir))
+    with atomic_paths() as stage:
+        return _write_comparison_files(result, out, stage)
+
+
+def _write_comparison_files(result: dict[str, Any], out: Path, stage: Callable[[Path], Path]) -> dict[str, Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -351,18 +360,16 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
 
     from hybridsusp_mj.plots import TIME_SIGNALS
 
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
     paths = {}
     slim = {k: v for k, v in result.items() if k != "_series"}
     paths["json"] = out / "comparison.json"
-    paths["json"].write_text(json.dumps(_jsonable(slim), indent=1))
+    stage(paths["json"]).write_text(json.dumps(_jsonable(slim), indent=1), encoding="utf-8")
     paths["md"] = out / "comparison.md"
     meta = result["_meta"]
     header = (f"# Configuration comparison\n\nduration {meta['duration']} s per road (first "
               f"{meta['discard']} s discarded), actuator mode {meta['actuator_mode']}.\n\n"
               f"Controller parameters: `{json.dumps(meta['params'])}`\n\n")
-    paths["md"].write_text(header + comparison_table(result))
+    stage(paths["md"]).write_text(header + comparison_table(result), encoding="utf-8")
     configs = _configs(result)
     series = result.get("_series", {})
 
@@ -384,7 +391,7 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
                      f"{meta['actuator_mode']} actuator\ncontrollers: {_controllers(meta)}", fontsize=10)
         axes[-1].set_xlabel("time (s)")
         paths["time_histories"] = out / "time_histories.png"
-        fig.savefig(paths["time_histories"], dpi=100)
+        fig.savefig(stage(paths["time_histories"]), dpi=100)
         plt.close(fig)
 
     frfs = series.get("frequency_response", {})
@@ -429,7 +436,7 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
                      f"{meta['actuator_mode']} actuator), drawn where the coherence is at least "
                      f"{FRF_MIN_COHERENCE:g}; analytic passive quarter car dashed")
         paths["frequency_response"] = out / "frequency_response.png"
-        fig.savefig(paths["frequency_response"], dpi=100)
+        fig.savefig(stage(paths["frequency_response"]), dpi=100)
         plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 5.5), constrained_layout=True)
@@ -451,6 +458,6 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
     ax.set_title(f"comfort against road holding, {meta['duration']} s per road, {meta['actuator_mode']} actuator",
                  fontsize=9)
     paths["tradeoff"] = out / "tradeoff.png"
-    fig.savefig(paths["tradeoff"], dpi=100)
+    fig.savefig(stage(paths["tradeoff"]), dpi=100)
     plt.close(fig)
     return paths

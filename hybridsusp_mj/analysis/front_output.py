@@ -11,6 +11,8 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
+from hybridsusp_mj.atomic_files import atomic_paths, make_folder, save_figure
+
 __all__ = ["write_front", "front_table", "CSV_COLUMNS"]
 
 CSV_COLUMNS = ("configuration", "controller", "body_acc_wk_rms", "body_acc_wk_rms_se", "body_acc_rms",
@@ -73,21 +75,21 @@ def plot_front(result: dict[str, Any], path: Path) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
 def write_front(result: dict[str, Any], folder: Path | str, name: str = "front") -> dict[str, Path]:
     """``NAME.json``, ``NAME.csv`` and ``NAME.png`` in ``folder``; returns their paths."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = make_folder(folder)
     paths = {"json": folder / f"{name}.json", "csv": folder / f"{name}.csv", "png": folder / f"{name}.png"}
-    paths["json"].write_text(json.dumps(result, indent=1) + "\n")
-    with paths["csv"].open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=CSV_COLUMNS)
-        writer.writeheader()
-        writer.writerows(_row(p) for p in result["points"])
-    plot_front(result, paths["png"])
+    with atomic_paths() as stage:  # the three land together: a failed write leaves the old set
+        stage(paths["json"]).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+        with open(stage(paths["csv"]), "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=CSV_COLUMNS)
+            writer.writeheader()
+            writer.writerows(_row(p) for p in result["points"])
+        plot_front(result, stage(paths["png"]))
     return paths
 
 

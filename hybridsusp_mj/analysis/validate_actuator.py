@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hybridsusp_mj.atomic_files import save_figure  # noqa: E402
 from hybridsusp_mj.hydraulics import (  # noqa: E402
     ActuatorControlParams,
     ActuatorPositionController,
@@ -390,7 +391,7 @@ def _plot_fig9(path: Path, ref, runs: dict) -> None:
     ax[0].legend(fontsize=8)
     ax[0].set_title("P-controlled actuator (k_p = 120 V/m), report Fig. 9 input")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -406,7 +407,7 @@ def _plot_fig12(path: Path, t, w, fits: dict, x14) -> None:
                  "closed loop (the report's Fig. 12)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -426,7 +427,7 @@ def _plot_bode(path: Path, closed: dict) -> None:
     ax[1].set_xlabel("f (Hz)")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -444,5 +445,5 @@ def _plot_compensation(path: Path, comp: dict) -> None:
                  fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hybridsusp_mj.atomic_files import save_figure  # noqa: E402
 from hybridsusp_mj.damper import (  # noqa: E402
     ContinuouslyVariableDamper,
     DamperDynamicsParams,
@@ -100,7 +101,7 @@ def run_damper_validation(outdir: Path) -> dict:
     ax.legend(title="valve current", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(outdir / "damper_force_velocity.png", dpi=120)
+    save_figure(fig, outdir / "damper_force_velocity.png", dpi=120)
     plt.close(fig)
 
     # Fig. 13 analogue: surface force(v, current)
@@ -112,7 +113,7 @@ def run_damper_validation(outdir: Path) -> dict:
     ax3.set(xlabel="v (m/s)", ylabel="valve current (A)", zlabel="F_ds (kN)",
             title="Static damper map F_ds(v, i)")
     fig.tight_layout()
-    fig.savefig(outdir / "damper_surface.png", dpi=120)
+    save_figure(fig, outdir / "damper_surface.png", dpi=120)
     plt.close(fig)
 
     # Fig. 14 analogue: step responses with 63 % marks
@@ -140,7 +141,7 @@ def run_damper_validation(outdir: Path) -> dict:
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(outdir / "damper_step_response.png", dpi=120)
+    save_figure(fig, outdir / "damper_step_response.png", dpi=120)
     plt.close(fig)
 
     # inverse round trip over a (v, i) grid
@@ -160,7 +161,7 @@ def run_damper_validation(outdir: Path) -> dict:
     axes[0].set_ylabel("valve current (A)")
     fig.colorbar(im, ax=axes, label="log10 |F(inverse(F)) - F| (N)")
     fig.suptitle("Damper inverse map round trip: force error of the current found for each (v, i)")
-    fig.savefig(outdir / "damper_inverse_error.png", dpi=120)
+    save_figure(fig, outdir / "damper_inverse_error.png", dpi=120)
     plt.close(fig)
 
     # passivity on a dense grid, both valves varied independently

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PchipInterpolator
 
+from hybridsusp_mj.atomic_files import atomic_open
 from hybridsusp_mj.damper import law as kernels
 from hybridsusp_mj.damper.maps import DamperMap, KernelMap
 
@@ -168,7 +169,7 @@ class TabulatedDamperMap(KernelMap):
 
     def to_csv(self, path: Path | str) -> None:
         """Write the grid in the CSV layout of the class docstring (full float precision)."""
-        with open(path, "w", newline="") as fh:
+        with atomic_open(path, "w", newline="") as fh:
             fh.write("# hybridsusp_mj damper map: v > 0 rebound (current = i_r), "
                      "v < 0 compression (current = i_c); SI units\n")
             w = csv.writer(fh)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import re
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,10 +13,11 @@ from scipy.interpolate import PchipInterpolator
 
 from hybridsusp_mj.roads.base import Road, check, check_positive, number_text
 from hybridsusp_mj.roads.registry import Key, road_kind
+from hybridsusp_mj.safe_read import MAX_JSON_BYTES, ReadError, read_text
 
 __all__ = ["ProfileRoad", "MAX_CSV_BYTES"]
 
-MAX_CSV_BYTES = 64 * 2**20
+MAX_CSV_BYTES = MAX_JSON_BYTES
 """Largest road CSV file read (64 MiB, some million rows): checked by size before reading."""
 
 
@@ -69,18 +69,10 @@ class ProfileRoad(Road):
         """Load ``time_s,displacement_m`` or ``distance_m,displacement_m`` (then ``speed`` m/s)."""
         path = Path(path)
         try:
-            info = path.stat()
-            if not stat.S_ISREG(info.st_mode):
-                raise ValueError(f"csv profile {str(path)!r} is not a regular file")
-            if info.st_size > MAX_CSV_BYTES:
-                raise ValueError(f"csv profile {str(path)!r} has {info.st_size} bytes; the limit is "
-                                 f"{MAX_CSV_BYTES} bytes")
-            text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is no part of the header
-        except OSError as exc:
-            raise ValueError(f"csv profile {str(path)!r} cannot be read: {exc.strerror}") from None
-        except UnicodeDecodeError as exc:
-            raise ValueError(
-                f"csv profile {str(path)!r} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+            text = read_text(path, "csv profile", MAX_CSV_BYTES)  # a byte-order mark is no part of the header
+        except ReadError as exc:
+            verb = "" if exc.reason.startswith(("is not UTF-8", "has ")) else "cannot be read: "
+            raise ValueError(f"csv profile {str(path)!r} {verb}{exc.reason}") from None
         rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
         header = [c.strip() for c in rows[0]] if rows else []
         forms = "header 'time_s,displacement_m' or 'distance_m,displacement_m'"
