@@ -17,8 +17,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["WriteError", "atomic_open", "atomic_path", "atomic_paths", "make_folder", "save_figure", "write_bytes_atomic",
-           "write_marker", "write_text_atomic"]
+__all__ = ["WriteError", "atomic_open", "atomic_path", "atomic_paths", "make_folder", "save_figure",
+           "write_bytes_atomic", "write_marker", "write_text_atomic"]
 
 
 class WriteError(OSError):

@@ -13,8 +13,8 @@ import os
 import stat
 from pathlib import Path
 
-__all__ = ["MAX_IMAGE_BYTES", "MAX_JSON_BYTES", "MAX_MEDIA_BYTES", "MAX_SOURCE_BYTES", "ReadError", "check_regular_file",
-           "read_bytes", "read_text"]
+__all__ = ["MAX_IMAGE_BYTES", "MAX_JSON_BYTES", "MAX_MEDIA_BYTES", "MAX_SOURCE_BYTES", "ReadError",
+           "check_regular_file", "read_bytes", "read_text"]
 
 MAX_JSON_BYTES = 64 * 2**20
 """Largest JSON or TOML input (scenario, fronts, metrics, parameters) and CSV road profile."""

@@ -56,13 +56,40 @@ class ViewerOptions:
                 raise ValueError(f"viewer {name} must be a finite number > 0, got {value!r}")
 
 
+OFFSCREEN_HINT = "use 'hybridsusp render SCENE --out video.mp4' for an offscreen video"
+
+
 def check_display() -> None:
-    """ValueError unless an X or Wayland display is there for the viewer's window."""
+    """ValueError unless an X or Wayland display is there for the viewer's window: GLFW is
+    started and a hidden window opened and closed again, GLFW's own error reports collected into
+    the one message (MuJoCo's viewer would print them and exit the process)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise ValueError(
-            "the interactive viewer needs a display ($DISPLAY is not set); "
-            "use 'hybridsusp render SCENE --out video.mp4' for an offscreen video"
-        )
+        raise ValueError(f"the interactive viewer needs a display ($DISPLAY is not set); {OFFSCREEN_HINT}")
+    try:
+        import glfw
+    except Exception as exc:  # the GLFW library missing or failing to load
+        reason = " ".join(str(exc).split())
+        raise ValueError(f"the interactive viewer needs GLFW ({reason}); {OFFSCREEN_HINT}") from None
+    reports: list[str] = []
+
+    def collect(code, description) -> None:
+        reports.append(description.decode(errors="replace") if isinstance(description, bytes) else str(description))
+
+    previous = glfw.set_error_callback(collect)
+    try:
+        window = None
+        if glfw.init():
+            glfw.window_hint(glfw.VISIBLE, glfw.FALSE)
+            window = glfw.create_window(16, 16, "hybridsusp display check", None, None)
+            if window:
+                glfw.destroy_window(window)
+            glfw.terminate()
+    finally:
+        glfw.set_error_callback(previous)
+    if not window:
+        where = f"DISPLAY={os.environ.get('DISPLAY')!r}" if os.environ.get("DISPLAY") else "the Wayland display"
+        reason = "; ".join(reports) or "GLFW could not open a window"
+        raise ValueError(f"the interactive viewer cannot open a window on {where} ({reason}); {OFFSCREEN_HINT}")
 
 
 class Figures:

@@ -56,6 +56,7 @@ from hybridsusp_mj.analysis.linear_models import (
     quarter_car_plant,
     road_velocity_intensity,
 )
+from hybridsusp_mj.versions import stack_versions
 
 __all__ = ["CONCEPTS", "LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain",
            "cvd_linearisation", "linear_bounds", "bounds_table"]
@@ -378,6 +379,7 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
         "passive_current_A": current,
         "reference": reference,
         "concepts": {},
+        "versions": stack_versions(),
     }
     for name, description in CONCEPTS.items():
         point = at_reference[name]

@@ -38,6 +38,7 @@ import numpy as np
 
 from hybridsusp_mj.atomic_files import atomic_paths, make_folder
 from hybridsusp_mj.suspension import CONFIGURATIONS
+from hybridsusp_mj.versions import stack_versions
 
 __all__ = [
     "check_params",
@@ -277,6 +278,7 @@ def run_comparison(
         "frequency_duration": frequency_duration,
         "discard": discard,
         "quarter_car": passive_linearisation() if frequency_road is not None else None,
+        "versions": stack_versions(),
     }
     result["_series"] = series
     return result

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from hybridsusp_mj.atomic_files import atomic_paths, make_folder, save_figure
+from hybridsusp_mj.versions import stack_versions
 
 __all__ = ["write_front", "front_table", "CSV_COLUMNS"]
 
@@ -84,7 +85,8 @@ def write_front(result: dict[str, Any], folder: Path | str, name: str = "front")
     folder = make_folder(folder)
     paths = {"json": folder / f"{name}.json", "csv": folder / f"{name}.csv", "png": folder / f"{name}.png"}
     with atomic_paths() as stage:  # the three land together: a failed write leaves the old set
-        stage(paths["json"]).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+        published = {**result, "versions": stack_versions()}
+        stage(paths["json"]).write_text(json.dumps(published, indent=1) + "\n", encoding="utf-8")
         with open(stage(paths["csv"]), "w", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=CSV_COLUMNS)
             writer.writeheader()
