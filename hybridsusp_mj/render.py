@@ -12,7 +12,9 @@ map and 8x multisampling on the model before rendering, for a slow, smooth rende
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import re
 import textwrap
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -131,7 +133,7 @@ def render_video(
         writer = mediapy.VideoWriter(str(temporary), shape=(settings.height, width), fps=settings.fps, qp=20,
                                      encoded_format=PIXEL_FORMAT,
                                      ffmpeg_args=["-preset", ENCODER_PRESET[settings.quality]])
-        with _encoder_errors(out):
+        with _encoder_errors(out, writer):
             writer.__enter__()
         try:
             for i in range(n_frames):
@@ -144,7 +146,7 @@ def render_video(
                 image = renderer.render()
                 if panel is not None:
                     image = np.hstack([image, panel.draw(sim.time)])
-                with _encoder_errors(out):
+                with _encoder_errors(out, writer):
                     writer.add_image(image)
                 if on_frame is not None:
                     on_frame(i)
@@ -152,20 +154,38 @@ def render_video(
             with contextlib.suppress(Exception):  # the first error is the one to report
                 writer.close()
             raise
-        with _encoder_errors(out):
+        with _encoder_errors(out, writer):
             writer.close()
     return n_frames
 
 
+WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EACCES, errno.EPERM, errno.EROFS, errno.EIO)
+"""The system's reasons a write fails, looked for in ffmpeg's messages."""
+
+
 @contextlib.contextmanager
-def _encoder_errors(out: Path) -> Iterator[None]:
-    """ffmpeg stopping (disk full, a broken pipe) as a :class:`WriteError` naming ``out`` with the
-    encoder's last line, not mediapy's multi-line message about the temporary file."""
+def _encoder_errors(out: Path, writer) -> Iterator[None]:
+    """ffmpeg stopping (disk full) as a :class:`WriteError` naming ``out`` with the encoder's last
+    line, not mediapy's multi-line message about the temporary file. Where the pipe to ffmpeg
+    broke, closing the writer collects ffmpeg's exit and its reason (the first close may meet the
+    broken pipe again)."""
     try:
         yield
     except (RuntimeError, OSError) as exc:
-        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-        raise WriteError(out, RuntimeError(lines[-1] if lines else type(exc).__name__)) from exc
+        reason: BaseException = exc
+        for _ in range(2 if isinstance(exc, BrokenPipeError) else 0):
+            try:
+                writer.close()
+                break
+            except (RuntimeError, OSError) as closed:
+                reason = closed
+                if isinstance(closed, RuntimeError):  # ffmpeg's exit, with its words
+                    break
+        text = str(reason)
+        system = [os.strerror(code) for code in WRITE_ERRNOS if os.strerror(code) in text]
+        lines = [re.sub(r"^\[[^]]*\]\s*", "", line.strip()) for line in text.splitlines() if line.strip()]
+        words = system[0] if system else lines[-1] if lines else type(reason).__name__
+        raise WriteError(out, RuntimeError(words)) from exc
 
 
 PANEL_CHANNELS = (

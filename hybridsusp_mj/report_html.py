@@ -115,7 +115,7 @@ def report_kind(folder: Path) -> str:
 
 def _tune_files(folder: Path) -> list[Path]:
     found = []
-    for path in sorted(folder.glob("*.json")):
+    for path in _listed(folder, "*.json"):
         if path.name.endswith(".partial.json"):
             continue
         try:
@@ -125,6 +125,12 @@ def _tune_files(folder: Path) -> list[Path]:
         if isinstance(data, dict) and isinstance(data.get("_tune"), dict):
             found.append(path)
     return found
+
+
+def _listed(folder: Path, pattern: str) -> list[Path]:
+    """The folder's files matching ``pattern``, by name, without hidden ones (a write that was
+    killed leaves its temporary ``.NAME.XXXX.tmp.png``: no part of the result)."""
+    return sorted(p for p in folder.glob(pattern) if not p.name.startswith("."))
 
 
 def _read_json(path: Path) -> Any:
@@ -186,7 +192,7 @@ def _link(path: Path, page_folder: Path) -> str:
 
 
 def _plots(folder: Path) -> str:
-    pngs = sorted(folder.glob("*.png"), key=lambda p: (PLOT_ORDER.index(p.name) if p.name in PLOT_ORDER
+    pngs = sorted(_listed(folder, "*.png"), key=lambda p: (PLOT_ORDER.index(p.name) if p.name in PLOT_ORDER
                                                         else len(PLOT_ORDER), p.name))
     if not pngs:
         return ""
@@ -197,7 +203,7 @@ def _plots(folder: Path) -> str:
 
 def _videos(folder: Path, page_folder: Path, limit: int) -> str:
     parts = []
-    for path in sorted(folder.glob("*.mp4")):
+    for path in _listed(folder, "*.mp4"):
         size = path.stat().st_size
         if size <= limit:
             uri = _data_uri(path, "video/mp4", min(limit, MAX_MEDIA_BYTES))
@@ -213,7 +219,7 @@ def _videos(folder: Path, page_folder: Path, limit: int) -> str:
 
 def _files(folder: Path, page_folder: Path, page: Path) -> str:
     items = [f'<li><a href="{_e(_link(p, page_folder))}">{_e(p.name)}</a> ({_size(p.stat().st_size)})</li>'
-             for p in sorted(folder.iterdir()) if p.is_file() and p.resolve() != page.resolve()]
+             for p in _listed(folder, "*") if p.is_file() and p.resolve() != page.resolve()]
     return (f"<h2>Files</h2><p class=\"note\">In {_e(folder)}; linked, not embedded.</p>"
             f'<ul class="files">{"".join(items)}</ul>')
 
