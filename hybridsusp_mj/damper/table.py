@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +15,7 @@ from scipy.interpolate import PchipInterpolator
 from hybridsusp_mj.atomic_files import atomic_open
 from hybridsusp_mj.damper import law as kernels
 from hybridsusp_mj.damper.maps import DamperMap, KernelMap
+from hybridsusp_mj.safe_read import read_text
 
 __all__ = ["TabulatedDamperMap"]
 
@@ -183,26 +185,26 @@ class TabulatedDamperMap(KernelMap):
         cols: list[list[float]] = [[], [], []]
         lines: list[str] = []
         header_seen = False
-        with open(path, newline="") as fh:
-            for n, row in enumerate(csv.reader(fh), start=1):
-                if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
-                    continue
-                cells = [c.strip() for c in row]
-                if not header_seen:
-                    if tuple(cells) != _CSV_HEADER:
-                        raise ValueError(f"{path} line {n}: header must be "
-                                         f"{','.join(_CSV_HEADER)}, got {','.join(cells)}")
-                    header_seen = True
-                    continue
-                if len(cells) != 3:
-                    raise ValueError(f"{path} line {n}: expected 3 columns, got {len(cells)}")
-                try:
-                    values = [float(c) for c in cells]
-                except ValueError:
-                    raise ValueError(f"{path} line {n}: not a number in {row}") from None
-                for col, x in zip(cols, values):
-                    col.append(x)
-                lines.append(f"line {n}")
+        text = read_text(path, "damper map")  # a regular file of bounded size only
+        for n, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1):
+            if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+                continue
+            cells = [c.strip() for c in row]
+            if not header_seen:
+                if tuple(cells) != _CSV_HEADER:
+                    raise ValueError(f"{path} line {n}: header must be "
+                                     f"{','.join(_CSV_HEADER)}, got {','.join(cells)}")
+                header_seen = True
+                continue
+            if len(cells) != 3:
+                raise ValueError(f"{path} line {n}: expected 3 columns, got {len(cells)}")
+            try:
+                values = [float(c) for c in cells]
+            except ValueError:
+                raise ValueError(f"{path} line {n}: not a number in {row}") from None
+            for col, x in zip(cols, values):
+                col.append(x)
+            lines.append(f"line {n}")
         if not header_seen:
             raise ValueError(f"{path}: no header line {','.join(_CSV_HEADER)}")
         return cls(*cols, row_ids=lines, source=str(path))
