@@ -346,9 +346,10 @@ def _cmd_front(args: argparse.Namespace) -> int:
         raise ValueError(f"--range {', '.join(unknown)}: no searched parameter of that name")
     args.out.mkdir(parents=True, exist_ok=True)
     storage_url = args.storage or f"sqlite:///{(args.out / 'front.db').resolve()}"
-    storage = front.open_storage(storage_url)
     results = []
-    with executor_scope(args.executor) as executor, _partial_on_interrupt(args.out / "front.partial.json"):
+    with front.storage_lock(storage_url), executor_scope(args.executor) as executor, \
+            _partial_on_interrupt(args.out / "front.partial.json"):
+        storage = front.open_storage(storage_url)
         try:
             for road, plan in zip(roads, plans):
                 result = front.run_fronts(plan, storage, executor, budget=args.budget or front.DEFAULT_BUDGET,

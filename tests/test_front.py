@@ -238,3 +238,97 @@ def test_a_study_with_other_settings_is_refused(resumed):
     other = front.front_settings("hybrid", road="iso:C:20:seed=3", samples=SAMPLES + 1, duration=DURATION)
     with pytest.raises(ValueError, match="other settings"):
         front.open_study(storage, other)
+
+
+SHORT = 0.5
+"""Seconds per sample of the budget, discard and storage tests: shorter than twice the discard."""
+
+
+def _counted(study) -> list:
+    return [t for t in study.get_trials() if t.state == TrialState.COMPLETE
+            or (t.state == TrialState.FAIL and "error" in t.user_attrs)]
+
+
+def test_budget_one_evaluates_the_defaults_and_short_samples_record_the_discard_used(tmp_path):
+    """``--budget 1``: the enqueued defaults are the one candidate evaluated (not counted as taken
+    before they ran); 0.5 s samples leave their first half out, and front.json says how much."""
+    from hybridsusp_mj.analysis.tuning import default_params
+    from hybridsusp_mj.scenario import Scenario, metrics_discard_used, run_scenario
+
+    storage = front.open_storage(f"sqlite:///{tmp_path / 'front.db'}")
+    settings = front.front_settings("semi_active", road="iso:C:20:seed=5", samples=SAMPLES, duration=SHORT)
+    with Recording() as executor:
+        result = front.run_fronts([settings], storage, executor, budget=1)
+    (trial,) = _counted(front.open_study(storage, settings))
+    assert trial.params == default_params("semi_active") and result["studies"]["semi_active"]["evaluated"] == 1
+    recording = run_scenario(Scenario(scene="passive", road=settings.roads()[0], duration=SHORT, discard=front.DISCARD),
+                             out_root=None).recording
+    used = metrics_discard_used(front.DISCARD, recording.time)
+    assert 0 < used < front.DISCARD
+    assert result["discard"] == pytest.approx(used, rel=1e-12)
+
+
+def test_an_interrupted_first_batch_evaluates_the_defaults_on_resume(tmp_path):
+    from hybridsusp_mj.analysis.tuning import default_params
+
+    storage = front.open_storage(f"sqlite:///{tmp_path / 'front.db'}")
+    road = "iso:C:20:seed=7"
+    passive = front.front_settings("passive", road=road, samples=SAMPLES, duration=SHORT)
+    settings = front.front_settings("semi_active", road=road, samples=SAMPLES, duration=SHORT)
+    with Recording() as executor:
+        front.run_fronts([passive], storage, executor)
+    executor = Interrupting(0)  # the first batch of semi_active: no candidate finishes
+    with pytest.raises(KeyboardInterrupt):
+        front.run_fronts([settings], storage, executor, budget=1)
+    executor.shutdown()
+    study = front.open_study(storage, settings)
+    assert _counted(study) == [] and all(t.user_attrs.get("interrupted") for t in study.get_trials())
+    with Recording() as executor:
+        front.run_fronts([settings], storage, executor, budget=1)
+    (trial,) = _counted(front.open_study(storage, settings))
+    assert trial.params == default_params("semi_active")
+
+
+def test_a_second_run_on_a_storage_in_use_is_refused_in_one_line(tmp_path):
+    url = f"sqlite:///{tmp_path / 'front.db'}"
+    with front.storage_lock(url):
+        code, _, err = _cli("front", "semi_active", "--storage", url, "--samples", "2", "--duration", str(SHORT),
+                            "--budget", "1", "--executor", "serial", "--out", "out", cwd=tmp_path)
+    lines = err.splitlines()
+    assert code == 2 and len(lines) == 1 and "in use by another hybridsusp front run" in lines[0], err
+    assert not (tmp_path / "out" / "front.json").exists()
+
+
+def test_a_study_another_live_worker_evaluates_is_refused(tmp_path):
+    """Storages without a file lock (a database server): a candidate running in another worker."""
+    storage = front.open_storage(f"sqlite:///{tmp_path / 'front.db'}")
+    settings = front.front_settings("passive", road="iso:C:20:seed=9", samples=SAMPLES, duration=SHORT)
+    study = front.open_study(storage, settings)
+    study.ask().set_user_attr("worker", "another-host:1")
+    with pytest.raises(ValueError, match="running in another worker"):
+        front.run_fronts([settings], storage, Recording())
+
+
+def test_two_runs_started_together_on_a_new_storage(tmp_path):
+    """Two processes on one new SQLite file: each ends in a front or in the one-line refusal, no
+    table-creation race; the study holds the budget, each candidate evaluated once."""
+    url = f"sqlite:///{tmp_path / 'shared.db'}"
+    command = [sys.executable, "-m", "hybridsusp_mj.cli", "--quiet", "front", "semi_active", "--storage", url,
+               "--road", "iso:C:20:seed=11", "--samples", "2", "--duration", str(SHORT), "--budget", "2",
+               "--executor", "serial", "--json"]
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    procs = [subprocess.Popen(command + ["--out", f"out{k}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for k in range(2)]
+    outcomes = [proc.communicate(timeout=300) + (proc.returncode,) for proc in procs]
+    published = []
+    for out, err, code in outcomes:
+        if code == 0:
+            published.append(json.loads(out))
+        else:
+            assert code == 2 and err.count("\n") == 1 and "in use by another hybridsusp front run" in err, err
+    assert published
+    settings = front.front_settings("semi_active", road="iso:C:20:seed=11", samples=2, duration=SHORT)
+    trials = _counted(front.open_study(front.open_storage(url), settings))
+    assert len(trials) == 2
+    for result in published:
+        assert result["budget"] == result["studies"]["semi_active"]["evaluated"] == 2

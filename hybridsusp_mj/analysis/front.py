@@ -30,7 +30,10 @@ share one. Each batch asks one population (:data:`POPULATION` trials, one NSGA-I
 runs all its samples through the executor and tells each candidate the moment its last sample
 is done; an interruption marks the batch's unfinished trials failed, and a later run fails the
 trials that a dead worker of this host left running. The budget counts the candidates that were
-evaluated (complete or failed in their simulation). The passive configuration is the study of
+evaluated (complete or failed in their simulation) or are running; the controller's defaults,
+enqueued as the first candidate, count once evaluated (an interrupted first batch enqueues them
+again). One run at a time uses a storage (:func:`storage_lock`: a second is refused), so every
+candidate is evaluated once and the published budget is what the studies hold. The passive configuration is the study of
 one trial with no parameters: the reference of the travel constraint and a point of every
 front. The published front (:func:`front_trials`: feasible, non-dominated on the search
 samples) is re-run on the held-out samples, whose figures it is reported with.
@@ -38,13 +41,17 @@ samples) is re-run on the held-out samples, whose figures it is reported with.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
 import math
 import os
 import socket
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,7 +61,7 @@ from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
     "DEFAULT_BUDGET", "DEFAULT_DURATION", "DEFAULT_SAMPLES", "POPULATION", "HELD_OUT_OFFSET", "CONSTRAINTS",
-    "FrontSettings", "front_settings", "open_storage", "open_study", "pareto_front", "front_trials",
+    "FrontSettings", "front_settings", "open_storage", "storage_lock", "open_study", "pareto_front", "front_trials",
     "summarise", "search", "run_fronts",
 ]
 
@@ -64,7 +71,8 @@ DEFAULT_SAMPLES = 8
 DEFAULT_DURATION = 20.0
 """Simulated seconds per road sample (module docstring: standard error of a_w about 1 %)."""
 DISCARD = 1.0
-"""Start-up seconds the metrics leave out of each sample."""
+"""Start-up seconds the metrics leave out of each sample (of a sample shorter than twice this, its
+first half: front.json's ``discard`` is what the evaluations used)."""
 POPULATION = 16
 """NSGA-II population: the candidates of one batch."""
 HELD_OUT_OFFSET = 1000
@@ -173,16 +181,74 @@ def front_settings(configuration: str, controller: str | None = None, road: str 
 
 # --- storage and studies ------------------------------------------------------------------------
 
+STORAGE_ATTEMPTS = 3
+"""Tries to open a storage: a process creating the same new database's tables at the same
+moment makes the first fail (alembic's version row), the next finds them made."""
+
+
 def open_storage(url: str):
     """The Optuna storage at ``url`` (an RDB URL: ``sqlite:///path``, ``postgresql://...``);
     one-line ValueError where it cannot be opened."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    for attempt in range(STORAGE_ATTEMPTS):
+        try:
+            return optuna.storages.RDBStorage(url)
+        except Exception as exc:  # noqa: BLE001 - SQLAlchemy's and the drivers' errors are many kinds
+            if attempt + 1 == STORAGE_ATTEMPTS or not _creation_race(exc):
+                raise ValueError(f"storage {url!r} cannot be opened: {' '.join(str(exc).split())[:300]}") from None
+            time.sleep(0.2 * (attempt + 1))
+
+
+def _creation_race(exc: Exception) -> bool:
+    """Whether ``exc`` is another process's creating the tables at the same time."""
+    from sqlalchemy.exc import IntegrityError, OperationalError
+
+    return isinstance(exc, IntegrityError) or (isinstance(exc, OperationalError) and (
+        "already exists" in str(exc) or "locked" in str(exc)))
+
+
+def _sqlite_file(url: str) -> Path | None:
+    """The database file of an ``sqlite:///path`` URL (None for other storages, in memory)."""
+    from sqlalchemy.engine import make_url
+
     try:
-        return optuna.storages.RDBStorage(url)
-    except Exception as exc:  # noqa: BLE001 - SQLAlchemy's and the drivers' errors are many kinds
-        raise ValueError(f"storage {url!r} cannot be opened: {' '.join(str(exc).split())[:300]}") from None
+        parsed = make_url(url)
+    except Exception:  # noqa: BLE001 - open_storage says why the URL is bad
+        return None
+    database = parsed.database
+    if not parsed.drivername.startswith("sqlite") or not database or database == ":memory:":
+        return None
+    return Path(database)
+
+
+@contextlib.contextmanager
+def storage_lock(url: str) -> Iterator[None]:
+    """Held for a whole run on the storage at ``url``: a second run on the same SQLite file is
+    refused (one-line ValueError) instead of evaluating the same candidates and publishing a
+    budget the studies do not hold; the lock is an advisory ``flock`` of ``FILE.lock`` beside
+    the database (left there), so it also orders the creation of a new file's tables. Other
+    storages are shared by several hosts: :func:`search` refuses a study that another live
+    worker is evaluating."""
+    path = _sqlite_file(url)
+    if path is None:
+        yield
+        return
+    lock = path.with_name(path.name + ".lock")
+    try:
+        handle = open(lock, "a+b")  # noqa: SIM115 - held until the block ends
+    except OSError as exc:
+        raise ValueError(f"storage {url!r} cannot be opened: {lock}: {exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"storage {path} is in use by another hybridsusp front run; wait for it to end "
+                             "or give another --storage (or --out)") from None
+        yield
+    finally:
+        handle.close()  # closing releases the lock
 
 
 def study_name(settings: FrontSettings) -> str:
@@ -227,16 +293,23 @@ def _alive(pid: int) -> bool:
 
 def reclaim_abandoned(study) -> int:
     """Fail the trials that a worker of this host left running and that no live process owns
-    (an interrupted or killed search); returns how many."""
+    (an interrupted or killed search); returns how many. ValueError if another live worker is
+    evaluating candidates of the study (a second run on the same storage)."""
     from optuna.trial import TrialState
 
     host, own = socket.gethostname(), os.getpid()
-    count = 0
+    count, others = 0, set()
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-        worker_host, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
+        worker = str(trial.user_attrs.get("worker", ""))
+        worker_host, _, pid = worker.rpartition(":")
         if worker_host == host and pid.isdigit() and (int(pid) == own or not _alive(int(pid))):
             study.tell(trial.number, state=TrialState.FAIL)
             count += 1
+        else:
+            others.add(worker or "unknown")
+    if others:
+        raise ValueError(f"study {study.study_name!r} has candidates running in another worker "
+                         f"({', '.join(sorted(others))}); one run at a time per storage (give another --storage)")
     return count
 
 
@@ -256,6 +329,8 @@ def summarise(outs: list[dict[str, Any]]) -> dict[str, Any]:
     for key in OBJECTIVES:
         values = np.array([r[key] for r in runs])
         out[f"{key}_se"] = float(values.std(ddof=1) / math.sqrt(len(values)))
+    if all("discard" in o for o in outs):
+        out["discard"] = max(o["discard"] for o in outs)
     power = "hydraulic_mean_power" if "hydraulic_mean_power" in out else "active_mean_power"
     out["mean_power_W"] = out[power]
     out["samples_body_acc_wk_rms"] = [float(r["body_acc_wk_rms"]) for r in runs]
@@ -310,13 +385,17 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
     reclaim_abandoned(study)
     log_scale = settings.log_scale()
     distributions = {k: FloatDistribution(lo, hi, log=k in log_scale) for k, (lo, hi) in settings.space.items()}
-    if settings.space and not study.get_trials(deepcopy=False):
+    if settings.space:
         defaults = default_params(settings.configuration, settings.controller)
-        study.enqueue_trial({k: min(max(defaults[k], lo), hi) for k, (lo, hi) in settings.space.items()})
+        first = {k: min(max(defaults[k], lo), hi) for k, (lo, hi) in settings.space.items()}
+        if not any(t.params == first and (_counted(t) or t.state == TrialState.RUNNING)
+                   or t.state == TrialState.WAITING for t in study.get_trials(deepcopy=False)):
+            study.enqueue_trial(first)  # a new study's, or the one an interruption left unevaluated
 
     def taken() -> int:
+        """Candidates evaluated or being evaluated (an enqueued one is not yet taken)."""
         trials = study.get_trials(deepcopy=False)
-        return sum(_counted(t) or t.state in (TrialState.RUNNING, TrialState.WAITING) for t in trials)
+        return sum(_counted(t) or t.state == TrialState.RUNNING for t in trials)
 
     remaining = max(0, budget - taken())
     shown = progress(f"search {settings.label}", remaining) if progress and remaining else None
@@ -451,7 +530,8 @@ def run_fronts(settings_list: list[FrontSettings], storage, executor: Executor, 
             "failed": sum("error" in t.user_attrs for t in trials), "front": len(front),
             "failed_held_out": sum("error" in h for h in held_out[ordered.index(settings)].values()),
             "space": {k: list(v) for k, v in settings.space.items()}}
-    return {"road": first.road, "samples": first.samples, "duration": first.duration, "discard": DISCARD,
+    discard = reference.user_attrs["metrics"].get("discard", DISCARD)  # (a study from before it was kept)
+    return {"road": first.road, "samples": first.samples, "duration": first.duration, "discard": discard,
             "seeds": first.seeds(), "held_out_seeds": first.seeds(True), "budget": budget,
             "passive": {"search": reference.user_attrs["metrics"], "held_out": passive_held_out},
             "studies": summary, "points": points}

@@ -148,8 +148,9 @@ class EvalTask:
 
 
 def evaluate(task: EvalTask) -> dict[str, Any]:
-    """Run ``task``; returns ``{"metrics": {...}}`` or ``{"error": "..."}`` (never raises)."""
-    from hybridsusp_mj.scenario import Scenario, run_scenario
+    """Run ``task``; returns ``{"metrics": {...}, "discard": s}`` (the start-up the metrics left
+    out: ``task.discard``, or half a shorter run) or ``{"error": "..."}`` (never raises)."""
+    from hybridsusp_mj.scenario import Scenario, metrics_discard_used, run_scenario
 
     try:
         scenario = Scenario(
@@ -162,11 +163,12 @@ def evaluate(task: EvalTask) -> dict[str, Any]:
             actuator_mode=task.actuator_mode,
             discard=task.discard,
         )
-        metrics = run_scenario(scenario, out_root=None).metrics
+        result = run_scenario(scenario, out_root=None)
+        metrics = result.metrics
         bad = [k for k, v in metrics.items() if not math.isfinite(v)]
         if bad:
             return {"error": f"non-finite metrics: {', '.join(bad)}"}
-        return {"metrics": metrics}
+        return {"metrics": metrics, "discard": metrics_discard_used(task.discard, result.recording.time)}
     except Exception as exc:  # noqa: BLE001 - a failed candidate is scored, not fatal
         return {"error": f"{type(exc).__name__}: {exc}"}
 
