@@ -18,7 +18,10 @@ import threading
 from dataclasses import asdict
 from pathlib import Path
 
-from hybridsusp_mj.cli_arguments import EXIT_USAGE
+from hybridsusp_mj.cli_arguments import EXIT_USAGE, command_of
+from hybridsusp_mj.cli_errors import error_line, held_warnings, quiet_mujoco_log
+from hybridsusp_mj.cli_inputs import check_output_file, parse_setting, read_front
+from hybridsusp_mj.controller_guard import TIMEOUT_VARIABLE, Interrupted, Terminated
 from hybridsusp_mj.cli_arguments import parser as _parser
 from hybridsusp_mj.terminal import HEADLINE_METRICS, headline_metrics, progress_counter, progress_fraction, significant
 
@@ -51,7 +54,7 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from hybridsusp_mj.scenario import Scenario, metrics_discard_used, run_scenario
 
-    rig = dict(_parse_setting(item) for item in args.set)
+    rig = dict(parse_setting(item) for item in args.set)
     options = dict(
         scene=args.scene,
         road=args.road,
@@ -84,18 +87,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(headline_metrics(result.metrics))
         print(f"results written to {result.folder}" + (" (with video.mp4)" if video is not None else ""))
     return 0
-
-
-def _parse_setting(item: str) -> tuple[str, float | None]:
-    name, sep, text = item.partition("=")
-    if not sep or not name:
-        raise ValueError(f"--set {item!r}: expected NAME=VALUE, e.g. spring_rate=90000")
-    if text.lower() == "none":
-        return name, None
-    try:
-        return name, float(text)
-    except ValueError:
-        raise ValueError(f"--set {item!r}: {text!r} is not a number") from None
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -407,9 +398,9 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.linear_models import parse_iso_road
 
     parse_iso_road(args.road)  # bad input fails before any computation
-    if args.plot and args.plot.suffix.lower() != ".png":
-        raise ValueError(f"--plot {args.plot} must end in .png")
-    front = _read_front(args.fronts, args.road) if args.fronts else None
+    if args.plot:
+        check_output_file("--plot", args.plot, ".png")
+    front = read_front(args.fronts, args.road) if args.fronts else None
     show = not args.quiet and sys.stderr.isatty()
     result = linear_bounds(args.road, progress=(lambda stage: print(f"bounds: {stage}", file=sys.stderr)) if show else None)
     if args.plot:
@@ -426,24 +417,6 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
             print(f"\nthe rig ({args.fronts}), best held-out point at passive's wheel load and travel:")
             print(answer_table(front, result))
     return 0
-
-
-def _read_front(path: Path, road: str) -> dict:
-    """A front.json of ``road`` (one clear error if it is not one)."""
-    from hybridsusp_mj.analysis.answer import same_road_spectrum
-
-    try:
-        front = json.loads(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"--fronts {path}: cannot read it ({exc.strerror or exc})") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--fronts {path}: not JSON ({exc.msg}, line {exc.lineno})") from None
-    if not (isinstance(front, dict) and isinstance(front.get("points"), list) and "studies" in front
-            and any(p.get("configuration") == "passive" for p in front["points"])):
-        raise ValueError(f"--fronts {path}: not a front.json of hybridsusp front (no passive point and studies)")
-    if not (isinstance(front.get("road"), str) and front["road"].startswith("iso") and same_road_spectrum(front["road"], road)):
-        raise ValueError(f"--fronts {path} is on road {front.get('road')!r}, the bounds on {road!r} (give --road)")
-    return front
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -491,10 +464,6 @@ COMMANDS = {
 }
 
 
-class Terminated(BaseException):
-    """SIGTERM arrived: raised in the main thread so that pools and result folders are closed."""
-
-
 class _StderrNotes(logging.Handler):
     """The package's log notes (compiling kernels on first use) as ``hybridsusp: ...`` lines on
     the current stderr."""
@@ -508,6 +477,10 @@ _NOTES = _StderrNotes()
 
 def _terminated(signum, frame) -> None:
     raise Terminated()
+
+
+def _interrupted(signum, frame) -> None:
+    raise Interrupted()  # a real Ctrl-C, told from a KeyboardInterrupt a controller raises
 
 
 def _mujoco_import_error() -> str | None:
@@ -528,7 +501,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hybridsusp`` console script."""
     argv = sys.argv[1:] if argv is None else argv
     chosen = "MUJOCO_GL" in os.environ
-    if next((a for a in argv if not a.startswith("-")), None) == "view":
+    if command_of(argv) == "view":
         os.environ["MUJOCO_GL"] = "glfw"  # the viewer's window and context come from GLFW
     os.environ.setdefault("MUJOCO_GL", "egl")
     problem = _mujoco_import_error()
@@ -544,19 +517,24 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_USAGE
-    if argv[:1] == ["bench"]:
-        # The benchmark has its own argument parser (hybridsusp bench --help).
+    if command_of(argv) == "bench":
+        # The benchmark has its own argument parser (hybridsusp bench --help); options before it are its own too.
         from hybridsusp_mj.analysis.bench import main as bench_main
 
-        return bench_main(argv[1:])
+        return bench_main([a for a in argv if a != "bench"])
     args = _parser().parse_args(argv)
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    previous = ((signal.signal(signal.SIGTERM, _terminated), signal.signal(signal.SIGINT, _interrupted))
+                if main_thread else None)
+    timeout = os.environ.get(TIMEOUT_VARIABLE)
+    if args.controller_timeout is not None:  # pool workers inherit it
+        os.environ[TIMEOUT_VARIABLE] = repr(args.controller_timeout)
     try:
         notes = logging.getLogger("hybridsusp_mj")
         if not args.quiet and _NOTES not in notes.handlers:  # the library's notes on stderr
             notes.addHandler(_NOTES)
-        return COMMANDS[args.command](args)
+        with quiet_mujoco_log(), held_warnings():
+            return COMMANDS[args.command](args)
     except (KeyboardInterrupt, Terminated) as exc:
         cause = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
         path = getattr(exc, "partial_path", None)
@@ -571,12 +549,7 @@ def main(argv: list[str] | None = None) -> int:
         # User mistakes, missing files, diverging simulations, controllers' errors, rendering: one line each.
         if args.debug:
             raise
-        from hybridsusp_mj.simulator import SimulationDiverged
-
-        kind = "simulation diverged" if isinstance(exc, SimulationDiverged) else "error"
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        one_line = " ".join(str(message).split())  # MuJoCo's XML errors span several lines
-        print(f"hybridsusp: {kind}: {one_line}", file=sys.stderr)
+        print(error_line(exc), file=sys.stderr)
         return EXIT_USAGE
     except (Exception, SystemExit) as exc:  # noqa: BLE001 - a defect or a plug-in's exit: still one line
         if args.debug:
@@ -586,7 +559,12 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     finally:
         if main_thread:
-            signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGTERM, previous[0])
+            signal.signal(signal.SIGINT, previous[1])
+        if timeout is None:
+            os.environ.pop(TIMEOUT_VARIABLE, None)
+        else:
+            os.environ[TIMEOUT_VARIABLE] = timeout
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-__all__ = ["EXIT_USAGE", "MAX_POINTS", "OneLineParser", "parser", "non_negative_int", "parameter_range", "positive_float",
+__all__ = ["EXIT_USAGE", "MAX_POINTS", "TIMEOUT_HELP", "command_of", "OneLineParser", "parser", "non_negative_int", "parameter_range", "positive_float",
            "positive_int", "travel_points"]
 
 EXIT_USAGE = 2
@@ -79,6 +79,22 @@ class OneLineParser(argparse.ArgumentParser):
         return namespace
 
 
+TIMEOUT_HELP = ("wall-clock seconds a Python controller's import, reset or update call may take before the run "
+                "ends with an error (default 10)")
+
+def command_of(argv: list[str]) -> str | None:
+    """The command word of ``argv``: its first argument that is neither an option nor an option's value."""
+    skip = False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg == "--controller-timeout":
+            skip = True
+        elif not arg.startswith("-"):
+            return arg
+    return None
+
+
 MAX_POINTS = 10_001
 """Most travel points ``kinematics --points`` computes (each is a MuJoCo solve)."""
 
@@ -96,6 +112,8 @@ def parser() -> argparse.ArgumentParser:
     common = OneLineParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
     common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bar")
+    common.add_argument("--controller-timeout", type=positive_float, default=argparse.SUPPRESS, metavar="SECONDS",
+                        help=TIMEOUT_HELP)
     parser = OneLineParser(
         prog="hybridsusp",
         description=(
@@ -106,6 +124,7 @@ def parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--controller-timeout", type=positive_float, metavar="SECONDS", help=TIMEOUT_HELP)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("kinematics", parents=[common], help="transmission ratio, wheel rate, camber over wheel travel")

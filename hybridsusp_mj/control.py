@@ -28,6 +28,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from hybridsusp_mj.controller_guard import CallGuard, ControllerTimeout, controller_timeout, from_signal, guarded
+
 __all__ = [
     "RigDescription",
     "Measurements",
@@ -209,9 +211,9 @@ BUILTIN = {
 
 
 class ControllerError(RuntimeError):
-    """A controller's ``reset`` or ``update`` raised (any exception, ``SystemExit`` included) or
-    returned something that is not :class:`Commands`; the message names the controller, the call
-    and the time."""
+    """A controller's ``reset`` or ``update`` raised (any exception, ``BaseException`` subclasses
+    included, but a real signal's), ran past its timeout or returned something that is not
+    :class:`Commands`; the message names the controller, the call and the time."""
 
 
 def controller_label(controller) -> str:
@@ -219,23 +221,37 @@ def controller_label(controller) -> str:
     return type(controller).__name__
 
 
-def reset_controller(controller, rig: RigDescription) -> None:
-    """``controller.reset(rig)``; whatever it raises becomes a one-line :class:`ControllerError`."""
-    try:
-        controller.reset(rig)
-    except (Exception, SystemExit) as exc:
-        raise ControllerError(
-            f"controller {controller_label(controller)} raised {type(exc).__name__} in reset: {exc}") from exc
+def _failure(label: str, call: str, exc: BaseException, timeout: float) -> ControllerError:
+    """The one-line error of a controller's ``call`` that raised ``exc`` (a real signal's
+    exception is not the controller's: re-raised)."""
+    if isinstance(exc, ControllerTimeout):
+        return ControllerError(f"controller {label} did not return from {call} within {timeout:g} s "
+                               "(--controller-timeout)")
+    if from_signal(exc):
+        raise exc
+    return ControllerError(f"controller {label} raised {type(exc).__name__} in {call}" + (f": {exc}" if str(exc) else ""))
 
 
-def update_controller(controller, t: float, y: Measurements) -> Commands:
-    """``controller.update(t, y)``, checked: whatever it raises, or a result that is not
-    :class:`Commands` (None, a dict, a tuple), becomes a one-line :class:`ControllerError`."""
+def reset_controller(controller, rig: RigDescription, guard: CallGuard | None = None) -> None:
+    """``controller.reset(rig)`` under ``guard`` (a new one by default); whatever it raises
+    becomes a one-line :class:`ControllerError`."""
+    guard = guard or CallGuard(label=controller_label(controller))
     try:
-        cmd = controller.update(t, y)
-    except (Exception, SystemExit) as exc:
-        raise ControllerError(f"controller {controller_label(controller)} raised {type(exc).__name__} "
-                              f"in update at t={t:.4f} s: {exc}") from exc
+        with guard.watching():
+            guard.call("reset", controller.reset, rig)
+    except BaseException as exc:  # noqa: BLE001 - a plug-in's code: every failure is its own
+        raise _failure(controller_label(controller), "reset", exc, guard.timeout) from exc
+
+
+def update_controller(controller, t: float, y: Measurements, guard: CallGuard | None = None) -> Commands:
+    """``controller.update(t, y)``, checked: whatever it raises, a call past the timeout of
+    ``guard`` (whose watch the run holds), or a result that is not :class:`Commands` (None, a
+    dict, a tuple), becomes a one-line :class:`ControllerError`."""
+    try:
+        cmd = guard.call("update", controller.update, t, y) if guard is not None else controller.update(t, y)
+    except BaseException as exc:  # noqa: BLE001 - a plug-in's code: every failure is its own
+        raise _failure(controller_label(controller), f"update at t={t:.4f} s", exc,
+                       guard.timeout if guard is not None else math.inf) from exc
     if not isinstance(cmd, Commands):
         raise ControllerError(f"controller {controller_label(controller)} update at t={t:.4f} s returned "
                               f"{type(cmd).__name__} {cmd!r:.60}, not Commands")
@@ -254,11 +270,17 @@ def _load_from_file(spec: str):
         raise ValueError(f"controller file {path} does not exist")
     module_spec = importlib.util.spec_from_file_location(f"hybridsusp_user_{path.stem}", path)
     module = importlib.util.module_from_spec(module_spec)
+    timeout = controller_timeout()
     try:
-        module_spec.loader.exec_module(module)
+        guarded("import", module_spec.loader.exec_module, module, timeout=timeout, label=spec)
     except SyntaxError as exc:
         raise ValueError(f"controller file {path} line {exc.lineno}: syntax error: {exc.msg}") from None
-    except (Exception, SystemExit) as exc:  # a plug-in's own module code: any failure is its user's to fix
+    except ControllerTimeout:
+        raise ValueError(f"controller file {path}: its import did not finish within {timeout:g} s "
+                         "(--controller-timeout)") from None
+    except BaseException as exc:  # noqa: BLE001 - a plug-in's own module code: its user's to fix
+        if from_signal(exc):
+            raise
         raise ValueError(f"controller file {path} failed to load: {type(exc).__name__}: {exc}") from None
     try:
         return getattr(module, cls_name)
@@ -285,13 +307,16 @@ def load_controller(name: str, **params: object) -> Controller:
         found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
         if not found:
             raise ValueError(f"unknown controller {name!r}; available: {', '.join(available_controllers())}")
-        cls = found[0].load()
+        try:
+            cls = guarded("import", found[0].load, label=name)
+        except BaseException as exc:  # noqa: BLE001 - a plug-in's own module code
+            raise ValueError(_failure(name, "import", exc, controller_timeout()).args[0]) from None
     try:
-        controller = cls(**params)
+        controller = guarded("construction", lambda: cls(**params), label=name)
     except TypeError as exc:
         raise ValueError(f"controller {name!r}: bad parameters {sorted(params)}: {exc}") from None
-    except (Exception, SystemExit) as exc:
-        raise ValueError(f"controller {name!r} raised {type(exc).__name__} when built: {exc}") from None
+    except BaseException as exc:  # noqa: BLE001 - a plug-in's own code
+        raise ValueError(_failure(name, "construction", exc, controller_timeout()).args[0]) from None
     if not isinstance(controller, Controller):
         raise ValueError(f"controller {name!r} lacks reset(rig) and update(t, measurements)")
     return controller

@@ -42,6 +42,7 @@ Robustness:
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 from collections.abc import Callable, Sequence
@@ -417,71 +418,73 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         entry = entry if entry is not None else {}
         advance = entry.get("advance")
         step_start: tuple[float, np.ndarray, np.ndarray] | None = None
-        try:
-            pending = self._pending_row
-            if resume_row and n_steps > 0:
-                self._pending_row = None
-                if pending is not None and pending[0] == start:
-                    # a resumed run: its first row (and health check) come from the checkpoint
-                    pr["skip_first"] = 1
+        guard = program.watching() if program is not None else contextlib.nullcontext()
+        with guard:  # a Python controller's calls end past their timeout
+            try:
+                pending = self._pending_row
+                if resume_row and n_steps > 0:
+                    self._pending_row = None
+                    if pending is not None and pending[0] == start:
+                        # a resumed run: its first row (and health check) come from the checkpoint
+                        pr["skip_first"] = 1
+                        if record:
+                            buffer.times[0] = pending[1]
+                            for j, name in enumerate(buffer.names):
+                                buffer.rows[j, 0] = pending[2].get(name, np.nan)
+                            pr["row"] = 1
+                while pr["step"] < end:
+                    n = int(pr["step"])
+                    road = self._road_window(n)
+                    steps = min(end - n, road[0] + road[1].size - 1 - n)
                     if record:
-                        buffer.times[0] = pending[1]
-                        for j, name in enumerate(buffer.names):
-                            buffer.rows[j, 0] = pending[2].get(name, np.nan)
-                        pr["row"] = 1
-            while pr["step"] < end:
-                n = int(pr["step"])
-                road = self._road_window(n)
-                steps = min(end - n, road[0] + road[1].size - 1 - n)
-                if record:
-                    first_row = start + -(-(n - start) // every) * every
-                    if pr["row"] == capacity and first_row < n + steps:
-                        buffer.flush(pr["row"])  # (only with a sink: without, the buffer holds the run)
-                        pr["row"] = 0
-                        buffer.flushed_ahead = True
-                    steps = min(steps, first_row + (capacity - int(pr["row"])) * every - n)
-                first_tick = -(-n // every) * every
-                noise = (program.draw_noise(max(0, -(-(n + steps - first_tick) // every)))
-                         if program is not None else loop.NO_NOISE)
-                pr["noise_row"] = 0
-                left = steps
-                args = (*views, *road, noise, noise_index, buffer.times, buffer.rows, *arrays)
-                if advance is None:
-                    advance = entry["advance"] = loop.entry_point((left, *args))
-                try:
-                    while True:
-                        status = advance(left, *args)
-                        left -= int(pr["done"])
-                        pr["done"] = 0
-                        self.step_count = int(pr["step"])
-                        if status == loop.DONE:
-                            break
-                        if status == loop.NEED_COMMANDS:
-                            program.python_controller(float(st["time"]), y, commands)
-                        elif status == loop.NEED_TICK:
-                            self.control_tick(d.time, self)
-                        elif status == loop.NEED_FORCES:
-                            step_start = self._python_forces(python_elements)
-                        elif status == loop.NEED_COMMIT:
-                            self._python_commits(python_elements, step_start)
-                            if left == 0:
+                        first_row = start + -(-(n - start) // every) * every
+                        if pr["row"] == capacity and first_row < n + steps:
+                            buffer.flush(pr["row"])  # (only with a sink: without, the buffer holds the run)
+                            pr["row"] = 0
+                            buffer.flushed_ahead = True
+                        steps = min(steps, first_row + (capacity - int(pr["row"])) * every - n)
+                    first_tick = -(-n // every) * every
+                    noise = (program.draw_noise(max(0, -(-(n + steps - first_tick) // every)))
+                             if program is not None else loop.NO_NOISE)
+                    pr["noise_row"] = 0
+                    left = steps
+                    args = (*views, *road, noise, noise_index, buffer.times, buffer.rows, *arrays)
+                    if advance is None:
+                        advance = entry["advance"] = loop.entry_point((left, *args))
+                    try:
+                        while True:
+                            status = advance(left, *args)
+                            left -= int(pr["done"])
+                            pr["done"] = 0
+                            self.step_count = int(pr["step"])
+                            if status == loop.DONE:
                                 break
-                        elif status == loop.NEED_ROW:
-                            self._python_row(python_elements, record, extra_sources, buffer, len(kernel_names), pr)
-                        else:
-                            self._raise(status, info, program)
-                finally:  # also when Python code raised: the step count is where it stopped
-                    self.step_count = int(pr["step"])
-                if pr["row"] > 0:
-                    buffer.flushed_ahead = False
-            if resume_row and n_steps > 0:
-                self.check_health()  # the last state, checked as every control period's
-        except Exception as exc:  # divergence, a controller's error: the rows up to it go with it
-            if pr["phase"] != loop.PH_START:
-                self._stopped_mid_step = f"{type(exc).__name__} at t={self.time:.4f} s"
-            exc.recording = buffer.close(int(pr["row"]))
-            self.last_recording = exc.recording
-            raise
+                            if status == loop.NEED_COMMANDS:
+                                program.python_controller(float(st["time"]), y, commands)
+                            elif status == loop.NEED_TICK:
+                                self.control_tick(d.time, self)
+                            elif status == loop.NEED_FORCES:
+                                step_start = self._python_forces(python_elements)
+                            elif status == loop.NEED_COMMIT:
+                                self._python_commits(python_elements, step_start)
+                                if left == 0:
+                                    break
+                            elif status == loop.NEED_ROW:
+                                self._python_row(python_elements, record, extra_sources, buffer, len(kernel_names), pr)
+                            else:
+                                self._raise(status, info, program)
+                    finally:  # also when Python code raised: the step count is where it stopped
+                        self.step_count = int(pr["step"])
+                    if pr["row"] > 0:
+                        buffer.flushed_ahead = False
+                if resume_row and n_steps > 0:
+                    self.check_health()  # the last state, checked as every control period's
+            except Exception as exc:  # divergence, a controller's error: the rows up to it go with it
+                if pr["phase"] != loop.PH_START:
+                    self._stopped_mid_step = f"{type(exc).__name__} at t={self.time:.4f} s"
+                exc.recording = buffer.close(int(pr["row"]))
+                self.last_recording = exc.recording
+                raise
         result = buffer.close(int(pr["row"]))
         if resume_row:
             self.last_recording = result

@@ -50,6 +50,7 @@ from hybridsusp_mj.control import (
     load_controller,
     reset_controller,
 )
+from hybridsusp_mj.controller_guard import CallGuard
 from hybridsusp_mj.damper import (
     ContinuouslyVariableDamper,
     DamperMapParams,
@@ -84,6 +85,12 @@ ESTIMATORS = ("kalman", "integrator")
 
 NOISY_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "strut_vel", "actuator_pos", "cylinder_pressure")
 """Measured signals that ``SuspensionSettings.sensor_noise`` may perturb, in drawing order."""
+NOISE_LIMITS = {"body_acc": 100.0, "wheel_acc": 1000.0, "wheel_travel": 0.1, "strut_vel": 10.0, "actuator_pos": 0.1,
+                "cylinder_pressure": 1e7}
+"""Largest standard deviation (SI) of each signal's noise: ten times the signal's own range on a
+rough road; past it the estimator's design overflows (a sigma's square)."""
+CONTROL_PERIODS = (1e-5, 0.1)
+"""Control periods (s) a suspension runs at: from the finest physics step to 10 Hz."""
 
 
 @dataclass(frozen=True)
@@ -148,6 +155,9 @@ class SuspensionSettings:
                     math.isfinite(sigma) and sigma >= 0
                 ):
                     raise ValueError(f"sensor_noise[{key!r}] must be a finite standard deviation >= 0, got {sigma!r}")
+                if sigma > NOISE_LIMITS[key]:
+                    raise ValueError(f"sensor_noise[{key!r}] must lie in 0..{NOISE_LIMITS[key]:g} (SI units, "
+                                     f"NOISE_LIMITS), got {sigma!r}")
         if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, (int, np.integer)) or self.noise_seed < 0:
             raise ValueError(f"noise_seed must be an integer >= 0, got {self.noise_seed!r}")
 
@@ -195,6 +205,10 @@ class Suspension:
         control_period: float = 0.001,
         controller_params: dict | None = None,
     ) -> None:
+        low, high = CONTROL_PERIODS
+        if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) or not (
+                low <= control_period <= high):
+            raise ValueError(f"control_period must lie in {low:g}..{high:g} s, got {control_period!r}")
         self.rig = rig
         self.settings = settings
         self.control_period = control_period
@@ -229,13 +243,22 @@ class Suspension:
         from Python at each tick)."""
         self.check_commands(getattr(self.controller, "outputs", ()))
         self.description = self._describe()
-        reset_controller(self.controller, self.description)
+        self.guard = CallGuard(label=controller_label(self.controller))
+        """The wall-clock guard of a Python controller's calls (:mod:`hybridsusp_mj.controller_guard`)."""
+        reset_controller(self.controller, self.description, self.guard)
         self.integrator = LeakyIntegrator(ESTIMATOR_CUTOFF_HZ, control_period)
         self.estimator: KalmanEstimator | None = None
         if settings.estimator == "kalman":
-            self.estimator = KalmanEstimator(
-                self.description, damping=settings.estimator_damping, sensor_noise=settings.sensor_noise
-            )
+            try:
+                self.estimator = KalmanEstimator(
+                    self.description, damping=settings.estimator_damping, sensor_noise=settings.sensor_noise
+                )
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # scipy's Riccati solver's words
+                raise ValueError(
+                    f"the Kalman estimator has no design for this rig (sprung {self.description.sprung_mass:g} kg, "
+                    f"unsprung {self.description.unsprung_mass:g} kg, tire {self.description.tire_stiffness:g} N/m), "
+                    f"control_period {control_period:g} s and sensor_noise {settings.sensor_noise or {}} ({exc}); "
+                    "estimator='integrator' needs none") from None
         noise = settings.sensor_noise or {}
         self._noise = [(k, float(noise[k])) for k in NOISY_SIGNALS if noise.get(k, 0.0) > 0]
         self._noise_sigma = np.array([sigma for _, sigma in self._noise])

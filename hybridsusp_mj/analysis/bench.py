@@ -525,14 +525,23 @@ def _hours(text: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hybridsusp_mj.cli_arguments import OneLineParser
+    from hybridsusp_mj.cli_arguments import TIMEOUT_HELP, OneLineParser, positive_float
 
-    parser = OneLineParser(prog="hybridsusp bench", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="hybridsusp bench", description=__doc__.replace("``", ""),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.add_argument("--full", action="store_true", help="longer runs and more repeats")
-    parser.add_argument("--soak-hours", type=_hours, default=0.0, help="also run an ISO E soak this long")
+    parser.add_argument("--full", action="store_true", help="longer runs (10 s instead of 2 s) and 9 pairs instead of 5")
+    parser.add_argument("--soak-hours", type=_hours, default=0.0, metavar="H",
+                        help=f"also run an ISO E soak this long (0..{MAX_SOAK_HOURS:g} hours)")
     parser.add_argument("--no-render", action="store_true", help="skip the render measurement")
+    parser.add_argument("--quiet", action="store_true",
+                        help="as for every command (the bench prints no progress: only its table or JSON)")
+    parser.add_argument("--controller-timeout", type=positive_float, metavar="SECONDS", help=TIMEOUT_HELP)
     args = parser.parse_args(argv)
+    if args.controller_timeout is not None:
+        from hybridsusp_mj.controller_guard import TIMEOUT_VARIABLE
+
+        os.environ[TIMEOUT_VARIABLE] = repr(args.controller_timeout)
     r = run_benchmark(quick=not args.full, soak_hours=args.soak_hours, render=not args.no_render)
     print(json.dumps(r, indent=1) if args.json else format_table(r))
     return 0

@@ -9,6 +9,7 @@ built in is called from Python at each control tick (:meth:`SuspensionProgram.py
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -87,6 +88,11 @@ class SuspensionProgram:
         """The controller called from Python at each tick (``NEED_COMMANDS``), or None."""
         return self._call_controller if self.controller_kind < 0 else None
 
+    def watching(self):
+        """The guard of the Python controller's calls on for a run (a no-op context without one)."""
+        guard = getattr(self.suspension, "guard", None)
+        return guard.watching() if guard is not None and self.controller_kind < 0 else contextlib.nullcontext()
+
     def fill(self, config: np.record) -> None:
         """The suspension's fields of the loop's configuration."""
         for name, value in self.config.items():
@@ -104,7 +110,7 @@ class SuspensionProgram:
         b = y.item()  # loop.MEASUREMENTS, in Measurements' order
         measured = Measurements(b[0], b[1], b[2], b[3], b[4], b[5], (b[6], b[7]), b[8], b[9])
         sus = self.suspension
-        cmd: Commands = update_controller(sus.controller, t, measured)
+        cmd: Commands = update_controller(sus.controller, t, measured, sus.guard)
         currents = cmd.damper_currents
         accepts = sus.accepts
         if ((cmd.actuator_reference is not None and not accepts.actuator_reference)
