@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba
 import numpy as np
@@ -49,7 +50,7 @@ from hybridsusp_mj.records import new_record
 __all__ = [
     "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
     "ActiveLQR", "SlowActiveLQ", "HybridLQ", "HybridAdaptive", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS", "compiled_kind",
-    "controller_update",
+    "controller_update", "Limits", "check_limits",
 ]
 
 KIND_PASSIVE, KIND_SKYHOOK, KIND_ACTUATOR_SKYHOOK, KIND_HYBRID_SKYHOOK = 0, 1, 2, 3
@@ -89,6 +90,44 @@ def controller_update(kind, params, state, y, commands):
         hybrid_adaptive_update(params, state, y, commands)
 
 
+@dataclass(frozen=True)
+class Limits:
+    """The values a parameter may take: ``low`` to ``high``, each excluded where ``*_open``."""
+
+    low: float = 0.0
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+
+    def contains(self, value: float) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open or math.isinf(self.high) else value <= self.high
+        return above and below
+
+    def __str__(self) -> str:
+        closed = not (self.high_open or math.isinf(self.high))
+        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{']' if closed else ')'}"
+
+
+GAIN = Limits()
+"""A damping or compensation gain: >= 0 (a negative one pumps energy in: the wrong sign)."""
+WEIGHT = Limits(low_open=True)
+"""A cost weight or time constant: > 0."""
+SHARE = Limits(0.0, 1.0)
+"""A share of a range: [0, 1]."""
+THRESHOLD = Limits(0.0, 1.0, high_open=True)
+"""A threshold as a share of what is left to 1 (the schedules divide by 1 - threshold): [0, 1)."""
+
+
+def check_limits(controller) -> None:
+    """ValueError unless every parameter the controller's class declares in ``limits`` is a real
+    number within its :class:`Limits` (one line naming the class, the parameter, the range)."""
+    for name, limits in type(controller).limits.items():
+        value = _real(controller, name)
+        if not limits.contains(value):
+            raise ValueError(f"{type(controller).__name__}.{name} must lie in {limits}, got {value!r}")
+
+
 def _real(controller, name: str) -> float:
     value = getattr(controller, name)
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -105,8 +144,15 @@ class _Builtin:
     rig: RigDescription
     _fields: tuple[str, ...] = ()
     """The dataclass fields that go into the params record as they are."""
+    limits: ClassVar[dict[str, Limits]] = {}
+    """Each parameter's allowed values, declared once: checked when built and at reset; a
+    search's box must lie within them."""
+
+    def __post_init__(self) -> None:
+        check_limits(self)
 
     def reset(self, rig: RigDescription) -> None:
+        check_limits(self)
         self.rig = rig
         self.params = new_record(BUILTIN_PARAMS)
         fill_rig(self.params, rig)
@@ -144,6 +190,7 @@ class SkyhookDamper(_Builtin):
     kind = KIND_SKYHOOK
     outputs = ("damper_force",)
     _fields = ("c_sky", "c_ground")
+    limits = {"c_sky": GAIN, "c_ground": GAIN}
 
     c_sky: float = 4000.0
     """Skyhook damping at the wheel (N s/m)."""
@@ -170,6 +217,7 @@ class ActuatorSkyhook(_Builtin):
     kind = KIND_ACTUATOR_SKYHOOK
     outputs = ("actuator_reference",)
     _fields = ("c_sky", "k_comp", "margin")
+    limits = {"c_sky": GAIN, "k_comp": SHARE, "margin": GAIN}
 
     c_sky: float = 6000.0
     k_comp: float = 0.5
@@ -187,6 +235,8 @@ class HybridSkyhook(ActuatorSkyhook):
     outputs = ("actuator_reference", "damper_force")
     _fields = ("c_sky", "k_comp", "margin", "c_sky_damper", "c_ground", "c_ground_comfort",
                "travel_threshold", "load_threshold")
+    limits = {**ActuatorSkyhook.limits, "c_sky_damper": GAIN, "c_ground": GAIN, "c_ground_comfort": GAIN,
+              "travel_threshold": THRESHOLD, "load_threshold": THRESHOLD}
 
     c_sky_damper: float = 2500.0
     c_ground: float = 2500.0
@@ -214,6 +264,7 @@ class ActiveSkyhook(_Builtin):
     kind = KIND_ACTIVE_SKYHOOK
     outputs = ("active_force",)
     _fields = ("c_sky", "c_ground")
+    limits = {"c_sky": GAIN, "c_ground": GAIN}
 
     c_sky: float = 6000.0
     c_ground: float = 1000.0
@@ -230,6 +281,7 @@ class _LqBuiltin(_Builtin):
 
     concept = ""
     """The bound's concept whose plant and cost the law is designed on."""
+    limits = {"wheel_load_weight": WEIGHT, "travel_weight": WEIGHT, "control_weight": WEIGHT}
 
     wheel_load_weight: float = 0.86
     """``q_t``: weight of the squared dynamic wheel load against a_w's 1, both over the passive
@@ -306,6 +358,7 @@ class SlowActiveLQ(_LqBuiltin):
     kind = KIND_SLOW_ACTIVE_LQ
     outputs = ("actuator_reference",)
     concept = "slow_active"
+    limits = {**_LqBuiltin.limits, "margin": GAIN}
 
     margin: float = 0.004
     """Distance (m) the actuator reference keeps from the end stops."""
@@ -327,6 +380,7 @@ class HybridLQ(SlowActiveLQ):
     kind = KIND_HYBRID_LQ
     outputs = ("actuator_reference", "damper_force")
     concept = "hybrid_bound"
+    limits = {**SlowActiveLQ.limits, "damper_time_constant": GAIN}
 
     damper_time_constant: float = DAMPER_TIME_CONSTANT
     """Lag (s) of the damper's controllable force in the design."""
@@ -354,6 +408,8 @@ class HybridAdaptive(HybridLQ):
 
     kind = KIND_HYBRID_ADAPTIVE
     _fields = ("travel_threshold", "load_threshold")
+    limits = {**HybridLQ.limits, "safety_wheel_load_weight": WEIGHT, "safety_travel_weight": WEIGHT,
+              "travel_threshold": THRESHOLD, "load_threshold": THRESHOLD, "release_time": WEIGHT}
 
     wheel_load_weight: float = 0.6
     travel_weight: float = 0.28
@@ -377,9 +433,6 @@ class HybridAdaptive(HybridLQ):
         return [tuple(np.exp(comfort + share * (safety - comfort))) for share in np.linspace(0.0, 1.0, n)]
 
     def _design(self, rig: RigDescription) -> None:
-        for name in ("travel_threshold", "load_threshold"):
-            if not 0.0 <= self.params[name][0] < 1.0:
-                raise ValueError(f"HybridAdaptive.{name} must lie in [0, 1), got {self.params[name][0]!r}")
         super()._design(rig)
         self.params["release_rate"] = release_rate(self._positive("release_time"), rig.control_period)
 

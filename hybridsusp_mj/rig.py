@@ -39,6 +39,17 @@ MIN_TIMESTEP = 1e-5
 """Finest physics step (s) a rig may ask for (50 times finer than the default)."""
 
 
+PHYSICAL_RANGES = {
+    "chassis_mass": (10.0, 1e4), "upright_mass": (1.0, 1e3), "lower_arm_mass": (0.1, 1e3),
+    "upper_arm_mass": (0.1, 1e3), "strut_housing_mass": (0.1, 1e3), "damper_tube_mass": (0.1, 1e3),
+    "spring_rate": (1e3, 1e7), "strut_damping": (0.0, 1e6), "tire_stiffness": (1e4, 1e8),
+    "tire_damping": (0.0, 1e5), "tire_radius": (0.1, 1.0),
+}
+"""Values (SI) a rig parameter may take: a quarter car from a light trailer's to a truck's, a
+wide margin around the BMW corner's. Past them the static solve, the estimator's design or the
+physics step fail with messages that do not name the parameter (or a run diverges at once)."""
+
+
 def _positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ValueError(f"rig parameter {name} must be a finite number > 0, got {value!r}")
@@ -119,6 +130,10 @@ class RigParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"rig parameter {name} must be a finite number >= 0, got {value!r}")
+        for name, (low, high) in PHYSICAL_RANGES.items():
+            if not low <= getattr(self, name) <= high:
+                raise ValueError(f"rig parameter {name} must lie in {low:g}..{high:g} (PHYSICAL_RANGES), "
+                                 f"got {getattr(self, name)!r}")
         stroke = self.hydraulics.stroke
         if not (0.0 < self.actuator_operating_point < stroke):
             raise ValueError(

@@ -93,11 +93,16 @@ class Scenario:
                 raise ValueError(f"scenario {name} must be a finite number > 0 s, got {value!r}")
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"scenario duration must be a finite number > 0 s, got {self.duration!r}")
+        if isinstance(self.rig, dict) and "strut_damping" in self.rig:
+            raise ValueError("rig parameter strut_damping is the model's linear strut damping, used only where no "
+                             "damper model acts on the strut; every scenario runs the CVD there, which replaces it "
+                             "(the setting would be ignored)")
 
     @classmethod
     def from_toml(cls, path: Path, **overrides: Any) -> "Scenario":
         """A scenario from a TOML (or, for ``.json``, JSON) file whose keys are this class's
-        fields; ``overrides`` (not None) win over the file."""
+        fields; ``overrides`` (not None) win over the file, but a ``scene`` must match the file's
+        (ValueError: the scene is a required argument, so a mismatch is a mistake, not a choice)."""
         import tomllib
 
         try:
@@ -112,6 +117,10 @@ class Scenario:
             raise ValueError(f"scenario file {path} is not valid {Path(path).suffix[1:].upper() or 'TOML'}: {exc}") from None
         if not isinstance(data, dict):
             raise ValueError(f"scenario file {path}: expected a table of Scenario fields, got {type(data).__name__}")
+        scene = overrides.get("scene")
+        if scene is not None and isinstance(data.get("scene"), str) and data["scene"] != scene:
+            raise ValueError(f"scenario file {path} has scene {data['scene']!r}, the command line {scene!r}: "
+                             "give the same scene (or leave it out of the file)")
         data.update({k: v for k, v in overrides.items() if v is not None})
         return cls.from_dict(data, source=str(path))
 

@@ -221,23 +221,27 @@ def test_active_force_limit_saturates():
     assert force[-1] == pytest.approx(limit, rel=1e-3)
 
 
-def _active_skyhook_rms(road, signal, c_sky, c_ground):
-    scenario = Scenario(scene="fully_active", road=road, duration=3.0, controller="active-skyhook",
+def _active_skyhook_rms(road, signal, c_sky, c_ground, controller="active-skyhook"):
+    scenario = Scenario(scene="fully_active", road=road, duration=3.0, controller=controller,
                         controller_params={"c_sky": c_sky, "c_ground": c_ground})
     rec = scenario.make_simulator().run(3.0)
     return float(np.std(rec[signal][rec.time > 1.5]))
 
 
-def test_active_skyhook_damps_the_body_and_groundhook_the_wheel():
+def test_active_skyhook_damps_the_body_and_groundhook_the_wheel(tmp_path):
     """The parallel force's two terms act with the right signs, each at its own mode: skyhook
     lowers the body acceleration at the body mode (1.2 Hz), groundhook the dynamic wheel load at
-    the wheel hop (9.4 Hz); with the groundhook sign flipped the wheel load grows instead."""
+    the wheel hop (9.4 Hz); with the groundhook sign flipped (a subclass without the built-in's
+    limits, which refuse a negative gain) the wheel load grows instead."""
+    flipped = tmp_path / "flipped.py"
+    flipped.write_text("from hybridsusp_mj.controllers.builtin import ActiveSkyhook\n\n\n"
+                       "class Flipped(ActiveSkyhook):\n    limits = {}\n")
     body = "sine:0.01:1.2"
     assert _active_skyhook_rms(body, "body_acc", 3000.0, 0.0) < 0.8 * _active_skyhook_rms(body, "body_acc", 0.0, 0.0)
     hop = "sine:0.002:9.4"
     off = _active_skyhook_rms(hop, "tire_force", 0.0, 0.0)
     assert _active_skyhook_rms(hop, "tire_force", 0.0, 1500.0) < 0.97 * off
-    assert _active_skyhook_rms(hop, "tire_force", 0.0, -1500.0) > 1.1 * off
+    assert _active_skyhook_rms(hop, "tire_force", 0.0, -1500.0, f"{flipped}:Flipped") > 1.1 * off
 
 
 # -- the built-in controllers' laws --------------------------------------------------------------
@@ -336,8 +340,27 @@ def test_a_non_finite_command_raises_naming_it(name, field, measurement, descrip
 def test_builtin_parameters_are_checked_at_reset(description):
     with pytest.raises(ValueError, match="margin must be a real number"):
         _reset("actuator-skyhook", description, margin="0.004")
-    with pytest.raises(ZeroDivisionError):
-        _reset("hybrid-skyhook", description, travel_threshold=1.0).update(0.0, _measured())
+    with pytest.raises(ValueError, match=r"HybridSkyhook.travel_threshold must lie in \[0, 1\), got 1.0"):
+        _reset("hybrid-skyhook", description, travel_threshold=1.0)
+
+
+@pytest.mark.parametrize("name", ["skyhook", "groundhook", "actuator-skyhook", "hybrid-skyhook", "active-skyhook",
+                                  "active-lqr", "slow-active-lq", "hybrid-lq", "hybrid-adaptive"])
+def test_every_declared_parameter_of_a_builtin_is_refused_outside_its_limits(name, description):
+    """A negative gain (the wrong sign), a zero weight, NaN: refused when built, and at reset
+    after a change; the defaults lie inside."""
+    controller = _reset(name, description)
+    limits = type(controller).limits
+    assert limits and all(limits[k].contains(getattr(controller, k)) for k in limits)
+    for field, limit in limits.items():
+        outside = limit.low - 1.0 if not limit.low_open else limit.low
+        for bad in (outside, math.nan):
+            with pytest.raises(ValueError, match=f"{field} must lie in"):
+                load_controller(name, **{field: bad})
+        setattr(controller, field, outside)
+        with pytest.raises(ValueError, match=f"{type(controller).__name__}.{field} must lie in"):
+            controller.reset(description)
+        setattr(controller, field, getattr(load_controller(name), field))
 
 
 def test_only_exact_builtin_classes_run_compiled(description):

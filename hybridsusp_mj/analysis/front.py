@@ -158,6 +158,19 @@ def check_space(space: dict[str, tuple[float, float]]) -> None:
             raise ValueError(f"parameter range {name}={low:g}:{high:g} is empty (low must be < high)")
 
 
+def _check_limits(controller: str, space: dict[str, tuple[float, float]]) -> None:
+    """ValueError unless every box lies within the limits the controller declares for it (a
+    negative gain: the wrong sign)."""
+    from hybridsusp_mj.control import load_controller
+
+    instance = load_controller(controller)
+    for name, (low, high) in space.items():
+        limits = getattr(instance, "limits", {}).get(name)
+        if limits is not None and not (limits.contains(low) and limits.contains(high)):
+            raise ValueError(f"parameter range {name}={low:g}:{high:g} leaves {type(instance).__name__}'s "
+                             f"{name} limits {limits}")
+
+
 def front_settings(configuration: str, controller: str | None = None, road: str = "iso:C:20",
                    samples: int = DEFAULT_SAMPLES, duration: float = DEFAULT_DURATION,
                    ranges: dict[str, tuple[float, float]] | None = None) -> FrontSettings:
@@ -176,6 +189,7 @@ def front_settings(configuration: str, controller: str | None = None, road: str 
     space = dict(search_space(configuration, controller))
     space.update({k: v for k, v in (ranges or {}).items() if k in space})
     check_space(space)
+    _check_limits(controller, space)
     return FrontSettings(configuration, controller, base.spec(), samples, float(duration), space)
 
 
