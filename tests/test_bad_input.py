@@ -21,6 +21,7 @@ ENV = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
 
 CONTROLLERS = '''
 import sys
+import time
 from hybridsusp_mj.control import Commands
 
 
@@ -106,6 +107,92 @@ class DamperForce(Base):
 
 class DeclaresActive(Base):
     outputs = ("active_force",)
+
+
+class HangUpdate(Base):
+    def update(self, t, y):
+        while True:
+            pass
+
+
+class SleepLate(Base):
+    def update(self, t, y):
+        if t >= 0.1:
+            time.sleep(1000)
+        return Commands()
+
+
+class HangReset(Base):
+    def reset(self, rig):
+        while True:
+            pass
+
+
+class HangInit(Base):
+    def __init__(self):
+        while True:
+            pass
+
+
+class CatchesTheGuard(Base):
+    def update(self, t, y):
+        try:
+            time.sleep(1000)
+        except BaseException:
+            pass
+        return Commands()
+
+
+class Own(BaseException):
+    pass
+
+
+class OwnBaseException(Base):
+    def update(self, t, y):
+        raise Own("own")
+
+
+class GeneratorExitInUpdate(Base):
+    def update(self, t, y):
+        raise GeneratorExit("closed")
+
+
+class KeyboardInterruptInUpdate(Base):
+    def update(self, t, y):
+        raise KeyboardInterrupt("not a Ctrl-C")
+
+
+class KeyboardInterruptInReset(Base):
+    def reset(self, rig):
+        raise KeyboardInterrupt()
+
+
+class OwnBaseExceptionInReset(Base):
+    def reset(self, rig):
+        raise Own("own")
+
+
+class Slow(Base):
+    def update(self, t, y):
+        time.sleep(0.002)
+        return Commands()
+
+
+class WarnsThenRaises(Base):
+    def update(self, t, y):
+        import numpy
+        numpy.float64(1.0) / numpy.float64(0.0)  # numpy's RuntimeWarning, then the error
+        raise ValueError("after a warning")
+
+
+class IgnoresTheGuard(Base):
+    def update(self, t, y):
+        while True:
+            try:
+                while True:
+                    pass
+            except BaseException:
+                pass
 '''
 
 NOT_THE_RIG = '<mujoco><worldbody><body name="b"><freejoint/><geom size="0.1"/></body></worldbody></mujoco>\n'
@@ -115,6 +202,19 @@ FILES = {
     "ctl_syntax.py": "class C(\n",
     "ctl_import.py": "import not_a_module_xyz\nclass C: pass\n",
     "ctl_exit.py": "import sys\nsys.exit(1)\n",
+    "ctl_hang_import.py": "while True:\n    pass\n",
+    "toml_negative_gain.toml": 'configuration = "semi_active"\n[controller_params]\nc_sky = -1e6\n',
+    "toml_scene_hybrid.toml": 'scene = "hybrid"\n',
+    "toml_control_period_tiny.toml": "control_period = 1e-300\n",
+    "toml_sensor_noise_huge.toml": "[sensor_noise]\nbody_acc = 1e308\n",
+    "toml_diverges.toml": "control_period = 0.002\n[rig]\ntimestep = 0.002\ntire_stiffness = 1e8\nupright_mass = 1\n",
+    "params_negative_gain.json": '{"semi_active": {"c_sky": -1e6}}\n',
+    "params_nan_gain.json": '{"semi_active": {"c_sky": NaN}}\n',
+    "front_nan.json": '{"road": "iso:C:20", "studies": {}, "points": [{"configuration": "passive", '
+                      '"body_acc_wk_rms": NaN, "wheel_load_ratio_rms": 0.2}]}\n',
+    "a_folder.png/notes.txt": "a folder named like a figure\n",
+    "ctl_generator_exit.py": "raise GeneratorExit('at import')\n",
+    "ctl_own_base.py": "class Own(BaseException):\n    pass\n\n\nraise Own('at import')\n",
     "not_the_rig.xml": NOT_THE_RIG,
     "toml_list.toml": "rig = [1, 2]\n",
     "toml_duration_string.toml": 'duration = "3"\n',
@@ -148,6 +248,7 @@ RUN = ["--quiet", "run", "hybrid", "--duration", "0.5", "--out", "out"]
 PASSIVE = ["--quiet", "run", "passive", "--duration", "0.5", "--out", "out"]
 COMPARE = ["--quiet", "compare", "--duration", "0.5", "--executor", "serial", "--params"]
 
+GUARDED = ["--controller-timeout", "0.5"] + RUN
 SCENARIO = ["--quiet", "run", "passive", "--scenario"]
 FRONT = ["--quiet", "front", "--out", "front", "--executor", "serial"]
 
@@ -205,6 +306,63 @@ CASES = {
     "update_string_force": (RUN + ["--controller", "ctl.py:StringForce"], "raised TypeError in update"),
     "update_system_exit": (RUN + ["--controller", "ctl.py:ExitInUpdate"], "raised SystemExit in update"),
     "reset_system_exit": (RUN + ["--controller", "ctl.py:ExitInReset"], "raised SystemExit in reset"),
+    # hung calls end at --controller-timeout; BaseException subclasses are the controller's errors
+    "update_hangs": (GUARDED + ["--controller", "ctl.py:HangUpdate"],
+                     "controller HangUpdate did not return from update at t=0.0000 s within 0.5 s"),
+    "update_sleeps_late": (GUARDED + ["--controller", "ctl.py:SleepLate"],
+                           "controller SleepLate did not return from update at t=0.1000 s within 0.5 s"),
+    "update_catches_the_guard": (GUARDED + ["--controller", "ctl.py:CatchesTheGuard"],
+                                 "CatchesTheGuard did not return from update"),
+    "reset_hangs": (GUARDED + ["--controller", "ctl.py:HangReset"],
+                    "controller HangReset did not return from reset within 0.5 s"),
+    "constructor_hangs": (GUARDED + ["--controller", "ctl.py:HangInit"],
+                          "ctl.py:HangInit did not return from construction within 0.5 s"),
+    "import_hangs": (GUARDED + ["--controller", "ctl_hang_import.py:C"], "its import did not finish within 0.5 s"),
+    "timeout_option_after_the_command": (RUN + ["--controller-timeout", "0.5", "--controller", "ctl.py:HangUpdate"],
+                                         "within 0.5 s"),
+    "timeout_zero": (RUN + ["--controller-timeout", "0"], "must be a finite number > 0"),
+    "timeout_not_a_number": (["--controller-timeout", "soon"] + RUN, "is not a number"),
+    "update_own_base_exception": (RUN + ["--controller", "ctl.py:OwnBaseException"],
+                                  "controller OwnBaseException raised Own in update at t=0.0000 s: own"),
+    "update_generator_exit": (RUN + ["--controller", "ctl.py:GeneratorExitInUpdate"],
+                              "raised GeneratorExit in update at t=0.0000 s: closed"),
+    "update_keyboard_interrupt": (RUN + ["--controller", "ctl.py:KeyboardInterruptInUpdate"],
+                                  "raised KeyboardInterrupt in update at t=0.0000 s: not a Ctrl-C"),
+    "reset_keyboard_interrupt": (RUN + ["--controller", "ctl.py:KeyboardInterruptInReset"],
+                                 "controller KeyboardInterruptInReset raised KeyboardInterrupt in reset"),
+    "reset_own_base_exception": (RUN + ["--controller", "ctl.py:OwnBaseExceptionInReset"], "raised Own in reset: own"),
+    "module_generator_exit": (RUN + ["--controller", "ctl_generator_exit.py:C"], "GeneratorExit: at import"),
+    "module_own_base_exception": (RUN + ["--controller", "ctl_own_base.py:C"], "Own: at import"),
+    # silently wrong input: a gain of the wrong sign, an ignored setting, a scene in two places
+    "params_negative_gain": (COMPARE + ["params_negative_gain.json"], "SkyhookDamper.c_sky must lie in [0, inf)"),
+    "params_nan_gain": (COMPARE + ["params_nan_gain.json"], "SkyhookDamper.c_sky must lie in [0, inf), got nan"),
+    "toml_negative_gain": (SCENARIO + ["toml_negative_gain.toml", "--out", "out"],
+                           "SkyhookDamper.c_sky must lie in [0, inf), got -1000000.0"),
+    "front_negative_range": (FRONT + ["semi_active", "--range", "c_sky=-1e7:-1e6"],
+                             "leaves SkyhookDamper's c_sky limits [0, inf)"),
+    "front_range_past_a_threshold": (FRONT + ["hybrid", "--range", "travel_threshold=0.5:1.5"],
+                                     "travel_threshold limits [0, 1)"),
+    "set_strut_damping_ignored": (PASSIVE + ["--set", "strut_damping=1e30"], "strut_damping"),
+    "toml_scene_conflicts": (SCENARIO + ["toml_scene_hybrid.toml", "--out", "out"],
+                             "has scene 'hybrid', the command line 'passive'"),
+    "bounds_fronts_nan": (["bounds", "--fronts", "front_nan.json"], "point 0 (passive): body_acc_wk_rms is nan"),
+    "bounds_plot_in_no_folder": (["bounds", "--plot", "no/such/folder/b.png"], "the folder no/such/folder does not exist"),
+    "bounds_plot_is_a_folder": (["bounds", "--plot", "a_folder.png"], "a_folder.png is a folder"),
+    "bounds_plot_not_png": (["bounds", "--plot", "b.svg"], "must end in .png"),
+    # one line, not MuJoCo's and numpy's warnings first: physical ranges checked before simulating
+    "set_chassis_mass_huge": (PASSIVE + ["--set", "chassis_mass=1e30"], "chassis_mass must lie in 10..10000"),
+    "set_tire_stiffness_huge": (PASSIVE + ["--set", "tire_stiffness=1e30"], "tire_stiffness must lie in"),
+    "set_spring_rate_tiny": (PASSIVE + ["--set", "spring_rate=1e-30"], "spring_rate must lie in"),
+    "control_period_tiny": (SCENARIO + ["toml_control_period_tiny.toml", "--out", "out"],
+                            "control_period must lie in 1e-05..0.1 s, got 1e-300"),
+    "sensor_noise_huge": (SCENARIO + ["toml_sensor_noise_huge.toml", "--out", "out"],
+                          "sensor_noise['body_acc'] must lie in 0..100"),
+    "update_warns_then_raises": (RUN + ["--controller", "ctl.py:WarnsThenRaises"],
+                                 "raised ValueError in update at t=0.0000 s: after a warning"),
+    "diverged_run": (SCENARIO + ["toml_diverges.toml", "--duration", "0.5", "--out", "out"],
+                     "hybridsusp: error: simulation diverged: t="),
+    "bench_quiet_after_it": (["bench", "--quiet", "--soak-hours", "-1"], "must lie in 0..24"),
+    "bench_quiet_before_it": (["--quiet", "bench", "--soak-hours", "x"], "not a number"),
     # commands the configuration has no hardware for
     "active_force_in_passive": (PASSIVE + ["--controller", "ctl.py:ActiveForce"],
                                 "active_force, which the passive configuration does not have"),
@@ -319,6 +477,7 @@ def test_bad_input_is_one_line_error_with_exit_2(workdir, case):
     assert len(lines) == 1, lines
     assert lines[0].startswith("hybridsusp: error: "), lines[0]
     assert expected in lines[0], lines[0]
+    assert not (workdir / "MUJOCO_LOG.TXT").exists()
 
 
 def test_controller_error_mid_run_keeps_the_signals_up_to_it_and_the_reason(workdir):
@@ -444,3 +603,91 @@ def test_signal_during_a_pooled_command_ends_every_worker(tmp_path, command, sig
     assert partial.exists() and "marked partial" in lines[0] and str(partial.name) in lines[0], err
     kept = json.loads(partial.read_text())
     assert kept.get("comparison", kept.get("tuning", kept.get("front"))) == "partial"
+
+
+def _cli_process(argv, cwd: Path, **popen) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hybridsusp_mj.cli", *argv], cwd=cwd, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+
+
+def _one_error_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert "Traceback" not in err and len(lines) == 1 and lines[0].startswith("hybridsusp: error: "), err
+    return lines[0]
+
+
+def test_a_controller_that_catches_the_guard_and_keeps_running_ends_the_process(workdir):
+    proc = _cli_process(GUARDED + ["--out", "ignores", "--controller", "ctl.py:IgnoresTheGuard"], workdir)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2
+    assert "IgnoresTheGuard did not return from update within 0.5 s" in _one_error_line(err)
+
+
+def test_a_hung_controller_in_a_pool_worker_is_one_line(workdir):
+    (workdir / "sleeps.json").write_text(json.dumps({"hybrid": {"controller": "ctl.py:SleepLate"}}))
+    proc = _cli_process(["--quiet", "--controller-timeout", "0.5", "compare", "--duration", "0.3", "--road",
+                         "iso:C:20", "--no-frequency", "--executor", "processes:1", "--params", "sleeps.json",
+                         "--out", "sleeps"], workdir)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 2
+    assert "controller SleepLate did not return from update at t=0.1000 s within 0.5 s" in _one_error_line(err)
+
+
+@pytest.mark.parametrize("signum, cause, code", [(signal.SIGINT, "interrupted (Ctrl-C)", 130),
+                                                 (signal.SIGTERM, "terminated (SIGTERM)", 128 + signal.SIGTERM)])
+def test_a_real_signal_during_a_python_controller_still_stops_the_run(workdir, signum, cause, code):
+    """The guard's alarms and the controller's own KeyboardInterrupt aside, Ctrl-C and SIGTERM
+    stop a run as they stop any other (the controller sleeps in every update)."""
+    proc = _cli_process(["--quiet", "run", "hybrid", "--duration", "60", "--out", f"slow{signum}", "--controller",
+                         "ctl.py:Slow"], workdir)
+    deadline = time.monotonic() + 120
+    while not list((workdir / f"slow{signum}").glob("*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code
+    assert cause in _one_error_line(err)
+
+
+def test_mujoco_log_is_off_in_a_command_and_on_again_after(tmp_path, capfd, monkeypatch):
+    """MuJoCo's own warning (printed by the C library on fd 1 or 2, appended to MUJOCO_LOG.TXT)
+    is silent inside the command line's scope; the same warning outside it prints, so the check
+    can fail. The warning is still counted in MjData.warning, where the health checks read it."""
+    import mujoco
+
+    from hybridsusp_mj.cli_errors import quiet_mujoco_log
+
+    monkeypatch.chdir(tmp_path)
+    model = mujoco.MjModel.from_xml_string(NOT_THE_RIG)
+
+    def bad_qpos() -> int:
+        data = mujoco.MjData(model)
+        data.qpos[0] = np.nan
+        mujoco.mj_checkPos(model, data)
+        return data.warning[mujoco.mjtWarning.mjWARN_BADQPOS].number
+
+    with quiet_mujoco_log():
+        assert bad_qpos() == 1
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert bad_qpos() == 1
+    out, err = capfd.readouterr()
+    assert "WARNING" in out + err
+
+
+def test_a_diverged_run_in_a_process_is_one_line_and_leaves_no_mujoco_log(workdir):
+    proc = _cli_process(SCENARIO + ["toml_diverges.toml", "--duration", "0.5", "--out", "diverged_proc"], workdir)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and out == ""
+    assert _one_error_line(err).startswith("hybridsusp: error: simulation diverged: t=")
+    assert not (workdir / "MUJOCO_LOG.TXT").exists()
+
+
+def test_bench_help_names_every_figure_and_option():
+    proc = subprocess.run([sys.executable, "-m", "hybridsusp_mj.cli", "bench", "--help"], env=ENV,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    for word in ("bare_step_us", "render_fps", "sweep", "front", "soak", "--full", "--json", "--soak-hours",
+                 "--no-render", "--quiet", "--controller-timeout"):
+        assert word in proc.stdout, word
