@@ -109,6 +109,7 @@ class CallGuard:
             yield
             return
         previous = signal.signal(signal.SIGALRM, self._alarm)
+        signal.siginterrupt(signal.SIGALRM, False)  # system calls restart (a sink's writes); sleeps still end
         interval = _interval(self.timeout)
         timer = signal.setitimer(signal.ITIMER_REAL, interval, interval)
         self._watching = True
