@@ -88,7 +88,7 @@ NOISY_SIGNALS = ("body_acc", "wheel_acc", "wheel_travel", "strut_vel", "actuator
 
 @dataclass(frozen=True)
 class SuspensionSettings:
-    """Choices that define a configuration's hardware (SI units; sources in README)."""
+    """Choices that define a configuration's hardware (SI units; sources in docs/physics.md section 12)."""
 
     configuration: str = "hybrid"
     actuator_mode: str = "hydraulic"

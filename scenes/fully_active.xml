@@ -1,5 +1,5 @@
 <mujoco model="fully_active">
-  <!-- Quarter-car rig, fully-active suspension configuration (see README.md, "Scenes"). -->
+  <!-- Quarter-car rig, fully-active suspension configuration (see docs/running.md, "Scenes"). -->
   <include file="../models/hybrid_corner.xml"/>
   <include file="../models/stage.xml"/>
   <custom>

@@ -1,5 +1,5 @@
 <mujoco model="semi_active">
-  <!-- Quarter-car rig, semi-active suspension configuration (see README.md, "Scenes"). -->
+  <!-- Quarter-car rig, semi-active suspension configuration (see docs/running.md, "Scenes"). -->
   <include file="../models/hybrid_corner.xml"/>
   <include file="../models/stage.xml"/>
   <custom>

@@ -1,5 +1,5 @@
 <mujoco model="showroom">
-  <!-- Hybrid configuration with a wider camera set for presentations (see README.md). -->
+  <!-- Hybrid configuration with a wider camera set for presentations (see docs/running.md). -->
   <include file="../models/hybrid_corner.xml"/>
   <include file="../models/stage.xml"/>
   <worldbody>

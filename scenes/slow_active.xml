@@ -1,5 +1,5 @@
 <mujoco model="slow_active">
-  <!-- Quarter-car rig, slow-active suspension configuration (see README.md, "Scenes"). -->
+  <!-- Quarter-car rig, slow-active suspension configuration (see docs/running.md, "Scenes"). -->
   <include file="../models/hybrid_corner.xml"/>
   <include file="../models/stage.xml"/>
   <custom>
