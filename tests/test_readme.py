@@ -1,4 +1,5 @@
-"""The README's Python example runs as written, and progress reporting does not change a run."""
+"""The README's and the Python API page's examples run as written, the guides' links resolve, and
+progress reporting does not change a run."""
 
 import re
 from pathlib import Path
@@ -10,15 +11,32 @@ from hybridsusp_mj.scenario import Scenario, run_scenario
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_python_api_example_runs():
-    text = README.read_text()
-    section = text[text.index("## Python API") :]
-    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+def _python_example(path: Path, heading: str) -> str:
+    text = path.read_text()
+    section = text[text.index(heading) :]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+@pytest.mark.parametrize("page, heading", [("README.md", "## Python API"), ("docs/python-api.md", "# Python API")])
+def test_python_api_example_runs(page, heading):
+    code = _python_example(README.parent / page, heading)
     namespace: dict = {}
-    exec(compile(code, "README.md", "exec"), namespace)
+    exec(compile(code, page, "exec"), namespace)
     result = namespace["result"]
     assert result.metrics["body_acc_wk_rms"] > 0
     assert namespace["acc"].shape == result.recording.time.shape
+
+
+def test_readme_controller_example_runs_as_a_plug_in(tmp_path):
+    """The tour's plug-in controller, saved as the file it names, runs on the rig: both valves at
+    zero current, the hardest setting, softens nothing."""
+    plugin = tmp_path / "my_controller.py"
+    plugin.write_text(_python_example(README, "**Write a controller.**"))
+    road, duration = "iso:C:20", 1.5
+    hard = run_scenario(Scenario(scene="semi_active", road=road, duration=duration,
+                                 controller=f"{plugin}:StiffDamper"), out_root=None)
+    default = run_scenario(Scenario(scene="semi_active", road=road, duration=duration), out_root=None)
+    assert hard.metrics["body_acc_wk_rms"] > default.metrics["body_acc_wk_rms"]
 
 
 def test_progress_reporting_leaves_the_trajectory_unchanged():
@@ -66,17 +84,17 @@ def test_scenario_json_of_a_result_folder_re_runs_identically(tmp_path):
 
 ROOT = README.parent
 PHYSICS = ROOT / "docs" / "physics.md"
-GUIDES = (README, PHYSICS, ROOT / "models" / "README.md")
+GUIDES = (README, ROOT / "models" / "README.md", *sorted((ROOT / "docs").rglob("*.md")))
 
 
 def test_the_guides_point_only_at_files_in_the_repository():
-    """README, the physics page and the model's README read on their own: no path out of the
-    repository, and every relative link or image is there."""
+    """README, the documentation pages and the model's README read on their own (on GitHub as on
+    the site): no path out of the repository, and every relative link or image is there."""
     for guide in GUIDES:
         text = guide.read_text()
-        outside = re.findall(r"(?:^|[\s(`'\"])(\.\./\S*)", text, re.M)
-        assert not outside, f"{guide.name} points outside the repository: {outside}"
         prose = re.sub(r"^    .*$", "", re.sub(r"```.*?```", "", text, flags=re.S), flags=re.M)  # not code
+        outside = re.findall(r"(?:^|[\s(`'\"])(\.\./\S*)", prose, re.M)
+        assert not outside, f"{guide.name} points outside the repository: {outside}"
         for target in re.findall(r"\]\(([^)\s]+)\)", prose):
             path = target.split("#")[0]
             if path and "://" not in path:
@@ -88,11 +106,11 @@ def test_references_to_the_physics_page_name_its_equations_and_sections():
     equations = [int(n) for n in re.findall(r"^ +\(P(\d+)\)", text, re.M)]
     assert equations == list(range(1, len(equations) + 1)), "P1, P2, ... numbered in order, each once"
     sections = {int(n) for n in re.findall(r"^## (\d+)\. ", text, re.M)}
-    sources = [README, ROOT / "models" / "README.md", *ROOT.glob("hybridsusp_mj/**/*.py"),
+    sources = [*(g for g in GUIDES if g != PHYSICS), *ROOT.glob("hybridsusp_mj/**/*.py"),
                *ROOT.glob("controllers/*.py"), *ROOT.glob("tests/*.py")]
     cited = 0
     for source in sources:
-        for match in re.finditer(r"docs/physics\.md`?\)?,? ?(.{0,40})", source.read_text()):
+        for match in re.finditer(r"physics\.md`?\)?,? ?(.{0,40})", source.read_text()):
             after = match.group(1)
             for n in re.findall(r"\bP(\d+)\b", after):
                 assert 1 <= int(n) <= len(equations), f"{source.name}: P{n} is not on the physics page"
