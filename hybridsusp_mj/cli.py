@@ -20,7 +20,14 @@ from pathlib import Path
 
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
-from hybridsusp_mj.terminal import HEADLINE_METRICS, headline_metrics, progress_counter, progress_fraction, significant
+from hybridsusp_mj.terminal import (
+    HEADLINE_METRICS,
+    RESOLUTION,
+    headline_metrics,
+    progress_counter,
+    progress_fraction,
+    significant,
+)
 
 __all__ = ["main"]
 
@@ -137,10 +144,11 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-DEMO_METRICS = tuple(m for m in HEADLINE_METRICS if m[0] in (
-    "body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflection_rms", "actuator_stroke_used",
+DEMO_METRICS = tuple(next(m for m in HEADLINE_METRICS if m[0] == key) for key in (
+    "body_acc_wk_rms", "wheel_load_ratio_rms", "deflection_rms", "body_acc_rms", "actuator_stroke_used",
     "hydraulic_mean_power"))
-"""The rows of the demo's table (``run``'s headline metrics without the peak and lift-off)."""
+"""The rows of the demo's table: comfort beside the wheel load and travel it costs, then the rest
+of ``run``'s headline metrics without the peak and lift-off."""
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -160,11 +168,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
         return 0
     print(f"road {args.road}, {args.duration:g} s simulated")
-    print(f"{'metric':<32} {'unit':<9} {'hybrid':>10} {'passive':>10}")
+    print(f"{'metric':<32} {'unit':<9} {'hybrid':>10} {'passive':>10} {'change':>8}")
     for key, label, unit, scale in DEMO_METRICS:
         row = [results[s].metrics.get(key) for s in ("hybrid", "passive")]
-        cells = [f"{significant(v * scale if v is not None else None):>10}" for v in row]
-        print(f"{label:<32} {unit:<9} {cells[0]} {cells[1]}")
+        cells = [f"{significant(v * scale if v is not None else None, resolution=RESOLUTION.get(unit)):>10}"
+                 for v in row]
+        shown = None not in row and row[1] * scale >= RESOLUTION.get(unit, 0.0) > 0
+        change = f"{100 * (row[0] / row[1] - 1):+.0f} %" if shown else "-"
+        print(f"{label:<32} {unit:<9} {cells[0]} {cells[1]} {change:>8}")
+    print("Each default controller trades wheel load for comfort, so a_w alone does not rank them;\n"
+          "the concepts at equal wheel load and travel: README.md, 'The answer' (docs/comparison.md).")
     for scene, result in results.items():
         print(f"{scene} results: {result.folder}")
     print(f"comparison plot: {compare}")
@@ -189,11 +202,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
                  f"{significant(result['static_gain_neg_V_per_mps'])} retracting"]
         lines += [f"closed loop at the {name.removesuffix('Hz')} Hz setting: -3 dB "
                   + (f"at {significant(d['f_3db_hz'])} Hz" if d["f_3db_hz"] else f"above {max(d['freq_hz']):g} Hz")
-                  + f" (report eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)" for name, d in result["closed_loop"].items()]
+                  + f" (report eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)"
+                  for name, d in result["closed_loop"].items()]
         fit = result["eq14_fit"]
         lines.append(f"eq. 14 against the nonlinear loop: NRMS {_percent(fit['nrms_x_r_linear_compensation'])} "
                      f"(linear compensation), {_percent(fit['nrms_x_r_orifice_compensation'])} (orifice)")
-        lines += [f"coupled MuJoCo element vs stiff reference, step {h.removeprefix('h_').replace('ms', ' ms')}: NRMS x_r "
+        lines += [f"coupled MuJoCo element vs stiff reference, step "
+                  f"{h.removeprefix('h_').replace('ms', ' ms')}: NRMS x_r "
                   f"{_percent(d['nrms_x_r'])}, p_c {_percent(d['nrms_p_c'])}"
                   for h, d in result["coupled_vs_reference"].items()]
     else:
@@ -287,7 +302,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.executors import executor_scope
     from hybridsusp_mj.analysis.tuning import tune
 
-    with executor_scope(args.executor) as executor, _partial_on_interrupt(args.out / f"{args.configuration}.partial.json"):
+    partial = args.out / f"{args.configuration}.partial.json"
+    with executor_scope(args.executor) as executor, _partial_on_interrupt(partial):
         result = tune(
             args.configuration, road=args.road, duration=args.duration, budget=args.budget,
             seed=args.seed, actuator_mode=args.actuator_mode, executor=executor,
@@ -309,9 +325,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         load, limit = m.get("wheel_load_ratio_rms", float("nan")), passive["wheel_load_ratio_rms"]
         stops = m.get("stop_share", 0.0)
         verdict = "feasible" if result.feasible else "NOT feasible (no candidate met both constraints)"
-        print(f"{args.configuration} ({controller}): best {result.params}")
-        print(f"{verdict}: wheel load RMS {load:.5f} {'<=' if load <= limit else '>'} passive {limit:.5f} "
-              f"(margin {limit - load:+.2e}), share of time at a stop {stops:.2e} (must be 0)")
+        params = ", ".join(f"{k}={significant(v, 4) if isinstance(v, float) else v}" for k, v in result.params.items())
+        print(f"{args.configuration} ({controller}): best {params}")
+        print(f"{verdict}: wheel load RMS {100 * load:.2f} {'<=' if load <= limit else '>'} passive "
+              f"{100 * limit:.2f} % static (margin {100 * (limit - load):+.2f} points), share of time at a stop "
+              f"{stops:.2g} (must be 0)")
         print(f"W_k RMS {significant(m.get('body_acc_wk_rms'), 4)} m/s^2 vs passive "
               f"{significant(passive['body_acc_wk_rms'], 4)}")
     print(f"tuning result written to {path} (use it as: hybridsusp compare --params {path})",
@@ -399,6 +417,9 @@ def _cmd_statics(args: argparse.Namespace) -> int:
         print("\n".join(f"  {line}" for line in stale))
     else:
         print(f"{path}: up to date")
+    return 0
+
+
 def _cmd_bounds(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.answer import answer_table, plot_answer
     from hybridsusp_mj.analysis.bounds import bounds_table, linear_bounds
@@ -410,7 +431,8 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
         raise ValueError(f"--plot {args.plot} must end in .png")
     front = _read_front(args.fronts, args.road) if args.fronts else None
     show = not args.quiet and sys.stderr.isatty()
-    result = linear_bounds(args.road, progress=(lambda stage: print(f"bounds: {stage}", file=sys.stderr)) if show else None)
+    say = (lambda stage: print(f"bounds: {stage}", file=sys.stderr)) if show else None
+    result = linear_bounds(args.road, progress=say)
     if args.plot:
         if front is not None:
             plot_answer(front, result, args.plot)
@@ -440,7 +462,8 @@ def _read_front(path: Path, road: str) -> dict:
     if not (isinstance(front, dict) and isinstance(front.get("points"), list) and "studies" in front
             and any(p.get("configuration") == "passive" for p in front["points"])):
         raise ValueError(f"--fronts {path}: not a front.json of hybridsusp front (no passive point and studies)")
-    if not (isinstance(front.get("road"), str) and front["road"].startswith("iso") and same_road_spectrum(front["road"], road)):
+    if not (isinstance(front.get("road"), str) and front["road"].startswith("iso")
+            and same_road_spectrum(front["road"], road)):
         raise ValueError(f"--fronts {path} is on road {front.get('road')!r}, the bounds on {road!r} (give --road)")
     return front
 

@@ -8,8 +8,8 @@ import math
 import sys
 from pathlib import Path
 
-__all__ = ["EXIT_USAGE", "MAX_POINTS", "OneLineParser", "parser", "non_negative_int", "parameter_range", "positive_float",
-           "positive_int", "travel_points"]
+__all__ = ["EXIT_USAGE", "MAX_POINTS", "OneLineParser", "parser", "non_negative_int", "parameter_range",
+           "positive_float", "positive_int", "travel_points"]
 
 EXIT_USAGE = 2
 
@@ -108,12 +108,18 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("kinematics", parents=[common], help="transmission ratio, wheel rate, camber over wheel travel")
+    def command(name: str, help: str, **options) -> argparse.ArgumentParser:
+        """A command whose --help opens with its one-line help as a sentence."""
+        return sub.add_parser(name, parents=[common], help=help,
+                              description=options.pop("description", help[0].upper() + help[1:] + "."), **options)
+
+
+    p = command("kinematics", help="transmission ratio, wheel rate, camber over wheel travel")
     p.add_argument("--json", action="store_true", help="print the curves as JSON to stdout")
     p.add_argument("--points", type=travel_points, default=33, help=f"number of travel points (33; 2..{MAX_POINTS})")
     p.add_argument("--plot", type=Path, help="also write a PNG plot of the curves here")
 
-    p = sub.add_parser("run", parents=[common], help="run a scene and write its result folder")
+    p = command("run", help="run a scene and write its result folder")
     p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
     p.add_argument("--road", help="road spec, e.g. iso:C:20, step:0.05 (see 'hybridsusp roads'; "
                                   "default iso:C:20)")
@@ -133,7 +139,7 @@ def parser() -> argparse.ArgumentParser:
                    help="video quality: fast (about 30 frames/s on a CPU) or high (large shadow map, 8x "
                         "anti-aliasing; several times slower)")
 
-    p = sub.add_parser("render", parents=[common], help="render a scene offscreen to an MP4 video")
+    p = command("render", help="render a scene offscreen to an MP4 video")
     p.add_argument("scene", help="scene name or MJCF file")
     p.add_argument("--out", type=Path, required=True, help="video file (.mp4)")
     p.add_argument("--road", default="bump:height=0.05,length=0.5,speed=5", help="road spec")
@@ -150,7 +156,8 @@ def parser() -> argparse.ArgumentParser:
                         "several times slower)")
     p.add_argument("--configuration", help="override the scene's configuration")
 
-    p = sub.add_parser("view", parents=[common], help="interactive viewer of the full simulation in real time (needs a display)")
+    p = command("view",
+                       help="interactive viewer of the full simulation in real time (needs a display)")
     p.add_argument("scene", help="scene name or MJCF file")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
     p.add_argument("--controller", help="controller name or path/to/file.py:Class")
@@ -161,19 +168,19 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=positive_float,
                    help="close the viewer after this many simulated seconds (default: when the window is closed)")
 
-    p = sub.add_parser("demo", parents=[common], help="the main job: hybrid suspension next to passive on an ISO road")
+    p = command("demo", help="the main job: hybrid suspension next to passive on an ISO road")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20: class C at 20 m/s)")
     p.add_argument("--duration", type=positive_float, default=15.0, help="simulated seconds (15)")
     p.add_argument("--out", type=Path, default=Path("results"), help="parent folder of results")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
-    p = sub.add_parser("validate", parents=[common], help="validate the actuator or damper models, write plots")
+    p = command("validate", help="validate the actuator or damper models, write plots")
     p.add_argument("model", choices=("actuator", "damper"), help="which model to validate")
     p.add_argument("--out", type=Path, default=Path("results/validation"), help="plot folder")
     p.add_argument("--json", action="store_true", help="print the numbers as JSON to stdout")
     p.add_argument("--quick", action="store_true", help="shorter runs (actuator only)")
 
-    p = sub.add_parser("compare", parents=[common], help="every configuration on the same roads: table, JSON, plots")
+    p = command("compare", help="every configuration on the same roads: table, JSON, plots")
     p.add_argument("--road", action="append", dest="roads", metavar="SPEC",
                    help="road spec (repeatable; default iso:C:20, iso:D:20 and "
                         "bump:height=0.05,length=0.5,speed=10,start=2). Each configuration also runs 20 s "
@@ -182,7 +189,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-frequency", action="store_true",
                    help="skip the broadband run and the frequency-response plot")
     p.add_argument("--duration", type=positive_float, default=8.0, help="simulated seconds per run (8)")
-    p.add_argument("--params", type=Path, help='JSON {configuration: {"controller": name (optional), parameter: value}}')
+    p.add_argument("--params", type=Path,
+                   help='JSON {configuration: {"controller": name (optional), parameter: value}}')
     p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), default="hydraulic")
     p.add_argument("--executor", metavar="SPEC", default=None,
                    help="where runs go: processes (default, one per core), processes:N, threads:N, "
@@ -190,7 +198,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON to stdout")
 
-    p = sub.add_parser("tune", parents=[common], help="seeded search of a configuration's controller parameters")
+    p = command("tune", help="seeded search of a configuration's controller parameters")
     p.add_argument("configuration", help="semi_active, slow_active, hybrid or fully_active")
     p.add_argument("--road", default="iso:C:20", help="road spec (iso:C:20)")
     p.add_argument("--duration", type=positive_float, default=8.0, help="simulated seconds per run (8)")
@@ -205,7 +213,7 @@ def parser() -> argparse.ArgumentParser:
                    help="folder of CONFIGURATION.json, the result (feeds compare --params as it is)")
     p.add_argument("--json", action="store_true", help="print the result as JSON to stdout")
 
-    p = sub.add_parser("front", parents=[common],
+    p = command("front",
                        help="Pareto fronts of a_w against wheel load: NSGA-II over controllers' parameters")
     p.add_argument("configurations", nargs="+", metavar="CONFIGURATION",
                    help="semi_active, slow_active, hybrid, fully_active (or passive); CONFIGURATION:CONTROLLER "
@@ -233,7 +241,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=non_negative_int, default=0, help="sampler seed (0)")
     p.add_argument("--json", action="store_true", help="print front.json to stdout")
 
-    p = sub.add_parser("bounds", parents=[common], help="linear optimal bounds: covariance fronts of every concept")
+    p = command("bounds", help="linear optimal bounds: covariance fronts of every concept")
     p.add_argument("--road", default="iso:C:20", help="ISO 8608 road spec (iso:C:20: class C at 20 m/s)")
     p.add_argument("--json", action="store_true", help="print the fronts as JSON to stdout")
     p.add_argument("--plot", type=Path, help="also write a PNG of the fronts here")
@@ -241,22 +249,22 @@ def parser() -> argparse.ArgumentParser:
                    help="a front.json of the same road (hybridsusp front): the table and the plot put the rig's "
                         "fronts beside the bounds, each relative to its own passive")
 
-    p = sub.add_parser("report", parents=[common],
-                       help="one self-contained HTML page of a result, comparison or tune folder")
+    p = command("report", help="one self-contained HTML page of a result, comparison, tune or front folder")
     p.add_argument("dir", type=Path, metavar="DIR",
-                   help="a result folder (run, demo), a comparison folder (compare) or a tune folder (tune)")
+                   help="a result folder (run, demo), a comparison (compare), tune (tune) or front (front) folder")
     p.add_argument("--out", type=Path, help="the page to write (default DIR/report.html)")
     p.add_argument("--video-limit", type=positive_float, default=16.0, metavar="MB",
                    help="embed videos up to this many MiB (16); a larger one is linked")
 
-    sub.add_parser("bench", parents=[common], help="speed figures measured side by side in one run (own --help)")
+    command("bench", help="speed figures measured side by side in one run (own --help)")
 
-    p = sub.add_parser("statics", parents=[common],
+    p = command("statics",
                        help="the rig's static operating point and the model file that holds it")
     p.add_argument("--write", action="store_true",
                    help="write it into models/hybrid_corner.xml (spring preload, ram plate, keyframe 'static')")
     p.add_argument("--json", action="store_true", help="print it as JSON to stdout")
 
-    sub.add_parser("scenes", parents=[common], help="list the runnable scenes: configuration, default controller, what each shows")
-    sub.add_parser("roads", parents=[common], help="list the road kinds and their spec grammar")
+    command("scenes",
+                   help="list the runnable scenes: configuration, default controller, what each shows")
+    command("roads", help="list the road kinds and their spec grammar")
     return parser

@@ -215,8 +215,14 @@ class ControllerError(RuntimeError):
 
 
 def controller_label(controller) -> str:
-    """The controller's class name, for messages."""
-    return type(controller).__name__
+    """The name the command line gives a controller, for messages and figures (``hybrid-skyhook``,
+    not its class ``HybridSkyhook``); a plug-in keeps its class name."""
+    cls = type(controller)
+    for name, target in BUILTIN.items():
+        module, _, qualname = target.partition(":")
+        if qualname == cls.__qualname__ and module.rsplit(".", 1)[-1] == cls.__module__.rsplit(".", 1)[-1]:
+            return name
+    return cls.__qualname__
 
 
 def reset_controller(controller, rig: RigDescription) -> None:

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from hybridsusp_mj.control import controller_label
 from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
 from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
@@ -28,7 +29,8 @@ if TYPE_CHECKING:
     from hybridsusp_mj.control import RigDescription
     from hybridsusp_mj.render import VideoSettings
 
-__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "metrics_discard_used", "write_signals", "scenario_title"]
+__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "metrics_discard_used", "write_signals",
+           "scenario_title"]
 
 
 ROAD_FADE_IN = 0.5
@@ -109,7 +111,8 @@ class Scenario:
         except UnicodeDecodeError as exc:
             raise ValueError(f"scenario file {path} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"scenario file {path} is not valid {Path(path).suffix[1:].upper() or 'TOML'}: {exc}") from None
+            kind = Path(path).suffix[1:].upper() or "TOML"
+            raise ValueError(f"scenario file {path} is not valid {kind}: {exc}") from None
         if not isinstance(data, dict):
             raise ValueError(f"scenario file {path}: expected a table of Scenario fields, got {type(data).__name__}")
         data.update({k: v for k, v in overrides.items() if v is not None})
@@ -203,7 +206,7 @@ def scenario_title(scenario: Scenario, sim: Simulator) -> str:
     """One line naming what ran: scene, road, configuration, controller (for figure titles)."""
     suspension = sim.suspension
     configuration = suspension.settings.configuration if suspension is not None else "none"
-    controller = type(suspension.controller).__name__ if suspension is not None and suspension.controller else "none"
+    controller = controller_label(suspension.controller) if suspension is not None and suspension.controller else "none"
     return (f"scene {Path(scenario.scene).stem}, road {scenario.road}, configuration {configuration}, "
             f"controller {controller}, {scenario.actuator_mode} actuator")
 

@@ -7,7 +7,7 @@ import math
 import sys
 from collections.abc import Callable, Mapping
 
-__all__ = ["headline_metrics", "progress_counter", "progress_fraction", "significant"]
+__all__ = ["RESOLUTION", "headline_metrics", "progress_counter", "progress_fraction", "significant"]
 
 
 def _showing(quiet: bool) -> bool:
@@ -49,11 +49,21 @@ def progress_counter(label: str, total: int, unit: str, quiet: bool = False) -> 
     return show
 
 
-def significant(value: float | None, digits: int = 3) -> str:
-    """``value`` with ``digits`` significant digits (0.45 W stays 0.45, not 0); '-' for None."""
+def significant(value: float | None, digits: int = 3, resolution: float | None = None) -> str:
+    """``value`` with ``digits`` significant digits (0.45 W stays 0.45, not 0); '-' for None.
+
+    ``resolution`` is the smallest step the quantity is read to: a value below half of it prints
+    as zero at that step (a locked actuator's 7e-05 mm of stroke is ``0.00`` at 0.01 mm).
+    """
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
+    if resolution is not None and abs(value) < resolution / 2:
+        return f"{0.0:.{max(0, -math.floor(math.log10(resolution)))}f}"
     return f"{value:.0f}" if abs(value) >= 10 ** digits else f"{value:.{digits}g}"
+
+
+RESOLUTION = {"m/s^2": 1e-4, "% static": 0.01, "mm": 0.01, "% of time": 0.01, "W": 0.01}
+"""The smallest step each unit the commands print is read to (see :func:`significant`)."""
 
 
 HEADLINE_METRICS = (
@@ -72,5 +82,5 @@ HEADLINE_METRICS = (
 
 def headline_metrics(metrics: Mapping[str, float]) -> str:
     """The headline metrics present in ``metrics``, one per line with its unit."""
-    return "\n".join(f"{label:<26} {significant(metrics[key] * scale):>10} {unit}"
+    return "\n".join(f"{label:<26} {significant(metrics[key] * scale, resolution=RESOLUTION.get(unit)):>10} {unit}"
                      for key, label, unit, scale in HEADLINE_METRICS if key in metrics)

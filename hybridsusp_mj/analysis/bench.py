@@ -527,7 +527,8 @@ def _hours(text: str) -> float:
 def main(argv: list[str] | None = None) -> int:
     from hybridsusp_mj.cli_arguments import OneLineParser
 
-    parser = OneLineParser(prog="hybridsusp bench", description=__doc__.splitlines()[0])
+    summary = __doc__.split("\n\n")[0].replace("\n", " ").replace("``", "'")
+    parser = OneLineParser(prog="hybridsusp bench", description=summary)
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--full", action="store_true", help="longer runs and more repeats")
     parser.add_argument("--soak-hours", type=_hours, default=0.0, help="also run an ISO E soak this long")

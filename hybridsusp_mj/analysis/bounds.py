@@ -401,11 +401,13 @@ def bounds_table(result: dict) -> str:
         f"(linear {ref['damping_Ns_per_m']:.0f} N s/m at the strut): a_w {ref['body_acc_wk_rms']:.3f} m/s^2, "
         f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, travel {1e3 * ref['deflection_rms']:.2f} mm RMS "
         f"about a mean {1e3 * ref['deflection_mean_m']:.1f} mm in bump (the CVD's asymmetry)",
-        f"{'concept':<14} {'a_w m/s^2':>10} {'vs passive':>10} {'load %':>7} {'travel mm':>9} "
-        f"{'body acc':>9} {'<0.5Hz %':>8} {'force N':>8} {'>limit':>8} {'stroke mm':>9} {'>stroke':>8}",
+        f"{'concept':<14} {'a_w':>10} {'vs passive':>10} {'wheel load':>10} {'travel':>9} "
+        f"{'body acc':>9} {'<0.5 Hz':>8} {'force':>8} {'>limit':>8} {'stroke':>9} {'>stroke':>8}",
+        f"{'':<14} {'m/s^2':>10} {'%':>10} {'% static':>10} {'mm RMS':>9} "
+        f"{'m/s^2 RMS':>9} {'% power':>8} {'N RMS':>8} {'share':>8} {'mm RMS':>9} {'share':>8}",
     ]
     columns = (("body_acc_wk_rms", 1.0, "10.3f"), ("improvement", 1.0, "+10.1f"),
-               ("wheel_load_ratio_rms", 100.0, "7.1f"), ("deflection_rms", 1e3, "9.2f"),
+               ("wheel_load_ratio_rms", 100.0, "10.1f"), ("deflection_rms", 1e3, "9.2f"),
                ("body_acc_rms", 1.0, "9.3f"), ("body_acc_below_0_5Hz_share", 100.0, "8.2f"),
                ("force_rms_N", 1.0, "8.0f"), ("force_limit_share", 1.0, "8.1e"),
                ("stroke_rms_m", 1e3, "9.2f"), ("stroke_limit_share", 1.0, "8.1e"))
