@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from hybridsusp_mj.figure_style import concept_colour  # noqa: E402
 from hybridsusp_mj.roads import (  # noqa: E402
     ISO8608_BAND,
     ISO8608_N0,
@@ -27,16 +28,17 @@ __all__ = ["plot_kinematics", "plot_time_histories", "plot_iso_road_psd"]
 
 
 def plot_kinematics(kin, out: Path) -> None:
-    """Transmission ratio, wheel rate and camber over wheel travel."""
+    """Transmission ratio, wheel rate, strut length and camber over wheel travel, in the units of
+    ``hybridsusp kinematics``'s table."""
     s = np.array(kin.wheel_travel_m) * 1e3
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
-    axes[0].plot(s, kin.transmission_ratio)
-    axes[0].set_ylabel("transmission ratio i = -dL/ds (-)")
-    axes[1].plot(s, np.array(kin.wheel_rate_N_per_m) / 1e3)
-    axes[1].set_ylabel("wheel rate (kN/m)")
-    axes[2].plot(s, kin.camber_deg)
-    axes[2].set_ylabel("camber change (deg)")
-    for ax in axes:
+    curves = ((kin.transmission_ratio, 1.0, "transmission ratio i = -dL/ds (-)"),
+              (kin.wheel_rate_N_per_m, 1e-3, "wheel rate (N/mm)"),
+              (kin.strut_length_m, 1e3, "strut length (mm)"),
+              (kin.camber_deg, 1.0, "camber change (deg)"))
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.6), constrained_layout=True)
+    for ax, (values, scale, label) in zip(axes, curves):
+        ax.plot(s, np.array(values) * scale, color=concept_colour("hybrid"))
+        ax.set_ylabel(label)
         ax.set_xlabel("wheel travel, bump + (mm)")
         ax.grid(True, alpha=0.3)
     fig.suptitle("hybrid_corner kinematics (actuator at its operating point)")
@@ -55,14 +57,14 @@ TIME_SIGNALS = (
 
 
 def plot_time_histories(recordings: Mapping[str, object], out: Path, title: str = "") -> None:
-    """Road, body acceleration, tire force, wheel travel and actuator position, one line per run;
-    ``title`` names the scenario."""
+    """Road, body acceleration, tire force, wheel travel and actuator position, one line per run
+    (keyed by its scene, coloured by its concept); ``title`` names the scenario."""
     fig, axes = plt.subplots(len(TIME_SIGNALS), 1, figsize=(10, 9), sharex=True, constrained_layout=True)
     for ax, (name, scale, ylabel, span) in zip(axes, TIME_SIGNALS):
         shown = [rec[name] * scale for rec in recordings.values() if name in rec.signals]
         for label, rec in recordings.items():
             if name in rec.signals:
-                ax.plot(rec.time, rec[name] * scale, label=label, lw=0.8)
+                ax.plot(rec.time, rec[name] * scale, label=label, lw=0.8, color=concept_colour(label))
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.ticklabel_format(axis="y", useOffset=False)
@@ -102,5 +104,5 @@ def plot_iso_road_psd(road: IsoRoad, t_end: float | None = None, fs: float | Non
     ax.loglog(n, gd, lw=0.8, label=f"generated, seed {road.seed}")
     ax.set(xlim=(0.5 * n_lo, 2 * n_hi), xlabel="spatial frequency n (cycles/m)",
            ylabel="Gd(n) (m^3)", title=f"ISO 8608 class {road.road_class} at {road.speed:g} m/s")
-    ax.legend()
+    ax.legend(loc="lower center", fontsize=8)  # under the falling spectrum, where it shows no data
     return ax

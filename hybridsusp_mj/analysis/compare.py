@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import textwrap
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from hybridsusp_mj.figure_style import concept_colour, controller_marker, label_points
 from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
@@ -284,14 +286,15 @@ def run_comparison(
 # --- output ------------------------------------------------------------------------------------
 
 COLUMNS = (
-    ("body_acc_wk_rms", "a_w W_k RMS (m/s^2)", "{:.3f}"),
-    ("body_acc_rms", "body acc RMS (m/s^2)", "{:.3f}"),
-    ("wheel_load_ratio_rms", "wheel load ratio RMS (-)", "{:.3f}"),
-    ("deflection_rms", "deflection RMS (mm)", "{:.1f}"),
-    ("deflection_peak", "deflection peak (mm)", "{:.1f}"),
-    ("stop_share", "stop share (-)", "{:.3f}"),
-    ("hydraulic_mean_power", "hydraulic power (W)", "{:.3g}"),
-    ("active_mean_power", "active power (W)", "{:.3g}"),
+    # metric key, header with the unit shown, scale from SI to that unit, format
+    ("body_acc_wk_rms", "a_w W_k RMS (m/s^2)", 1.0, "{:.3f}"),
+    ("body_acc_rms", "body acc RMS (m/s^2)", 1.0, "{:.3f}"),
+    ("wheel_load_ratio_rms", "dyn. wheel load RMS (% static)", 100.0, "{:.1f}"),
+    ("deflection_rms", "wheel travel RMS (mm)", 1e3, "{:.1f}"),
+    ("deflection_peak", "wheel travel peak (mm)", 1e3, "{:.1f}"),
+    ("stop_share", "at a stop (% of time)", 100.0, "{:.2f}"),
+    ("hydraulic_mean_power", "hydraulic power (W)", 1.0, "{:.3g}"),
+    ("active_mean_power", "active power (W)", 1.0, "{:.3g}"),
 )
 
 
@@ -316,14 +319,14 @@ def comparison_table(result: dict[str, Any]) -> str:
         roads.append("frequency_road")
     for road in roads:
         title = road if road != "frequency_road" else f"{result['_meta']['frequency_road']} (broadband)"
-        lines += [f"### {title}", "", "| configuration | " + " | ".join(c[1] for c in COLUMNS) + " |",
+        lines += [f"### {title}", "", "| configuration | " + " | ".join(label for _, label, _, _ in COLUMNS) + " |",
                   "|---|" + "---|" * len(COLUMNS)]
         for c in _configs(result):
             m = result[c].get(road, {})
             cells = []
-            for key, label, fmt in COLUMNS:
+            for key, _, scale, fmt in COLUMNS:
                 v = m.get(key)
-                cells.append("-" if v is None else fmt.format(v * 1e3 if "(mm)" in label else v))
+                cells.append("-" if v is None else fmt.format(v * scale))
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
@@ -376,7 +379,7 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
             t = np.asarray(s["time"])
             for ax, (name, scale, ylabel, _) in zip(axes, TIME_SIGNALS):
                 if name in s:
-                    ax.plot(t, np.asarray(s[name]) * scale, label=c, lw=0.7)
+                    ax.plot(t, np.asarray(s[name]) * scale, label=c, lw=0.7, color=concept_colour(c))
                 ax.set_ylabel(ylabel)
                 ax.grid(True, alpha=0.3)
         axes[0].legend(loc="upper right", fontsize=8, ncol=5)
@@ -407,7 +410,7 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
                 h = np.asarray(fr[name]["re"]) + 1j * np.asarray(fr[name]["im"])
                 coherence = np.asarray(fr["coherence"][name])
                 trusted = np.where(coherence >= FRF_MIN_COHERENCE, np.abs(h), np.nan)
-                line, = axes[0, k].loglog(f[sel], trusted[sel], label=c, lw=0.9)
+                line, = axes[0, k].loglog(f[sel], trusted[sel], label=c, lw=0.9, color=concept_colour(c))
                 axes[1, k].semilogx(f[sel], coherence[sel], lw=0.7, color=line.get_color())
                 axes[0, k].set_ylabel(label)
                 axes[1, k].set_ylabel("coherence (-)")
@@ -432,24 +435,29 @@ def write_comparison(result: dict[str, Any], outdir: Path | str) -> dict[str, Pa
         fig.savefig(paths["frequency_response"], dpi=100)
         plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(7, 5.5), constrained_layout=True)
-    markers = "osD^v<>"
-    for j, road in enumerate(meta["roads"]):
-        for k, c in enumerate(configs):
+    roads = list(meta["roads"])
+    fig, axes = plt.subplots(1, len(roads), figsize=(4.6 * len(roads) + 0.6, 4.8), constrained_layout=True,
+                             squeeze=False)
+    params = meta.get("params", {})
+    for ax, road in zip(axes[0], roads):
+        labels = []
+        for c in configs:
             m = result[c].get(road)
             if not m:
                 continue
-            ax.scatter(m["wheel_load_ratio_rms"], m["body_acc_wk_rms"], marker=markers[j % len(markers)],
-                       color=f"C{k}", label=c if j == 0 else None)
-            ax.annotate(c if j == 0 else "", (m["wheel_load_ratio_rms"], m["body_acc_wk_rms"]), fontsize=7)
-    for j, road in enumerate(meta["roads"]):
-        ax.scatter([], [], marker=markers[j % len(markers)], color="gray", label=road)
-    ax.set_xlabel("RMS dynamic wheel load / static (-)  [safety: lower is better]")
-    ax.set_ylabel("W_k-weighted RMS body acc (m/s^2)  [comfort: lower is better]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(f"comfort against road holding, {meta['duration']} s per road, {meta['actuator_mode']} actuator",
-                 fontsize=9)
+            controller = params.get(c, {}).get("controller", CONFIGURATIONS.get(c, c))
+            x, y = 100 * m["wheel_load_ratio_rms"], m["body_acc_wk_rms"]
+            ax.scatter(x, y, marker=controller_marker(controller), color=concept_colour(c), s=50, zorder=3)
+            labels.append((x, y, f"{c}, {controller}"))
+        ax.margins(x=0.12, y=0.12)
+        ax.set_xlim(right=ax.get_xlim()[1] + 0.7 * (ax.get_xlim()[1] - ax.get_xlim()[0]))  # room for labels
+        label_points(ax, labels, fontsize=7.5)
+        ax.set_title(textwrap.fill(road.replace(",", ", "), 50), fontsize=9)
+        ax.set_xlabel("RMS dynamic wheel load (% static)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("a_w, W_k-weighted RMS body acc (m/s²)")
+    fig.suptitle(f"comfort against wheel load, each configuration's controller as run, {meta['duration']} s per "
+                 f"road, {meta['actuator_mode']} actuator (lower left is better)", fontsize=9)
     paths["tradeoff"] = out / "tradeoff.png"
     fig.savefig(paths["tradeoff"], dpi=100)
     plt.close(fig)

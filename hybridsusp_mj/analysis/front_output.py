@@ -7,9 +7,10 @@ from __future__ import annotations
 import csv
 import json
 import math
-import textwrap
 from pathlib import Path
 from typing import Any
+
+from hybridsusp_mj.figure_style import concept_colour, controller_marker
 
 __all__ = ["write_front", "front_table", "CSV_COLUMNS"]
 
@@ -53,23 +54,24 @@ def plot_front(result: dict[str, Any], path: Path) -> None:
                         markersize=16, capsize=3, label="passive (reference)", zorder=5)
             continue
         ax.errorbar(x, y, xerr=[100 * p["wheel_load_ratio_rms_se"] for p in points],
-                    yerr=[p["body_acc_wk_rms_se"] for p in points], fmt="o-", markersize=5, capsize=2,
+                    yerr=[p["body_acc_wk_rms_se"] for p in points], fmt="-",
+                    marker=controller_marker(points[0]["controller"]),
+                    color=concept_colour(points[0]["configuration"]), markersize=6, capsize=2,
                     label=f"{points[0]['configuration']} ({points[0]['controller']}, {len(points)} "
                           f"point{'s' if len(points) > 1 else ''})")
     ax.set_xlabel("RMS dynamic wheel load (% of the static wheel load)")
     ax.set_ylabel("W_k-weighted RMS body acceleration a_w (m/s²)")
     studies = result["studies"].values()
-    configurations = ", ".join(f"{s['configuration']} ({s['controller']})" for s in studies)
     empty = [f"{s['configuration']} ({s['controller']}, {s['evaluated']} evaluated)" for s in studies
              if s["front"] - s["failed_held_out"] == 0]
     if empty:
         ax.text(0.01, 0.01, "no feasible candidate: " + ", ".join(empty), transform=ax.transAxes, fontsize=8,
                 color="firebrick", va="bottom")
-    ax.set_title(f"Pareto fronts on the rig, road {result['road']}\n"
-                 + textwrap.fill(f"scenes = configurations (controllers): {configurations}", 110, break_on_hyphens=False) + "\n"
-                 f"held-out figures over {result['samples']} samples of {result['duration']:g} s "
-                 f"(seeds {result['held_out_seeds'][0]}..{result['held_out_seeds'][-1]}), bars: one standard error",
-                 fontsize=9)
+    road = result["road"].split(",seed=")[0].split(",duration=")[0]  # each sample has its own seed and length
+    seeds, held = result["seeds"], result["held_out_seeds"]
+    ax.set_title(f"Pareto fronts on the rig, road {road}: {result['samples']} samples of {result['duration']:g} s\n"
+                 f"searched on seeds {seeds[0]}..{seeds[-1]}, shown held out on seeds {held[0]}..{held[-1]}; "
+                 f"bars: one standard error", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

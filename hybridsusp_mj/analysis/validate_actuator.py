@@ -187,7 +187,8 @@ def validation_reference(
     return np.append(w + _lowpass(rng.standard_normal(w.size) * noise_std, 20.0, dt), x_mid)
 
 
-def random_reference(x_mid: float, t_end: float, seed: int = 1, rms: float = 8e-3, f_c: float = 3.0, dt: float = _DT_CTRL) -> np.ndarray:
+def random_reference(x_mid: float, t_end: float, seed: int = 1, rms: float = 8e-3, f_c: float = 3.0,
+                     dt: float = _DT_CTRL) -> np.ndarray:
     """Band-limited random reference: white noise through two first-order ``f_c`` low-passes,
     scaled to ``rms``, around ``x_mid``."""
     rng = np.random.default_rng(seed)
@@ -233,7 +234,8 @@ def measure_static_gains(
         t_end = 0.04 / v_ramp
         x0 = equilibrium_state(x_start, spring.force(x_start) - params.m_r * g_axis, params)
         res = simulate_reference(
-            x0, t_end, lambda t, x: pc.update(x_start + sgn * v_ramp * t, x[0]), params=params,
+            x0, t_end, lambda t, x, x_start=x_start, sgn=sgn: pc.update(x_start + sgn * v_ramp * t, x[0]),
+            params=params,
             spring=spring, g_axis=g_axis, control_period=_DT_CTRL, rtol=1e-7,
         )
         sel = np.abs(res.x[:, 0] - x_mid) < 2e-3
@@ -359,7 +361,8 @@ def run_actuator_validation(outdir: Path, quick: bool = False,
         cyl = HydraulicCylinder.equilibrium(x_mid, spring.force(x_mid) - par.m_r * BENCH_G_AXIS, par)
         run = simulate_coupled(model, cyl, x_mid, (w9.size - 1) * _DT_CTRL, lambda k, x, p: p_ctrl.update(w9[k], x))
         runs[h] = run
-        coupled[f"h_{h * 1e3:g}ms"] = {"nrms_x_r": nrms(run["x_r"], ref.x[:, 0]), "nrms_p_c": nrms(run["p_c"], ref.x[:, 2])}
+        coupled[f"h_{h * 1e3:g}ms"] = {"nrms_x_r": nrms(run["x_r"], ref.x[:, 0]),
+                                       "nrms_p_c": nrms(run["p_c"], ref.x[:, 2])}
     result["coupled_vs_reference"] = coupled
     result["equilibrium_pressure_bar"] = (spring.force(x_mid) - par.m_r * BENCH_G_AXIS) / par.A / 1e5
 
@@ -395,7 +398,7 @@ def _plot_fig9(path: Path, ref, runs: dict) -> None:
 
 
 def _plot_fig12(path: Path, t, w, fits: dict, x14) -> None:
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(8, 4.6))
     ax.plot(t, w * 1e3, color="0.7", lw=1, label="reference x_r*")
     for mode, x_nl in fits.items():
         ax.plot(t, x_nl * 1e3, lw=1.2, label=f"nonlinear closed loop (5 Hz), {mode} compensation")
@@ -404,7 +407,7 @@ def _plot_fig12(path: Path, t, w, fits: dict, x14) -> None:
     ax.set_ylabel("x_r (mm)")
     ax.set_title("Actuator on a random reference: eq. 14 second-order model against the nonlinear "
                  "closed loop (the report's Fig. 12)", fontsize=9)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)  # below the data
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
