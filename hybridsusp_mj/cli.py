@@ -20,14 +20,7 @@ from pathlib import Path
 
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
-from hybridsusp_mj.terminal import (
-    HEADLINE_METRICS,
-    RESOLUTION,
-    headline_metrics,
-    progress_counter,
-    progress_fraction,
-    significant,
-)
+from hybridsusp_mj.terminal import demo_table, headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]
 
@@ -144,13 +137,6 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-DEMO_METRICS = tuple(next(m for m in HEADLINE_METRICS if m[0] == key) for key in (
-    "body_acc_wk_rms", "wheel_load_ratio_rms", "deflection_rms", "body_acc_rms", "actuator_stroke_used",
-    "hydraulic_mean_power"))
-"""The rows of the demo's table: comfort beside the wheel load and travel it costs, then the rest
-of ``run``'s headline metrics without the peak and lift-off."""
-
-
 def _cmd_demo(args: argparse.Namespace) -> int:
     from hybridsusp_mj.plots import plot_time_histories
     from hybridsusp_mj.scenario import Scenario, run_scenario
@@ -168,16 +154,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
         return 0
     print(f"road {args.road}, {args.duration:g} s simulated")
-    print(f"{'metric':<32} {'unit':<9} {'hybrid':>10} {'passive':>10} {'change':>8}")
-    for key, label, unit, scale in DEMO_METRICS:
-        row = [results[s].metrics.get(key) for s in ("hybrid", "passive")]
-        cells = [f"{significant(v * scale if v is not None else None, resolution=RESOLUTION.get(unit)):>10}"
-                 for v in row]
-        shown = None not in row and row[1] * scale >= RESOLUTION.get(unit, 0.0) > 0
-        change = f"{100 * (row[0] / row[1] - 1):+.0f} %" if shown else "-"
-        print(f"{label:<32} {unit:<9} {cells[0]} {cells[1]} {change:>8}")
-    print("Each default controller trades wheel load for comfort, so a_w alone does not rank them;\n"
-          "the concepts at equal wheel load and travel: README.md, 'The answer' (docs/comparison.md).")
+    print(demo_table(results["hybrid"].metrics, results["passive"].metrics))
     for scene, result in results.items():
         print(f"{scene} results: {result.folder}")
     print(f"comparison plot: {compare}")

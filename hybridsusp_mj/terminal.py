@@ -7,7 +7,7 @@ import math
 import sys
 from collections.abc import Callable, Mapping
 
-__all__ = ["RESOLUTION", "headline_metrics", "progress_counter", "progress_fraction", "significant"]
+__all__ = ["RESOLUTION", "demo_table", "headline_metrics", "progress_counter", "progress_fraction", "significant"]
 
 
 def _showing(quiet: bool) -> bool:
@@ -84,3 +84,26 @@ def headline_metrics(metrics: Mapping[str, float]) -> str:
     """The headline metrics present in ``metrics``, one per line with its unit."""
     return "\n".join(f"{label:<26} {significant(metrics[key] * scale, resolution=RESOLUTION.get(unit)):>10} {unit}"
                      for key, label, unit, scale in HEADLINE_METRICS if key in metrics)
+
+
+DEMO_METRICS = tuple(next(m for m in HEADLINE_METRICS if m[0] == key) for key in (
+    "body_acc_wk_rms", "wheel_load_ratio_rms", "deflection_rms", "body_acc_rms", "actuator_stroke_used",
+    "hydraulic_mean_power"))
+"""The rows of the demo's table: comfort beside the wheel load and travel it costs, then the rest
+of ``run``'s headline metrics without the peak and lift-off."""
+
+
+def demo_table(hybrid: Mapping[str, float], passive: Mapping[str, float]) -> str:
+    """The demo's table: each metric of both runs and the hybrid's change to passive, and why a_w
+    alone does not rank them."""
+    lines = [f"{'metric':<32} {'unit':<9} {'hybrid':>10} {'passive':>10} {'change':>8}"]
+    for key, label, unit, scale in DEMO_METRICS:
+        row = [hybrid.get(key), passive.get(key)]
+        cells = [f"{significant(v * scale if v is not None else None, resolution=RESOLUTION.get(unit)):>10}"
+                 for v in row]
+        shown = None not in row and row[1] * scale >= RESOLUTION.get(unit, 0.0) > 0
+        change = f"{100 * (row[0] / row[1] - 1):+.0f} %" if shown else "-"
+        lines.append(f"{label:<32} {unit:<9} {cells[0]} {cells[1]} {change:>8}")
+    lines += ["Each default controller trades wheel load for comfort, so a_w alone does not rank them;",
+              "the concepts at equal wheel load and travel: README.md, 'The answer' (docs/comparison.md)."]
+    return "\n".join(lines)
