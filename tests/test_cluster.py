@@ -90,6 +90,7 @@ def reference():
     return tune("semi_active", **TUNE)
 
 
+@pytest.mark.slow
 def test_tune_on_local_dask_cluster_matches_process_pool(reference):
     distributed = pytest.importorskip("distributed")
     # One single-threaded worker *process*: the tasks and results cross a real process boundary
@@ -104,6 +105,7 @@ def test_tune_on_local_dask_cluster_matches_process_pool(reference):
     assert [e.stage for e in result.history] == ["default", "local"]
 
 
+@pytest.mark.slow
 def test_make_executor_dask_starts_and_closes_a_local_cluster(reference, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.setattr(os, "cpu_count", lambda: 1)  # one worker process per core: keep it to one

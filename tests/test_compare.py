@@ -37,11 +37,13 @@ def comparison():
         return run_comparison((ROAD,), duration=SHORT, executor=ex, frequency_road=None, progress=PROGRESS.append)
 
 
+@pytest.mark.slow
 def test_comparison_reports_its_progress_run_by_run(comparison):
     runs = len(CONFIGURATIONS)
     assert PROGRESS == [k / runs for k in range(1, runs + 1)]
 
 
+@pytest.mark.slow
 def test_comparison_has_all_configurations_with_finite_metrics(comparison, tmp_path):
     assert [c for c in comparison if not c.startswith("_")] == list(CONFIGURATIONS)
     for c in CONFIGURATIONS:
@@ -56,6 +58,7 @@ def test_comparison_has_all_configurations_with_finite_metrics(comparison, tmp_p
     assert "hybrid" in paths["md"].read_text()
 
 
+@pytest.mark.slow
 def test_comparison_same_seed_same_metrics(comparison):
     with ThreadPoolExecutor(2) as ex:
         again = run_comparison((ROAD,), duration=SHORT, executor=ex, frequency_road=None,
@@ -64,6 +67,7 @@ def test_comparison_same_seed_same_metrics(comparison):
         assert again[c][ROAD] == comparison[c][ROAD]
 
 
+@pytest.mark.slow
 def test_tuning_reproducible_with_seed(comparison):
     passive = comparison["passive"][ROAD]
     runs, progress = [], []
@@ -116,6 +120,7 @@ def passive_frf():
     return errors
 
 
+@pytest.mark.slow
 def test_passive_frequency_response_near_linear_quarter_car(passive_frf):
     """Measured magnitude vs the linearised quarter car over the coherent part of 0.5-15 Hz.
 
@@ -131,6 +136,7 @@ def test_passive_frequency_response_near_linear_quarter_car(passive_frf):
     assert np.max(np.abs(passive_frf["body_acc"])) < 0.8
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="known gap: above wheel hop (>12 Hz) the rig's body acc and "
                    "deflection exceed the linear quarter car by 30-100 %, at 0.5 mm rms as at 2 mm")
 def test_passive_frequency_response_within_15_percent(passive_frf):

@@ -13,8 +13,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.skipif(shutil.which("mkdocs") is None and not (Path(sys.executable).parent / "mkdocs").exists(),
-                                reason="mkdocs is not installed: pip install -e '.[docs]'")
+MKDOCS = Path(sys.executable).parent / "mkdocs"
+pytestmark = [pytest.mark.slow,  # a site build: about 20 s
+              pytest.mark.skipif(not MKDOCS.exists() and shutil.which("mkdocs") is None,
+                                 reason="mkdocs is not installed: pip install -e '.[docs]'")]
 
 
 class _Links(HTMLParser):

@@ -159,6 +159,7 @@ def resumed(tmp_path_factory):
             "left": left.number, "runs": runs, "result": result, "cli": json.loads(out)}
 
 
+@pytest.mark.slow
 def test_resume_keeps_every_finished_evaluation_and_reruns_none(resumed):
     study, settings = resumed["study"], resumed["settings"]
     trials = study.get_trials()
@@ -176,6 +177,7 @@ def test_resume_keeps_every_finished_evaluation_and_reruns_none(resumed):
     assert resumed["cli"]["points"] == resumed["result"]["points"]
 
 
+@pytest.mark.slow
 def test_every_candidate_runs_on_the_same_samples_and_held_out_ones_differ(resumed):
     settings = resumed["settings"]
     assert settings.seeds() == [3, 4] and settings.seeds(held_out=True) == [1003, 1004]
@@ -191,6 +193,7 @@ def test_every_candidate_runs_on_the_same_samples_and_held_out_ones_differ(resum
     assert passive == [search | held_out]
 
 
+@pytest.mark.slow
 def test_front_json_points_carry_held_out_figures(resumed):
     result = resumed["cli"]
     assert result["road"] == "iso:class=C,speed=20.0,seed=3,duration=60.0"
@@ -217,6 +220,7 @@ def test_front_json_points_carry_held_out_figures(resumed):
     assert len(rows) == 1 + len(result["points"])
 
 
+@pytest.mark.slow
 def test_a_point_reruns_through_run_scenario_and_compare_params(resumed, tmp_path):
     point = next(p for p in resumed["cli"]["points"] if p["configuration"] == "hybrid")
     path = tmp_path / "point.json"
@@ -233,6 +237,7 @@ def test_a_point_reruns_through_run_scenario_and_compare_params(resumed, tmp_pat
     assert params == {"controller": point["controller"], **point["controller_params"]}
 
 
+@pytest.mark.slow
 def test_a_study_with_other_settings_is_refused(resumed):
     storage = front.open_storage(f"sqlite:///{resumed['folder'] / 'front.db'}")
     other = front.front_settings("hybrid", road="iso:C:20:seed=3", samples=SAMPLES + 1, duration=DURATION)

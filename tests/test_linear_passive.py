@@ -38,6 +38,7 @@ def _amplitude(t, x, f):
     return 2 * np.hypot(x @ c, x @ s) / len(t)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("f", [0.8, 1.2, 2.5, 5.0, 9.5, 15.0])
 def test_linear_passive_rig_matches_the_analytic_quarter_car(rig, linear_model, f):
     sim = Simulator(rig, road=FadeIn(Sine(amplitude=AMPLITUDE, frequency=f, duration=12.0), 0.5))

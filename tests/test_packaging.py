@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 from conftest import NOT_WATCHED, tree_listing
 
+pytestmark = pytest.mark.slow  # builds wheels and sdists and installs them: tens of seconds each
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CHECK_SCENES = textwrap.dedent(

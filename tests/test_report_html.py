@@ -18,6 +18,8 @@ import pytest
 
 from tests.test_bad_input import _run_cli
 
+pytestmark = pytest.mark.slow  # runs the rig and a headless browser
+
 BUMP = "bump:height=0.05,length=0.5,speed=5"
 VIDEO_SIZE = (160, 120)
 VIDEO_FPS = 10.0

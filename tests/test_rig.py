@@ -105,6 +105,7 @@ def _peak_frequency(x, fs, band):
     return f[inside][np.argmax(p[inside])]
 
 
+@pytest.mark.slow
 def test_body_mode_and_wheel_hop_from_simulation(rig):
     sim = Simulator(rig, road=SumOfSines(amplitude=2e-3, seed=1))
     rec = sim.run(40.0)

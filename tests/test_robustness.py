@@ -147,6 +147,7 @@ def _assert_balance_closes(sim, rec):
     return b
 
 
+@pytest.mark.slow
 def test_soak_iso_E_hybrid_has_no_warnings_and_its_energy_balance_closes():
     """20 s of ISO class E with the hybrid controller (hydraulic actuator).
 
@@ -172,6 +173,7 @@ def test_soak_iso_E_hybrid_has_no_warnings_and_its_energy_balance_closes():
     assert b["W_cylinder"] > 0.01 * b["dissipated"] and b["D_damper"] > 0.5 * b["dissipated"], b
 
 
+@pytest.mark.slow
 def test_hybrid_servo_energy_balance_closes():
     """2 s of ISO class E, hybrid controller, actuator as a position servo (lock constraint)."""
     scenario = Scenario(scene="hybrid", road="iso:E:20", configuration="hybrid", actuator_mode="servo")
