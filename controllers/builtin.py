@@ -16,6 +16,16 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from hybridsusp_mj.control import (
+    COMMAND_RECORD,
+    MEASUREMENT_RECORD,
+    Commands,
+    Measurements,
+    RigDescription,
+    commands_from_record,
+    fill_measurement_record,
+)
 from hybridsusp_mj.controllers.lqr import (
     active_lq_update,
     concept_designs_for,
@@ -32,16 +42,6 @@ from hybridsusp_mj.controllers.skyhook import (
     actuator_skyhook_update,
     hybrid_skyhook_update,
     skyhook_update,
-)
-
-from hybridsusp_mj.control import (
-    COMMAND_RECORD,
-    MEASUREMENT_RECORD,
-    Commands,
-    Measurements,
-    RigDescription,
-    commands_from_record,
-    fill_measurement_record,
 )
 from hybridsusp_mj.damper.params import DamperDynamicsParams
 from hybridsusp_mj.records import new_record

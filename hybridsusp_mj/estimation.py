@@ -141,7 +141,8 @@ class QuarterCarModel:
 
     @classmethod
     def from_rig(
-        cls, rig: RigDescription, damping: float = DEFAULT_DAMPING, force_time_constant: float = DEFAULT_FORCE_TIME_CONSTANT
+        cls, rig: RigDescription, damping: float = DEFAULT_DAMPING,
+        force_time_constant: float = DEFAULT_FORCE_TIME_CONSTANT
     ) -> "QuarterCarModel":
         ms, mu = rig.sprung_mass, rig.unsprung_mass
         k, kt, c, i = rig.wheel_rate, rig.tire_stiffness, damping, rig.transmission_ratio
@@ -303,7 +304,8 @@ class KalmanEstimator:
             ("force_time_constant", force_time_constant, True),
         ):
             if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
-                raise ValueError(f"Kalman estimator {name} must be a finite number {'>' if positive else '>='} 0, got {value!r}")
+                raise ValueError(f"Kalman estimator {name} must be a finite number {'>' if positive else '>='} 0, "
+                                 f"got {value!r}")
         self.rig = rig
         self.dt = dt
         self.model = QuarterCarModel.from_rig(rig, damping, force_time_constant)

@@ -28,9 +28,8 @@ from scipy.linalg import null_space
 
 from hybridsusp_mj.rig import Rig, closure_jacobian
 
-__all__ = ["LINKAGE_JOINTS", "CornerKinematics", "DesignPoint", "design_point", "pose_at_travel", "linkage_motion", "corner_kinematics",
-           "travel_limits", "tendon_jacobian",
-           "effective_unsprung_mass"]
+__all__ = ["LINKAGE_JOINTS", "CornerKinematics", "DesignPoint", "design_point", "pose_at_travel", "linkage_motion",
+           "corner_kinematics", "travel_limits", "tendon_jacobian", "effective_unsprung_mass"]
 
 LINKAGE_JOINTS = ("lower_arm_pivot", "lower_ball_joint", "upper_arm_pivot", "strut_top_mount", "strut")
 """Joints that move when the wheel travels relative to the chassis (chassis and actuator fixed)."""

@@ -247,7 +247,8 @@ def _run_body(folder: Path) -> Body:
     configuration, controller = _configuration_and_controller(scenario)
     facts = [("configuration", configuration), ("controller", controller),
              ("actuator model", scenario.get("actuator_mode", "?")),
-             ("simulated", f"{scenario['duration']:g} s" if _number(scenario.get("duration")) else "the road's duration")]
+             ("simulated", f"{scenario['duration']:g} s" if _number(scenario.get("duration"))
+              else "the road's duration")]
     body = ("<h2>Metrics</h2><p class=\"note\">Over the analysed time, after the start-up the run leaves out; "
             "values to 4 significant digits, metrics.json holds them in SI units.</p>"
             + metrics_table({"value": metrics}))
@@ -324,7 +325,8 @@ def _front_body(folder: Path) -> Body:
                  significant(100 * p["wheel_load_ratio_rms"], 4), significant(1e3 * p["deflection_rms"], 4),
                  significant(power, 4) if _number(power) else "-")
         rows += (f"<tr><td>{_e(p.get('configuration'))}</td><td>{_e(p.get('controller'))}</td>"
-                 + "".join(f'<td class="value">{_e(c)}</td>' for c in cells) + f'<td class="params">{_e(params)}</td></tr>')
+                 + "".join(f'<td class="value">{_e(c)}</td>' for c in cells)
+                 + f'<td class="params">{_e(params)}</td></tr>')
     body = ("<h2>Front points (held-out samples)</h2><table><thead><tr><th>configuration</th><th>controller</th>"
             '<th class="value">a_w (m/s²)</th><th class="value">wheel load RMS (% static)</th>'
             '<th class="value">travel RMS (mm)</th><th class="value">power (W)</th>'

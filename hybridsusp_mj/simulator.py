@@ -493,7 +493,8 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
         names = loop.SENSOR_SIGNALS + program.signals
         rows = np.full((len(names), 1), np.nan)
         arrays = program.arrays
-        loop.record_row(config, self._loop_state, arrays[0], self.data.sensordata, self.data.qpos, rows, arrays[4], arrays[5],
+        loop.record_row(config, self._loop_state, arrays[0], self.data.sensordata, self.data.qpos, rows, arrays[4],
+                        arrays[5],
                         arrays[6])
         return dict(zip(names[len(loop.SENSOR_SIGNALS):], rows[len(loop.SENSOR_SIGNALS):, 0].tolist()))
 

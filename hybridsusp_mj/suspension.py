@@ -148,7 +148,8 @@ class SuspensionSettings:
                     math.isfinite(sigma) and sigma >= 0
                 ):
                     raise ValueError(f"sensor_noise[{key!r}] must be a finite standard deviation >= 0, got {sigma!r}")
-        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, (int, np.integer)) or self.noise_seed < 0:
+        seed = self.noise_seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"noise_seed must be an integer >= 0, got {self.noise_seed!r}")
 
     @property

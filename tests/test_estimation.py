@@ -133,7 +133,7 @@ def test_leaky_integrator_is_the_sampled_first_order_high_pass_integrator():
     integrator = LeakyIntegrator(cutoff, dt)
     decay = np.exp(-2 * np.pi * cutoff * dt)
     body = []
-    for k in range(3000):
+    for _ in range(3000):
         integrator.update(1.5, -4.0)
         body.append(integrator.body_vel)
     n = np.arange(1, 3001)

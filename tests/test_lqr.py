@@ -286,7 +286,7 @@ def test_the_adaptive_schedule_rises_at_once_and_falls_with_its_time_constant():
     adaptive.update(0.0, _measured(wheel_acc=_load(1.5)))
     assert adaptive.safety == 1.0
     ticks = 150
-    for k in range(ticks):
+    for _ in range(ticks):
         adaptive.update(0.0, _measured())
     assert adaptive.safety == pytest.approx(math.exp(-ticks * RIG.control_period / 0.2), rel=1e-9)
 

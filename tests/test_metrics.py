@@ -152,7 +152,8 @@ def test_time_at_the_actuator_ends_and_at_the_force_limit():
                                        "actuator_stroke_min": 0.001, "actuator_stroke_max": 0.085,
                                        "active_force": np.full(t.size, 3900.0), "active_force_limit": 4000.0})
     assert inside.actuator_end_share == 0.0 and inside.active_force_limit_share == 0.0
-    without = RideMetrics.from_signals({"time": t, "actuator_stroke": np.zeros(t.size), "active_force": np.zeros(t.size)})
+    without = RideMetrics.from_signals({"time": t, "actuator_stroke": np.zeros(t.size),
+                                        "active_force": np.zeros(t.size)})
     assert without.actuator_end_share is None and without.active_force_limit_share is None
 
 

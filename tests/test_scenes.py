@@ -8,8 +8,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from hybridsusp_mj.model_statics import (STATICS_RTOL, STORED_DIGITS, same_numbers, stale_statics, static_attributes,
-                                         write_statics)
+from hybridsusp_mj.model_statics import (
+    STATICS_RTOL,
+    STORED_DIGITS,
+    same_numbers,
+    stale_statics,
+    static_attributes,
+    write_statics,
+)
 from hybridsusp_mj.resources import list_scenes, model_path, scene_path
 from hybridsusp_mj.rig import build_rig
 

@@ -18,12 +18,6 @@ import textwrap
 import mujoco
 import numpy as np
 import pytest
-from hybridsusp_mj.controllers.builtin import (
-    BUILTIN_KINDS,
-    HybridSkyhook,
-    SkyhookDamper,
-    compiled_kind,
-)
 
 from hybridsusp_mj.control import (
     ENTRY_POINT_GROUP,
@@ -32,6 +26,12 @@ from hybridsusp_mj.control import (
     Measurements,
     available_controllers,
     load_controller,
+)
+from hybridsusp_mj.controllers.builtin import (
+    BUILTIN_KINDS,
+    HybridSkyhook,
+    SkyhookDamper,
+    compiled_kind,
 )
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel, HydraulicParams
 from hybridsusp_mj.scenario import Scenario, run_scenario

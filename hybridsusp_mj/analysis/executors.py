@@ -1,4 +1,5 @@
-"""Executors for sweeps (:func:`hybridsusp_mj.analysis.tuning.tune`, :func:`hybridsusp_mj.analysis.compare.run_comparison`).
+"""Executors for sweeps (:func:`hybridsusp_mj.analysis.tuning.tune`,
+:func:`hybridsusp_mj.analysis.compare.run_comparison`).
 
 Both take any :class:`concurrent.futures.Executor`; :func:`make_executor` builds one from a short
 spec (the CLI's ``--executor SPEC``):

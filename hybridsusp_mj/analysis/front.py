@@ -324,7 +324,7 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
     while (size := min(POPULATION, budget - taken())) > 0:
         batch = {}
 
-        def told(number: int, outs: list[dict[str, Any]]) -> None:
+        def told(number: int, outs: list[dict[str, Any]], batch: dict = batch) -> None:
             nonlocal evaluated
             trial = batch.pop(number)
             summary = summarise(outs)

@@ -73,7 +73,8 @@ class SuspensionProgram:
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
-        return (self.suspension.tick_state, *self.damper, *self.cylinder, *self.position_controller, *self.servo, *self.kalman,
+        return (self.suspension.tick_state, *self.damper, *self.cylinder, *self.position_controller, *self.servo,
+                *self.kalman,
                 *self.integrator, *self.controller)
 
     @property
