@@ -5,6 +5,7 @@ ones' published JSON against theirs (docs/figures.json)."""
 import importlib.util
 import json
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ DOCS = ROOT / "docs"
 
 _spec = importlib.util.spec_from_file_location("make_figures", DOCS / "make_figures.py")
 make_figures = importlib.util.module_from_spec(_spec)
+sys.modules["make_figures"] = make_figures  # its dataclasses look their module up there
 _spec.loader.exec_module(make_figures)
 MANIFEST = json.loads((DOCS / "figures.json").read_text())
 SLOW = {"damper"}  # a validation run: tens of seconds
