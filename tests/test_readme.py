@@ -31,7 +31,7 @@ def test_readme_controller_example_runs_as_a_plug_in(tmp_path):
     """The tour's plug-in controller, saved as the file it names, runs on the rig: both valves at
     zero current, the hardest setting, softens nothing."""
     plugin = tmp_path / "my_controller.py"
-    plugin.write_text(_python_example(README, "**Write a controller.**"))
+    plugin.write_text(_python_example(README, "### Write a controller"))
     road, duration = "iso:C:20", 1.5
     hard = run_scenario(Scenario(scene="semi_active", road=road, duration=duration,
                                  controller=f"{plugin}:StiffDamper"), out_root=None)
