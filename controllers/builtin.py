@@ -17,6 +17,16 @@ from typing import ClassVar
 
 import numba
 import numpy as np
+
+from hybridsusp_mj.control import (
+    COMMAND_RECORD,
+    MEASUREMENT_RECORD,
+    Commands,
+    Measurements,
+    RigDescription,
+    commands_from_record,
+    fill_measurement_record,
+)
 from hybridsusp_mj.controllers.lqr import (
     active_lq_update,
     concept_designs_for,
@@ -33,16 +43,6 @@ from hybridsusp_mj.controllers.skyhook import (
     actuator_skyhook_update,
     hybrid_skyhook_update,
     skyhook_update,
-)
-
-from hybridsusp_mj.control import (
-    COMMAND_RECORD,
-    MEASUREMENT_RECORD,
-    Commands,
-    Measurements,
-    RigDescription,
-    commands_from_record,
-    fill_measurement_record,
 )
 from hybridsusp_mj.damper.params import DamperDynamicsParams
 from hybridsusp_mj.records import new_record

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from hybridsusp_mj.atomic_files import atomic_path, make_folder, write_marker, write_text_atomic
+from hybridsusp_mj.control import controller_label
 from hybridsusp_mj.resources import scene_path
 from hybridsusp_mj.rig import Rig, RigParams, build_rig
 from hybridsusp_mj.roads import FadeIn, Road, parse_road_spec
@@ -30,7 +31,8 @@ if TYPE_CHECKING:
     from hybridsusp_mj.control import RigDescription
     from hybridsusp_mj.render import VideoSettings
 
-__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "metrics_discard_used", "write_signals", "scenario_title"]
+__all__ = ["Scenario", "RunResult", "run_scenario", "ride_metrics", "metrics_discard_used", "write_signals",
+           "scenario_title"]
 
 
 ROAD_FADE_IN = 0.5
@@ -114,7 +116,8 @@ class Scenario:
             # A result folder's scenario.json re-runs as it is.
             data = json.loads(text) if Path(path).suffix == ".json" else tomllib.loads(text)
         except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"scenario file {path} is not valid {Path(path).suffix[1:].upper() or 'TOML'}: {exc}") from None
+            kind = Path(path).suffix[1:].upper() or "TOML"
+            raise ValueError(f"scenario file {path} is not valid {kind}: {exc}") from None
         if not isinstance(data, dict):
             raise ValueError(f"scenario file {path}: expected a table of Scenario fields, got {type(data).__name__}")
         scene = overrides.get("scene")
@@ -212,7 +215,7 @@ def scenario_title(scenario: Scenario, sim: Simulator) -> str:
     """One line naming what ran: scene, road, configuration, controller (for figure titles)."""
     suspension = sim.suspension
     configuration = suspension.settings.configuration if suspension is not None else "none"
-    controller = type(suspension.controller).__name__ if suspension is not None and suspension.controller else "none"
+    controller = controller_label(suspension.controller) if suspension is not None and suspension.controller else "none"
     return (f"scene {Path(scenario.scene).stem}, road {scenario.road}, configuration {configuration}, "
             f"controller {controller}, {scenario.actuator_mode} actuator")
 

@@ -95,7 +95,7 @@ CONTROL_PERIODS = (1e-5, 0.1)
 
 @dataclass(frozen=True)
 class SuspensionSettings:
-    """Choices that define a configuration's hardware (SI units; sources in README)."""
+    """Choices that define a configuration's hardware (SI units; sources in docs/physics.md section 12)."""
 
     configuration: str = "hybrid"
     actuator_mode: str = "hydraulic"
@@ -158,7 +158,8 @@ class SuspensionSettings:
                 if sigma > NOISE_LIMITS[key]:
                     raise ValueError(f"sensor_noise[{key!r}] must lie in 0..{NOISE_LIMITS[key]:g} (SI units, "
                                      f"NOISE_LIMITS), got {sigma!r}")
-        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, (int, np.integer)) or self.noise_seed < 0:
+        seed = self.noise_seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"noise_seed must be an integer >= 0, got {self.noise_seed!r}")
 
     @property
