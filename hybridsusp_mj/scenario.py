@@ -148,9 +148,11 @@ class Scenario:
     def make_rig(self) -> Rig:
         return build_rig(RigParams().with_overrides(**self.rig), xml=scene_path(self.scene))
 
-    def make_simulator(self) -> Simulator:
-        """The scenario's simulator."""
-        rig = self.make_rig()
+    def make_simulator(self, rig: Rig | None = None, controller: Any = None) -> Simulator:
+        """The scenario's simulator; ``rig``: this scenario's rig already built (:meth:`make_rig`,
+        reused by callers that build many simulators), ``controller``: a controller object in
+        place of :attr:`controller`."""
+        rig = rig if rig is not None else self.make_rig()
         road = self.make_road()
         highest = getattr(road, "highest_frequency", None)
         limit = ROAD_NYQUIST_SHARE / (2.0 * rig.params.timestep)
@@ -168,8 +170,8 @@ class Scenario:
         suspension = Suspension(
             rig,
             settings,
-            controller=self.controller,
-            controller_params=self.controller_params,
+            controller=controller if controller is not None else self.controller,
+            controller_params=self.controller_params if controller is None else None,
             control_period=self.control_period,
         )
         return Simulator(rig, road=FadeIn(road, ROAD_FADE_IN), suspension=suspension)
