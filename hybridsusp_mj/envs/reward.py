@@ -5,12 +5,14 @@ Per period ``[t_k, t_k+1]`` the true (noise-free) rig signals at its end give::
     cost = comfort * a_w^2 + wheel_load * ((F_t - F_static) / F_static)^2 + travel * excess^2
     reward = -cost
 
-``a_w``: the body's mean acceleration over the period (its velocity sensor's change, as the
-recorded rows have it), weighted by ISO 2631-1 W_k (:func:`hybridsusp_mj.metrics.iso2631_wk_filter`
-at the control rate, run sample by sample from rest); ``F_t``: tire force; ``excess``: wheel
-travel beyond the limits the metrics count as at a stop (m). The means of the three squared terms
-over an episode are the squares of ``body_acc_wk_rms`` and ``wheel_load_ratio_rms`` of the
-episode's metrics (start-up included).
+``a_w``: the body's mean acceleration over the period (its velocity sensor's change),
+weighted by ISO 2631-1 W_k (:func:`hybridsusp_mj.metrics.iso2631_wk_filter` at the control rate,
+run sample by sample from rest); ``F_t``: tire force; ``excess``: wheel travel beyond the limits
+the metrics count as at a stop (m). These are the signals of the recorded rows (whose sensors
+are the previous physics step's) one physics step later: on a road without impacts their RMS
+over an episode are those of the episode's recording (``wheel_load_ratio_rms``, ``body_acc_rms``
+and ``body_acc_wk_rms`` without the discarded start-up) within the shift; at an impact (a stop
+hit) a one-step shift changes a period's mean acceleration much.
 """
 
 from __future__ import annotations

@@ -136,10 +136,12 @@ class HybridSuspensionEnv(gym.Env):
             return obs, -self.reward_weights.divergence, True, False, info
         self._tick = result
         v = float(self._body_vel[2])
-        a_w, load, excess = self._cost.terms((v - self._v_body) / self.scenario.control_period,
-                                             float(self._tire_force[0]), float(self._travel[2]) - self._design_height)
+        body_acc = (v - self._v_body) / self.scenario.control_period
+        a_w, load, excess = self._cost.terms(body_acc, float(self._tire_force[0]),
+                                             float(self._travel[2]) - self._design_height)
         self._v_body = v
-        info = {"time": result.time, "a_w": a_w, "wheel_load_ratio": load, "travel_excess": excess}
+        info = {"time": result.time, "body_acc": body_acc, "a_w": a_w, "wheel_load_ratio": load,
+                "travel_excess": excess}
         truncated = self._steps == self.ticks
         if truncated:
             info["metrics"] = self._finish()
