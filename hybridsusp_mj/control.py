@@ -274,7 +274,14 @@ def available_controllers() -> list[str]:
 
 
 def load_controller(name: str, **params: object) -> Controller:
-    """A controller instance from a built-in name, an entry-point name or ``file.py:Class``."""
+    """A controller instance from a built-in name, an entry-point name, ``file.py:Class`` or
+    ``fmu:controller.fmu`` (a co-simulation FMU, :mod:`hybridsusp_mj.fmi.controller`)."""
+    if name.startswith("fmu:"):
+        if params:
+            raise ValueError(f"controller {name!r}: an FMU takes no parameters here (its own are set in the FMU)")
+        from hybridsusp_mj.fmi.controller import FmuController
+
+        return FmuController(name[len("fmu:"):])
     if name.endswith(".py") or ".py:" in name:
         if ":" not in name:
             raise ValueError(f"controller {name!r}: give the class as path/to/file.py:ClassName")
