@@ -26,6 +26,10 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
   the peak traced Python memory while streaming to a sink (flat);
 * ``front``: candidates per second of a ``hybridsusp front`` search and the estimated wall time
   of the published study (:func:`front_rate`);
+* ``env``: control steps per second of the Gymnasium environment (one core, 1 kHz control), beside
+  the same simulator's loop with its compiled controller and with a Python controller that
+  commands nothing, per control period: the loop's share, the kernel's re-entry at each tick
+  and the environment's own Python (:func:`env_rate`);
 * ``soak`` (``--soak-hours``): an ISO class E run of that length with the hybrid controller and
   the hydraulic actuator, streamed to disk: real-time factor, MuJoCo warnings, non-finite
   samples and peak traced memory.
@@ -400,6 +404,42 @@ def front_rate(candidates: int) -> dict:
             "study_estimate_s": evaluations / rate}
 
 
+class _Idle:
+    """A Python controller that commands nothing (the loop's cost of handing a tick to Python)."""
+
+    def reset(self, rig) -> None:
+        pass
+
+    def update(self, t: float, y):
+        from hybridsusp_mj.control import Commands
+
+        return Commands()
+
+
+def env_rate(steps: int, configuration: str = "hybrid") -> dict:
+    """Environment steps per second (a fixed mid-range action) and, per control period (us), the
+    environment's step, the loop with a Python controller and with the compiled one."""
+    from hybridsusp_mj.envs.suspension_env import HybridSuspensionEnv
+
+    env = HybridSuspensionEnv(configuration=configuration, episode_duration=(steps + 10) * 1e-3)
+    env.reset(seed=0)
+    action = 0.5 * (env.action_space.low + env.action_space.high)
+    env.step(action)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    env_us = (time.perf_counter() - t0) / steps * 1e6
+    out = {"configuration": configuration, "steps": steps, "steps_per_s": 1e6 / env_us, "env_step_us": env_us}
+    for name, controller in (("python_tick_us", _Idle()), ("compiled_tick_us", None)):
+        sim = env.scenario.make_simulator(rig=env.rig, controller=controller)
+        sim.run(0.01)
+        t0 = time.perf_counter()
+        sim.run(steps * sim.control_period)
+        out[name] = (time.perf_counter() - t0) / steps * 1e6
+    env.close()
+    return out
+
+
 SOAK_ROAD_PERIOD_S = 600.0
 
 
@@ -459,6 +499,7 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
                                     duration=SWEEP_RUN_S if quick else 4 * SWEEP_RUN_S)
     result["length_scaling"] = length_scaling([2.0, 4.0, 8.0] if quick else [10.0, 20.0, 40.0])
     result["front"] = front_rate(2 if quick else 8)
+    result["env"] = env_rate(2000 if quick else 20_000)
     if soak_hours > 0:
         result["soak"] = soak(soak_hours)
     return result
@@ -502,6 +543,10 @@ def format_table(r: dict) -> str:
                  f"at budget {f['study_budget']}, "
                  f"{f['study_evaluations']} evaluations): about {f['study_estimate_s'] / 60:.1f} min "
                  "(goal: under 20 min on 2 cores)")
+    e = r["env"]
+    lines.append(f"gymnasium env ({e['configuration']}, 1 kHz control): {e['steps_per_s']:.0f} steps/s per core "
+                 f"(goal: 10000); per period {e['env_step_us']:.0f} us = loop {e['compiled_tick_us']:.0f} + tick "
+                 f"to Python {e['python_tick_us'] - e['compiled_tick_us']:.0f} + env {e['env_step_us'] - e['python_tick_us']:.0f}")
     if "soak" in r:
         k = r["soak"]
         lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "

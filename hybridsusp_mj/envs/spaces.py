@@ -77,9 +77,8 @@ def action_space(configuration: str, rig: RigDescription) -> spaces.Box:
     return spaces.Box(low, high, dtype=np.float64)
 
 
-def commands_of(configuration: str, action: np.ndarray) -> Commands:
-    """The :class:`Commands` of an action already clipped to the action space."""
-    a = action.tolist()
+def commands_of(configuration: str, a: list[float]) -> Commands:
+    """The :class:`Commands` of an action's values already clipped to the action space."""
     if configuration == "semi_active":
         return Commands(damper_currents=(a[0], a[1]))
     if configuration == "slow_active":

@@ -73,6 +73,7 @@ class HybridSuspensionEnv(gym.Env):
         self.observation_space = env_spaces.observation_space(self.description)
         self.action_space = env_spaces.action_space(self.configuration, self.description)
         self.action_names = env_spaces.action_names(self.configuration)
+        self._low, self._high = self.action_space.low.tolist(), self.action_space.high.tolist()
         self.sim = None
         self.recording = None
         """The last finished episode's recording (the rows ``hybridsusp run`` records)."""
@@ -122,11 +123,7 @@ class HybridSuspensionEnv(gym.Env):
     def step(self, action):
         if self._driver is None or self._steps >= self.ticks:
             raise RuntimeError("call reset() before step() (the episode has ended)")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.action_space.shape),
-                    self.action_space.low, self.action_space.high)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action {a.tolist()} is not finite")
-        result = self._driver.send(env_spaces.commands_of(self.configuration, a))
+        result = self._driver.send(env_spaces.commands_of(self.configuration, self._clipped(action)))
         self._steps += 1
         if isinstance(result, EpisodeEnd):  # diverged (the run's duration outlasts the episode)
             self._driver = None
@@ -148,10 +145,22 @@ class HybridSuspensionEnv(gym.Env):
         return (env_spaces.observation(result.measurements), -self._cost.cost(a_w, load, excess), False, truncated,
                 info)
 
+    def _clipped(self, action) -> list[float]:
+        """The action within the action space (as ``np.clip``, in Python: a few entries)."""
+        values = (action if isinstance(action, np.ndarray) else np.asarray(action, dtype=np.float64)).ravel().tolist()
+        if len(values) != len(self._low):
+            raise ValueError(f"action {values} has {len(values)} entries; this configuration's are {list(self.action_names)}")
+        out = []
+        for x, lo, hi in zip(values, self._low, self._high):
+            if not math.isfinite(x):
+                raise ValueError(f"action {values} is not finite")
+            out.append(lo if x < lo else hi if x > hi else float(x))
+        return out
+
     def _finish(self) -> dict[str, float]:
         """The episode's end: the run finished (its one step past the last period), its rows of
         the episode's periods kept, and their ride metrics."""
-        end = self._driver.send(env_spaces.commands_of(self.configuration, self._hold()))
+        end = self._driver.send(env_spaces.commands_of(self.configuration, self._clipped(self._hold())))
         self._driver = None
         rec = end.recording
         n = self.ticks
