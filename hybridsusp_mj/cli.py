@@ -487,6 +487,7 @@ COMMANDS = {
     "bounds": _cmd_bounds,
     "report": _cmd_report,
     "front": _cmd_front,
+    "export-fmu": lambda args: __import__("hybridsusp_mj.fmi.export", fromlist=["_"]).cli_export_fmu(args),
 }
 
 

@@ -257,6 +257,15 @@ def parser() -> argparse.ArgumentParser:
                    help="write it into models/hybrid_corner.xml (spring preload, ram plate, keyframe 'static')")
     p.add_argument("--json", action="store_true", help="print it as JSON to stdout")
 
+    p = sub.add_parser("export-fmu", parents=[common],
+                       help="the rig as an FMI 3.0 co-simulation FMU (inputs: commands and road; outputs: the signals)")
+    p.add_argument("scene", help="scene name (see 'hybridsusp scenes') or an MJCF file")
+    p.add_argument("--out", type=Path, required=True, help="the FMU to write (.fmu)")
+    p.add_argument("--configuration", help="override the scene's configuration (passive, hybrid, ...)")
+    p.add_argument("--actuator-mode", choices=("hydraulic", "servo"), help="series actuator model")
+    p.add_argument("--control-period", type=positive_float, default=0.001,
+                   help="control period (s, 0.001); the FMU's communication step is a whole number of them")
+
     sub.add_parser("scenes", parents=[common], help="list the runnable scenes: configuration, default controller, what each shows")
     sub.add_parser("roads", parents=[common], help="list the road kinds and their spec grammar")
     return parser

@@ -261,6 +261,11 @@ class Simulator(EnergyAccounting, HealthChecks, Checkpoints):
             buf = self._road_chunk((n + 1, float(self._loop_state[0]["time"]) + self._h))
         return buf
 
+    def road_changed(self) -> None:
+        """The road's values ahead of now changed (a co-simulation input): the next step samples
+        it afresh instead of the buffer taken ahead."""
+        self._road_buf = None
+
     def _prescribe_ram(self) -> None:
         """The ram on the road now (at construction)."""
         _, _, z, v = self._road_chunk()

@@ -130,3 +130,90 @@ def test_fmus_that_do_not_fit_are_refused_in_one_line(tmp_path):
                          capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
     assert "commands damper_force" in out.stderr
+
+
+CONSTANT_CURRENTS = """
+from hybridsusp_mj.control import Commands
+
+
+class Constant:
+    def reset(self, rig):
+        pass
+
+    def update(self, t, y):
+        return Commands(damper_currents=(0.9, 0.4))
+"""
+
+
+def _simulate_rig_fmu(fmu, road_spec, duration, period, inputs=None):
+    """FMPy's co-simulation of the rig FMU on a road given one step ahead (as the FMU takes it)."""
+    import fmpy
+
+    from hybridsusp_mj.roads import FadeIn, parse_road_spec
+    from hybridsusp_mj.scenario import ROAD_FADE_IN
+
+    t = np.arange(round(duration / period) + 1) * period
+    road = FadeIn(parse_road_spec(road_spec), ROAD_FADE_IN)
+    names = ["road_height", "road_velocity", *(inputs or {})]
+    table = np.zeros(t.size, dtype=[("time", float)] + [(n, float) for n in names])
+    table["time"] = t
+    table["road_height"], table["road_velocity"] = road.displacement(t + period), road.velocity(t + period)
+    for name, value in (inputs or {}).items():
+        table[name] = value
+    return fmpy.simulate_fmu(str(fmu), stop_time=duration, step_size=period, output_interval=period, input=table)
+
+
+def _export(tmp_path, scene, **options):
+    from hybridsusp_mj.fmi.export import export_rig_fmu
+
+    fmu = export_rig_fmu(Scenario(scene=scene, **options), tmp_path / f"{scene}.fmu")
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmu)) == []
+    return fmu
+
+
+def test_the_rig_fmu_at_the_physics_step_is_the_run(tmp_path):
+    """Communication at every physics step: the ram is on the road at every step, as in the run;
+    what is left is the Hermite curve's rounding at its end point (ulps)."""
+    fmu = _export(tmp_path, "passive", control_period=0.0005)
+    res = _simulate_rig_fmu(fmu, "iso:C:20:seed=2", 1.0, 0.0005)
+    ref = run_scenario(Scenario(scene="passive", road="iso:C:20:seed=2", duration=1.0, control_period=0.0005),
+                       out_root=None).recording
+    n = ref.time.size
+    np.testing.assert_allclose(res["time"][:n], ref.time, rtol=0, atol=1e-12)
+    for name in ("body_acc", "wheel_acc", "wheel_travel", "strut_vel", "tire_force", "road", "damper_force"):
+        scale = np.sqrt(np.mean(ref[name] ** 2))
+        assert np.max(np.abs(res[name][:n] - ref[name])) <= 1e-9 * scale, name
+
+
+def test_the_rig_fmu_matches_the_run_with_the_ram_interpolated_between_ticks(tmp_path):
+    """At 1 ms communication the ram's middle physics step lies on the Hermite curve through the
+    road's ends (the road's own spline differs by ~1e-12 m there): every signal within 1e-4 of
+    its RMS."""
+    (tmp_path / "constant.py").write_text(CONSTANT_CURRENTS)
+    fmu = _export(tmp_path, "semi_active")
+    res = _simulate_rig_fmu(fmu, "iso:C:20:seed=4", 2.0, 0.001, {"damper_current_c": 0.9, "damper_current_r": 0.4})
+    ref = run_scenario(Scenario(scene="semi_active", road="iso:C:20:seed=4", duration=2.0,
+                                controller=f"{tmp_path / 'constant.py'}:Constant"), out_root=None).recording
+    n = ref.time.size
+    assert np.array_equal(res["valve_current_c"][n // 2:n], ref["damper_current_c"][n // 2:])
+    for name in ("body_acc", "wheel_acc", "wheel_travel", "strut_vel", "tire_force", "road", "damper_force"):
+        scale = np.sqrt(np.mean(ref[name] ** 2))
+        assert np.max(np.abs(res[name][:n] - ref[name])) <= 1e-4 * scale, name
+
+
+def test_export_fmu_command_line(tmp_path):
+    cli = [sys.executable, "-m", "hybridsusp_mj.cli", "export-fmu", "hybrid"]
+    out = subprocess.run(cli + ["--out", str(tmp_path / "rig.fmu")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    import fmpy
+
+    md = fmpy.read_model_description(str(tmp_path / "rig.fmu"))
+    causality = {v.name: v.causality for v in md.modelVariables}
+    assert {n for n, c in causality.items() if c == "input"} == {
+        "damper_current_c", "damper_current_r", "actuator_reference", "active_force", "road_height", "road_velocity"}
+    assert {"body_acc", "tire_force", "wheel_travel", "cylinder_pressure", "hydraulic_power"} <= set(causality)
+    assert next(v.start for v in md.modelVariables if v.name == "configuration") == "hybrid"
+    bad = subprocess.run(cli + ["--out", str(tmp_path / "rig.zip")], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.strip() == f"hybridsusp: error: --out {tmp_path / 'rig.zip'} must end in .fmu"
