@@ -217,3 +217,17 @@ def test_export_fmu_command_line(tmp_path):
     assert next(v.start for v in md.modelVariables if v.name == "configuration") == "hybrid"
     bad = subprocess.run(cli + ["--out", str(tmp_path / "rig.zip")], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.strip() == f"hybridsusp: error: --out {tmp_path / 'rig.zip'} must end in .fmu"
+
+
+def test_the_guide_examples_run(tmp_path, monkeypatch):
+    """docs/gymnasium-fmi.md: its RL example (ten lines) and its FMI example, as written."""
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "gymnasium-fmi.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, flags=re.S)
+    assert len(blocks) == 2 and len(blocks[0].strip().splitlines()) == 10
+    monkeypatch.chdir(tmp_path)
+    for code in blocks:
+        exec(compile(code, "docs/gymnasium-fmi.md", "exec"), {})
+    assert (tmp_path / "rig.fmu").is_file()
