@@ -151,7 +151,7 @@ def test_bad_arguments_are_one_line_errors():
     with pytest.raises(ValueError, match="no seed"):
         env.reset(options={"road_seed": 3})
     env.reset()
-    with pytest.raises(ValueError, match="not finite"):
+    with pytest.raises(ValueError, match="not 2 finite numbers"):
         env.step(np.array([np.nan, 0.5]))
 
 

@@ -418,24 +418,28 @@ class _Idle:
 
 def env_rate(steps: int, configuration: str = "hybrid") -> dict:
     """Environment steps per second (a fixed mid-range action) and, per control period (us), the
-    environment's step, the loop with a Python controller and with the compiled one."""
+    environment's step, the loop with a Python controller and with the compiled one. Each is
+    timed by the wall clock and by this thread's CPU time (``*_cpu``: what one core spends, the
+    figure that holds on a machine shared with other work)."""
     from hybridsusp_mj.envs.suspension_env import HybridSuspensionEnv
 
     env = HybridSuspensionEnv(configuration=configuration, episode_duration=(steps + 10) * 1e-3)
     env.reset(seed=0)
     action = 0.5 * (env.action_space.low + env.action_space.high)
     env.step(action)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    env_us = (time.perf_counter() - t0) / steps * 1e6
-    out = {"configuration": configuration, "steps": steps, "steps_per_s": 1e6 / env_us, "env_step_us": env_us}
+
+    def timed(work) -> tuple[float, float]:
+        t0, c0 = time.perf_counter(), time.thread_time()
+        work()
+        return (time.perf_counter() - t0) / steps * 1e6, (time.thread_time() - c0) / steps * 1e6
+
+    env_us, env_cpu = timed(lambda: [env.step(action) for _ in range(steps)])
+    out = {"configuration": configuration, "steps": steps, "steps_per_s": 1e6 / env_us,
+           "steps_per_cpu_s": 1e6 / env_cpu, "env_step_us": env_us, "env_step_us_cpu": env_cpu}
     for name, controller in (("python_tick_us", _Idle()), ("compiled_tick_us", None)):
         sim = env.scenario.make_simulator(rig=env.rig, controller=controller)
         sim.run(0.01)
-        t0 = time.perf_counter()
-        sim.run(steps * sim.control_period)
-        out[name] = (time.perf_counter() - t0) / steps * 1e6
+        out[name], out[name + "_cpu"] = timed(lambda: sim.run(steps * sim.control_period, record=False))
     env.close()
     return out
 
@@ -544,9 +548,11 @@ def format_table(r: dict) -> str:
                  f"{f['study_evaluations']} evaluations): about {f['study_estimate_s'] / 60:.1f} min "
                  "(goal: under 20 min on 2 cores)")
     e = r["env"]
-    lines.append(f"gymnasium env ({e['configuration']}, 1 kHz control): {e['steps_per_s']:.0f} steps/s per core "
-                 f"(goal: 10000); per period {e['env_step_us']:.0f} us = loop {e['compiled_tick_us']:.0f} + tick "
-                 f"to Python {e['python_tick_us'] - e['compiled_tick_us']:.0f} + env {e['env_step_us'] - e['python_tick_us']:.0f}")
+    lines.append(f"gymnasium env ({e['configuration']}, 1 kHz control): {e['steps_per_s']:.0f} steps/s wall, "
+                 f"{e['steps_per_cpu_s']:.0f} per CPU second of one core (goal: 10000); per period (CPU) "
+                 f"{e['env_step_us_cpu']:.0f} us = loop {e['compiled_tick_us_cpu']:.0f} + tick to Python "
+                 f"{e['python_tick_us_cpu'] - e['compiled_tick_us_cpu']:.0f} + env "
+                 f"{e['env_step_us_cpu'] - e['python_tick_us_cpu']:.0f}")
     if "soak" in r:
         k = r["soak"]
         lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "

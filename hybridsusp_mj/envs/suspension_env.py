@@ -147,14 +147,12 @@ class HybridSuspensionEnv(gym.Env):
 
     def _clipped(self, action) -> list[float]:
         """The action within the action space (as ``np.clip``, in Python: a few entries)."""
-        values = (action if isinstance(action, np.ndarray) else np.asarray(action, dtype=np.float64)).ravel().tolist()
-        if len(values) != len(self._low):
-            raise ValueError(f"action {values} has {len(values)} entries; this configuration's are {list(self.action_names)}")
-        out = []
-        for x, lo, hi in zip(values, self._low, self._high):
-            if not math.isfinite(x):
-                raise ValueError(f"action {values} is not finite")
-            out.append(lo if x < lo else hi if x > hi else float(x))
+        if type(action) is not np.ndarray or action.ndim != 1 or action.dtype != np.float64:
+            action = np.asarray(action, dtype=np.float64).ravel()
+        out = [lo if x < lo else hi if x > hi else x for x, lo, hi in zip(action.tolist(), self._low, self._high)]
+        if len(out) != len(self._low) or not all(map(math.isfinite, out)):
+            raise ValueError(f"action {action.tolist()} is not {len(self._low)} finite numbers "
+                             f"({', '.join(self.action_names) or 'none'})")
         return out
 
     def _finish(self) -> dict[str, float]:
