@@ -231,3 +231,13 @@ def test_the_guide_examples_run(tmp_path, monkeypatch):
     for code in blocks:
         exec(compile(code, "docs/gymnasium-fmi.md", "exec"), {})
     assert (tmp_path / "rig.fmu").is_file()
+
+
+def test_the_rig_fmu_refuses_a_step_that_is_not_whole_control_periods(tmp_path, capfd):
+    import fmpy
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _export(tmp_path, "passive")
+    with pytest.raises(FMICallException, match="fmi3DoStep"):
+        fmpy.simulate_fmu(str(fmu), stop_time=0.01, step_size=0.0007, output_interval=0.0007)
+    assert "steps are whole control periods (0.001 s)" in capfd.readouterr().out
