@@ -143,6 +143,8 @@ def test_the_reward_signals_are_the_recorded_ones_a_physics_step_later():
 def test_bad_arguments_are_one_line_errors():
     with pytest.raises(ValueError, match="reward weight travel"):
         RewardWeights(travel=-1.0)
+    with pytest.raises(ValueError, match="at least two control periods"):
+        HybridSuspensionEnv(episode_duration=0.001)
     with pytest.raises(ValueError, match="unknown configuration"):
         HybridSuspensionEnv(configuration="magic")
     env = HybridSuspensionEnv(configuration="semi_active", episode_duration=0.01, road="step:0.02")

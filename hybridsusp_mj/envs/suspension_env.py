@@ -50,8 +50,9 @@ class HybridSuspensionEnv(gym.Env):
                  reward_weights: ride_reward.RewardWeights = ride_reward.RewardWeights(),
                  render_mode: str | None = None, camera: str = "corner", width: int = 640, height: int = 480) -> None:
         if not (isinstance(episode_duration, (int, float)) and math.isfinite(episode_duration)
-                and episode_duration >= control_period):
-            raise ValueError(f"episode_duration must be a finite number >= the control period, got {episode_duration!r}")
+                and episode_duration >= 2 * control_period):
+            raise ValueError(f"episode_duration must be a finite number of at least two control periods "
+                             f"({2 * control_period:g} s: the metrics need two rows), got {episode_duration!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not isinstance(reward_weights, ride_reward.RewardWeights):
@@ -68,6 +69,7 @@ class HybridSuspensionEnv(gym.Env):
         """Control periods (steps) of an episode."""
         self.reward_weights = reward_weights
         self.render_mode, self.camera, self.width, self.height = render_mode, camera, width, height
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / control_period)}  # a frame per step
         probe = self._simulator(self.scenario, TickController())
         self.description = probe.suspension.description
         self.observation_space = env_spaces.observation_space(self.description)
