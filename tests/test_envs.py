@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import warnings
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +22,6 @@ from hybridsusp_mj.envs.suspension_env import HybridSuspensionEnv
 from hybridsusp_mj.metrics import iso2631_wk_filter
 from hybridsusp_mj.scenario import run_scenario
 from hybridsusp_mj.suspension import CONFIGURATIONS
-from dataclasses import replace
 
 RECOMMENDATIONS = ("we recommend using a symmetric and normalized space",
                    "observation space minimum value is -infinity", "observation space maximum value is infinity")
@@ -158,7 +158,8 @@ def test_bad_arguments_are_one_line_errors():
 
 
 def test_a_diverging_episode_terminates():
-    env = HybridSuspensionEnv(configuration="fully_active", episode_duration=1.5, road="step:height=0.4,time=0.6,rise=0.005")
+    env = HybridSuspensionEnv(configuration="fully_active", episode_duration=1.5,
+                              road="step:height=0.4,time=0.6,rise=0.005")
     env.reset(seed=0)
     for _ in range(env.ticks):
         _, reward, terminated, truncated, info = env.step(np.array([4000.0]))

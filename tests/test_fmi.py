@@ -37,7 +37,8 @@ SKYHOOK = {
                     self.register_variable(Float64(name, causality=Fmi3Causality.output))
 
             def do_step(self, current_time, step_size):
-                self.damper_force = (self.c_sky * self.body_vel - self.c_ground * self.wheel_vel) / self.transmission_ratio
+                self.damper_force = ((self.c_sky * self.body_vel - self.c_ground * self.wheel_vel)
+                                     / self.transmission_ratio)
                 self.time = current_time + step_size
                 return True
     """,
@@ -62,7 +63,8 @@ SKYHOOK = {
                     self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact))
 
             def do_step(self, current_time, step_size):
-                self.damper_force = (self.c_sky * self.body_vel - self.c_ground * self.wheel_vel) / self.transmission_ratio
+                self.damper_force = ((self.c_sky * self.body_vel - self.c_ground * self.wheel_vel)
+                                     / self.transmission_ratio)
                 return True
     """,
 }
@@ -216,7 +218,8 @@ def test_export_fmu_command_line(tmp_path):
     assert {"body_acc", "tire_force", "wheel_travel", "cylinder_pressure", "hydraulic_power"} <= set(causality)
     assert next(v.start for v in md.modelVariables if v.name == "configuration") == "hybrid"
     bad = subprocess.run(cli + ["--out", str(tmp_path / "rig.zip")], capture_output=True, text=True)
-    assert bad.returncode == 2 and bad.stderr.strip() == f"hybridsusp: error: --out {tmp_path / 'rig.zip'} must end in .fmu"
+    assert bad.returncode == 2
+    assert bad.stderr.strip() == f"hybridsusp: error: --out {tmp_path / 'rig.zip'} must end in .fmu"
 
 
 def test_the_guide_examples_run(tmp_path, monkeypatch):

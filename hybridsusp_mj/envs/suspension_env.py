@@ -23,7 +23,7 @@ import numpy as np
 
 from hybridsusp_mj.envs import reward as ride_reward
 from hybridsusp_mj.envs import spaces as env_spaces
-from hybridsusp_mj.envs.ticks import EpisodeEnd, Tick, TickController, TickDriver
+from hybridsusp_mj.envs.ticks import EpisodeEnd, TickController, TickDriver
 from hybridsusp_mj.scenario import Scenario, ride_metrics, scene_configuration
 
 __all__ = ["HybridSuspensionEnv"]
@@ -109,7 +109,8 @@ class HybridSuspensionEnv(gym.Env):
         controller = TickController()
         self.sim = self._simulator(self.episode, controller)
         sensors = self.sim.sensor
-        self._body_vel, self._tire_force, self._travel = sensors("body_vel"), sensors("tire_force"), sensors("wheel_rel_pos")
+        self._body_vel, self._tire_force = sensors("body_vel"), sensors("tire_force")
+        self._travel = sensors("wheel_rel_pos")
         self._design_height = self.rig.design_wheel_height
         low, high = self.description.travel_limits
         self._cost = ride_reward.RideCost(self.reward_weights, self.scenario.control_period,

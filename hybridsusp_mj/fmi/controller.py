@@ -66,7 +66,8 @@ class FmuController:
                 raise ValueError(f"{name}: {v.causality} {v.name!r} is {v.type}; the rig exchanges real numbers")
         bad = [v.name for v in self.inputs if v.name not in MEASURED]
         if bad:
-            raise ValueError(f"{name}: input(s) {bad} are not measurements; inputs are named from {', '.join(MEASURED)}")
+            raise ValueError(f"{name}: input(s) {bad} are not measurements; inputs are named from "
+                             f"{', '.join(MEASURED)}")
         bad = [v.name for v in self.outputs_ if v.name not in COMMANDED]
         if bad:
             raise ValueError(f"{name}: output(s) {bad} are not commands; outputs are named from {', '.join(COMMANDED)}")

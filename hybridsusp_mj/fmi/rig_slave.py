@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64, String
+from pythonfmu3 import Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, String
 
 from hybridsusp_mj.compiled.loop import CYLINDER_SIGNALS, SENSOR_SIGNALS, SUSPENSION_SIGNALS
 from hybridsusp_mj.control import Commands
