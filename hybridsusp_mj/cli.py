@@ -185,8 +185,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
         result = run_actuator_validation(folder, quick=args.quick, progress=say)
         result["equilibrium_pressure_bar"] = build_rig().static.cylinder_pressure / 1e5
-        lines = [f"static flow gain {significant(result['static_gain_pos_V_per_mps'])} V/(m/s) extending, "
-                 f"{significant(result['static_gain_neg_V_per_mps'])} retracting"]
+        lines = ["static flow gain extending/retracting (V/(m/s)): " + ", ".join(
+            f"{significant(g['pos'])}/{significant(g['neg'])} {law}"
+            for law, g in result["static_gains_V_per_mps"].items())]
         lines += [f"closed loop at the {name.removesuffix('Hz')} Hz setting: -3 dB "
                   + (f"at {significant(d['f_3db_hz'])} Hz" if d["f_3db_hz"] else f"above {max(d['freq_hz']):g} Hz")
                   + f" (report eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)" for name, d in result["closed_loop"].items()]

@@ -92,6 +92,8 @@ class RigParams:
                 raise ValueError(f"unknown rig parameter(s) hydraulics.{unknown}; known: "
                                  f"{sorted(HydraulicParams.__dataclass_fields__)}")
             for key, value in self.hydraulics.items():
+                if key == "valve_law":
+                    continue  # a name, checked by HydraulicParams
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
                     raise ValueError(f"rig parameter hydraulics.{key} must be a number, got {value!r}")
             object.__setattr__(self, "hydraulics", replace(HydraulicParams(), **self.hydraulics))

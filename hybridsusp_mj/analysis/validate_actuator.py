@@ -1,6 +1,7 @@
 """Validation of the hydraulic actuator models against each other and the report's numbers.
 
-:func:`run_actuator_validation` measures the static valve gains, the closed-loop frequency
+:func:`run_actuator_validation` measures the static valve gains (orifice and linear valve law,
+beside the report's measured ones), the closed-loop frequency
 responses of the controlled actuator (nonlinear reference model against report eq. 14), the
 eq. 14 fit on a random reference, and the in-MuJoCo coupling (:class:`HydraulicCylinder` on a
 small "actuator bench") against :func:`simulate_reference` on the report's Fig. 9 input. It
@@ -14,6 +15,7 @@ NRMS errors are ``rms(y - y_ref) / std(y_ref)`` (the normalisation of MATLAB's `
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -40,6 +42,7 @@ from hybridsusp_mj.hydraulics import (  # noqa: E402
 __all__ = [
     "BENCH_C_C",
     "BENCH_G_AXIS",
+    "REPORT_STATIC_GAINS",
     "bench_spring",
     "make_actuator_bench",
     "simulate_coupled",
@@ -57,6 +60,8 @@ BENCH_C_C = 7.8e4
 BENCH_G_AXIS = -9.81
 """Gravity along the rod's extension axis on the bench (m/s^2): the rod extends upward."""
 _DT_CTRL = 1e-3
+REPORT_STATIC_GAINS = {"pos": 8.9, "neg": 18.2}
+"""Inverse static velocity gains the report measured (V/(m/s)), extending and retracting (3.2.2)."""
 """Controller sample period (s), the report's validation setting."""
 
 
@@ -311,11 +316,18 @@ def run_actuator_validation(outdir: Path, quick: bool = False,
     x_mid = 0.5 * par.stroke
     result: dict = {}
     say = progress or (lambda _: None)
-    say("static flow gains (ramps through mid-stroke)")
+    say("static flow gains (ramps through mid-stroke), orifice and linear valve law")
 
-    gains = measure_static_gains(par, spring, v_ramp=0.1 if quick else 0.05)
+    v_ramp = 0.1 if quick else 0.05
+    gains = measure_static_gains(par, spring, v_ramp=v_ramp)
     result["static_gain_pos_V_per_mps"] = gains["pos"]
     result["static_gain_neg_V_per_mps"] = gains["neg"]
+    linear = replace(par, valve_law="linear")
+    result["static_gains_V_per_mps"] = {
+        "orifice": gains,
+        "linear": measure_static_gains(linear, bench_spring(linear), v_ramp=v_ramp),
+        "report": dict(REPORT_STATIC_GAINS),
+    }
     result["static_gain_method"] = (
         "reference model with the bench spring (c_c = 7.8e4 N/m, 67 bar at mid-stroke), "
         "P-controller k_p = 120 V/m at 1 ms tracking a ramp of +-%.2f m/s through mid-stroke; "

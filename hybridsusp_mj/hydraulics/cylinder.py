@@ -48,6 +48,7 @@ CONSTANTS = np.dtype([
     ("substep_beta", "f8"),  # substep_h * beta
     ("m_r", "f8"), ("V0", "f8"), ("A", "f8"),
     ("k_sv", "f8"), ("dp_lam", "f8"), ("p_V", "f8"), ("p_T", "f8"), ("p_cav", "f8"), ("u_max", "f8"),
+    ("valve_linear", "b1"), ("p_0", "f8"),  # the valve law (valve.py): eq. 9 linear, else orifice
 ])
 """What :func:`cylinder_prepare` needs for one physics step, constant while ``h`` is."""
 
@@ -84,7 +85,8 @@ def _cavitating(constants, state, qd):
     for _ in range(c["substeps"]):
         x_v, dx_v = (c["phi_xx"] * x_v + c["phi_xv"] * dx_v + c["gamma_x"] * u,
                      c["phi_vx"] * x_v + c["phi_vv"] * dx_v + c["gamma_v"] * u)
-        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])
+        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"],
+                                       c["valve_linear"], c["p_0"])
         gam = capacity / (1.0 - capacity * dq_dp)
         pv_star = p_v + gam * q_v
         q_c = (q_c + inductance * (pv_star - p_cav)) / (1.0 + inductance * gam)
@@ -133,10 +135,12 @@ def cylinder_prepare(constants, state, q, qd):
     s_sum = 0.0
     x = q
     for _ in range(n):
-        q_n, dq_n, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])
+        q_n, dq_n, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"],
+                                       c["valve_linear"], c["p_0"])
         x_v, dx_v = (c["phi_xx"] * x_v + c["phi_xv"] * dx_v + c["gamma_x"] * u,
                      c["phi_vx"] * x_v + c["phi_vv"] * dx_v + c["gamma_v"] * u)
-        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])
+        q_v, dq_dp, _ = valve_flow_and_slopes(x_v, p_v, c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"],
+                                       c["valve_linear"], c["p_0"])
         ha = c["substep_beta"] / (V0 + A * (x if x > 0.0 else 0.0))
         w = capacity / (1.0 - capacity * th * dq_dp)
         gam = th * w
@@ -212,7 +216,8 @@ def cylinder_valve_flow(constants, state):
     """Flow through the valve into the tube at the committed state (m^3/s)."""
     c = constants[0]
     st = state[0]
-    return valve_flow_and_slopes(st["x_v"], st["p_v"], c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"])[0]
+    return valve_flow_and_slopes(st["x_v"], st["p_v"], c["k_sv"], c["dp_lam"], c["p_V"], c["p_T"],
+                                       c["valve_linear"], c["p_0"])[0]
 
 
 @numba.njit(cache=True)
@@ -289,6 +294,8 @@ class HydraulicCylinder:
         c["theta_span"] = 1.0 - float(theta_min)
         for name in ("m_r", "V0", "A", "k_sv", "dp_lam", "p_V", "p_T", "p_cav", "u_max"):
             c[name] = getattr(params, name)
+        c["valve_linear"] = params.valve_law == "linear"
+        c["p_0"] = params.p_0
         self._h = math.nan
         p = params.p_c0
         self.set_state(state if state is not None else (p, p, 0.0, 0.0, 0.0, 0.0, 0.5 * params.stroke, 0.0))

@@ -5,7 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["HydraulicParams", "LinearSpringLoad", "check_positive"]
+__all__ = ["VALVE_LAWS", "HydraulicParams", "LinearSpringLoad", "check_positive"]
+
+VALVE_LAWS = ("orifice", "linear")
+"""The valve flow laws of :mod:`~hybridsusp_mj.hydraulics.valve`."""
 
 
 def check_positive(name: str, value: float) -> None:
@@ -68,6 +71,9 @@ class HydraulicParams:
     """End-stop stiffness of the reference model (N/m); assumption (stiff steel stop)."""
     d_stop: float = 6e4
     """End-stop damping of the reference model (N s/m); assumption (about critical)."""
+    valve_law: str = "orifice"
+    """Valve flow law (valve.py): "orifice" (report eq. 4) or "linear" (report eq. 9, the
+    flow proportional to the open edge's pressure drop, equal to the orifice's at ``p_0``)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -79,6 +85,8 @@ class HydraulicParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.valve_law not in VALVE_LAWS:
+            raise ValueError(f"valve_law must be one of {VALVE_LAWS}, got {self.valve_law!r}")
         if not self.p_cav < self.p_T < self.p_V:
             raise ValueError(
                 f"need p_cav < p_T < p_V, got p_cav={self.p_cav}, p_T={self.p_T}, p_V={self.p_V}"

@@ -50,6 +50,11 @@ def _stop_force(x_r: float, v: float, par: HydraulicParams) -> tuple[float, floa
     return 0.0, 0.0, 0.0
 
 
+def _valve(x_v: float, p_v: float, par: HydraulicParams) -> tuple[float, float, float]:
+    """:func:`valve_flow_and_slopes` with the valve law and constants of ``par``."""
+    return valve_flow_and_slopes(x_v, p_v, par.k_sv, par.dp_lam, par.p_V, par.p_T, par.valve_law == "linear", par.p_0)
+
+
 def actuator_rhs(
     t: float,
     x: np.ndarray,
@@ -71,7 +76,7 @@ def actuator_rhs(
     acc = (par.A * p_c - spring.force(x_r) - par.d_r * v + f_stop) / par.m_r + g_axis
     net_c = q_c - par.A * v
     dp_c = 0.0 if (p_c <= par.p_cav and net_c < 0.0) else par.beta / par.volume(x_r) * net_c
-    net_v = valve_flow_and_slopes(x_v, p_v, par.k_sv, par.dp_lam, par.p_V, par.p_T)[0] - q_c
+    net_v = _valve(x_v, p_v, par)[0] - q_c
     dp_v = 0.0 if (p_v <= par.p_cav and net_v < 0.0) else net_v / par.C_h
     ddx_v = (par.K_v * u - x_v - 2.0 * par.d_v * par.T_v * dx_v) / par.T_v**2
     return np.array([v, acc, dp_c, dp_v, (p_v - p_c) / par.L_h, dx_v, ddx_v])
@@ -101,7 +106,7 @@ def actuator_jacobian(
             J[2, 0] = -par.beta * par.A / vol**2 * net_c
         J[2, 1] = -par.beta * par.A / vol
         J[2, 4] = par.beta / vol
-    q_v, dq_dp, dq_dx = valve_flow_and_slopes(x_v, p_v, par.k_sv, par.dp_lam, par.p_V, par.p_T)
+    q_v, dq_dp, dq_dx = _valve(x_v, p_v, par)
     if not (p_v <= par.p_cav and q_v - q_c < 0.0):
         J[3, 3] = dq_dp / par.C_h
         J[3, 4] = -1.0 / par.C_h
