@@ -20,6 +20,7 @@ from pathlib import Path
 
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
+from hybridsusp_mj.identification.command import identify_command
 from hybridsusp_mj.terminal import HEADLINE_METRICS, headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]
@@ -488,6 +489,7 @@ COMMANDS = {
     "bounds": _cmd_bounds,
     "report": _cmd_report,
     "front": _cmd_front,
+    "identify": identify_command,
 }
 
 

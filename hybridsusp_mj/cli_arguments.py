@@ -90,6 +90,44 @@ def travel_points(text: str) -> int:
     return value
 
 
+def fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a fraction in [0, 1)")
+    return value
+
+
+def _identify_parser(sub, common: argparse.ArgumentParser) -> None:
+    """``identify actuator|damper DATA`` and ``identify excite actuator|damper``."""
+    p = sub.add_parser("identify", parents=[common],
+                       help="fit the actuator's or the damper's parameters to a measured record (docs/identification.md)")
+    models = p.add_subparsers(dest="model", required=True, metavar="WHAT")
+    for model, free in (("actuator", "K_v T_v d_v beta d_r F_c0"), ("damper", "every curve parameter and both lags")):
+        q = models.add_parser(model, parents=[common], help=f"identify the {model} from a record CSV")
+        q.add_argument("data", type=Path, metavar="DATA", help="record CSV with named columns in SI units "
+                                                               "(docs/identification.md)")
+        q.add_argument("--params", type=Path, metavar="TOML",
+                       help="start values: a scenario TOML's [rig.hydraulics] / [rig.damper] tables (and [bench] "
+                            "for the actuator's load); default the report's values")
+        q.add_argument("--free", nargs="+", metavar="NAME", help=f"parameters to fit (default: {free})")
+        q.add_argument("--holdout", type=fraction, default=0.25, metavar="FRACTION",
+                       help="share of the record's end kept out of the fit and validated on (0.25)")
+        if model == "actuator":
+            q.add_argument("--segment", type=positive_float, default=0.5, metavar="S",
+                           help="length of the simulated segments (0.5 s), each started from the measurement")
+        q.add_argument("--out", type=Path, default=Path(f"results/identify-{model}"),
+                       help="folder of parameters.toml, identification.json and the figures")
+        q.add_argument("--json", action="store_true", help="print identification.json to stdout")
+    q = models.add_parser("excite", parents=[common], help="write an excitation signal CSV to run on the rig")
+    q.add_argument("signal", choices=("actuator", "damper"), help="what it excites")
+    q.add_argument("--duration", type=positive_float, default=60.0, help="seconds (60)")
+    q.add_argument("--seed", type=non_negative_int, default=0, help="random seed of phases and levels (0)")
+    q.add_argument("--out", type=Path, required=True, help="the CSV to write")
+
+
 def parser() -> argparse.ArgumentParser:
     """The parser of every command but ``bench`` (which has its own)."""
     # --debug and --quiet are accepted before and after the command; after it they only switch on.
@@ -250,6 +288,8 @@ def parser() -> argparse.ArgumentParser:
                    help="embed videos up to this many MiB (16); a larger one is linked")
 
     sub.add_parser("bench", parents=[common], help="speed figures measured side by side in one run (own --help)")
+
+    _identify_parser(sub, common)
 
     p = sub.add_parser("statics", parents=[common],
                        help="the rig's static operating point and the model file that holds it")

@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 from scipy.linalg import null_space
 
+from hybridsusp_mj.damper import DamperDynamicsParams, DamperMapParams, DigressiveCurve
 from hybridsusp_mj.hydraulics import HydraulicParams
 from hybridsusp_mj.resources import model_path
 
@@ -42,6 +43,37 @@ MIN_TIMESTEP = 1e-5
 def _positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ValueError(f"rig parameter {name} must be a finite number > 0, got {value!r}")
+
+
+def _damper_curves(values: dict) -> dict:
+    """A ``[rig.damper]`` table's curve sub-tables as :class:`DigressiveCurve` s."""
+    out = dict(values)
+    for name in ("rebound_hard", "rebound_soft", "compression_hard", "compression_soft"):
+        if name in out:
+            out[name] = _group(f"damper.{name}", out[name], DigressiveCurve, default=getattr(DamperMapParams(), name))
+    return out
+
+
+def _group(name: str, value, kind, convert=None, default=None):
+    """A parameter group from its TOML table (a dict of the fields that differ from ``default``,
+    else from ``kind()``; ``convert`` turns nested tables into their groups) or as given;
+    ValueError in one line naming the group."""
+    if isinstance(value, kind):
+        return value
+    if not isinstance(value, dict):
+        raise ValueError(f"rig parameter {name} is a group of parameters ({kind.__name__}): give a table of its "
+                         f"fields (TOML [rig.{name}]), got {value!r}")
+    unknown = sorted(set(value) - set(kind.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"unknown rig parameter(s) {name}.{unknown}; known: {sorted(kind.__dataclass_fields__)}")
+    values = convert(value) if convert is not None else value
+    for key, item in values.items():
+        if not isinstance(item, (DigressiveCurve, int, float)) or isinstance(item, bool):
+            raise ValueError(f"rig parameter {name}.{key} must be a number, got {item!r}")
+    try:
+        return replace(default if default is not None else kind(), **values)
+    except ValueError as exc:
+        raise ValueError(f"rig parameter {name}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -84,6 +116,11 @@ class RigParams:
     """Physics step (s)."""
     hydraulics: HydraulicParams = field(default_factory=HydraulicParams)
     """Hydraulic actuator parameters (report Table 1); the piston area and p_c0 are used here."""
+    damper: DamperMapParams = field(default_factory=DamperMapParams)
+    """The damper's static map (assumptions); TOML ``[rig.damper]`` with a table per curve
+    (``[rig.damper.rebound_hard]`` ...), as ``hybridsusp identify damper`` writes it."""
+    damper_dynamics: DamperDynamicsParams = field(default_factory=DamperDynamicsParams)
+    """The damper's lags ``T_el``, ``T_mech`` (assumptions); TOML ``[rig.damper_dynamics]``."""
 
     def __post_init__(self) -> None:
         if isinstance(self.hydraulics, dict):
@@ -100,8 +137,11 @@ class RigParams:
         if not isinstance(self.hydraulics, HydraulicParams):
             raise ValueError(f"rig parameter hydraulics is a group of parameters (HydraulicParams): give a "
                              f"table of its fields (TOML [rig.hydraulics]), got {self.hydraulics!r}")
+        object.__setattr__(self, "damper", _group("damper", self.damper, DamperMapParams, _damper_curves))
+        object.__setattr__(self, "damper_dynamics", _group("damper_dynamics", self.damper_dynamics,
+                                                           DamperDynamicsParams))
         for name, value in vars(self).items():
-            if name != "hydraulics" and not (value is None and name == "strut_support_N") and (
+            if name not in ("hydraulics", "damper", "damper_dynamics") and not (value is None and name == "strut_support_N") and (
                     isinstance(value, bool) or not isinstance(value, (int, float))):
                 raise ValueError(f"rig parameter {name} must be a number, got {value!r}")
         for name in (

@@ -50,11 +50,7 @@ from hybridsusp_mj.control import (
     load_controller,
     reset_controller,
 )
-from hybridsusp_mj.damper import (
-    ContinuouslyVariableDamper,
-    DamperMapParams,
-    ParametricDamperMap,
-)
+from hybridsusp_mj.damper import ContinuouslyVariableDamper, ParametricDamperMap
 from hybridsusp_mj.estimation import DEFAULT_DAMPING, KalmanEstimator, LeakyIntegrator
 from hybridsusp_mj.hydraulics import (
     ActuatorControlParams,
@@ -199,7 +195,7 @@ class Suspension:
         self.settings = settings
         self.control_period = control_period
         p = rig.params
-        self.damper = ContinuouslyVariableDamper(ParametricDamperMap(DamperMapParams()))
+        self.damper = ContinuouslyVariableDamper(ParametricDamperMap(p.damper), p.damper_dynamics)
         self.damper.set_command(settings.passive_current, settings.passive_current)
         self.elements = [self.damper]
         self.cylinder: HydraulicCylinder | None = None

@@ -8,14 +8,13 @@ per sample; it starts at the first sample with the currents at their commands an
 measured force. Its states do not drift (both lags are stable), so the record runs as one piece;
 the last ``holdout`` share of it is kept out of the fit. Free parameters are the four curves'
 ``c_low``, ``c_high``, ``v_knee``, the current weight's ``current_shape`` and ``T_el``,
-``T_mech``. Bounds are half to twice the start value, narrowed where a hard and a soft curve's
-boxes would overlap (split at the geometric mean of their starts), so every candidate is a valid
-map (hard above soft).
+``T_mech``. Bounds are half to twice the start value (``current_shape`` 0..20); a candidate that
+is no valid map (a soft curve above its hard one, :class:`~hybridsusp_mj.damper.DamperMapParams`)
+counts as a failed simulation, a wall the trust region backs off from.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, replace
 
 import numba
@@ -70,16 +69,7 @@ def _start_values(base: DamperMapParams, dynamics: DamperDynamicsParams) -> dict
 
 
 def _bounds(start: dict[str, float]) -> dict[str, tuple[float, float]]:
-    bounds = {k: (0.5 * v, 2.0 * v) for k, v in start.items()}
-    bounds["current_shape"] = (0.0, 20.0)
-    for direction in ("rebound", "compression"):
-        for f in _CURVE_FIELDS:
-            hard, soft = f"{direction}_hard.{f}", f"{direction}_soft.{f}"
-            if bounds[soft][1] > bounds[hard][0]:
-                split = math.sqrt(start[hard] * start[soft])
-                bounds[hard] = (max(bounds[hard][0], split), bounds[hard][1])
-                bounds[soft] = (bounds[soft][0], min(bounds[soft][1], split))
-    return bounds
+    return {**{k: (0.5 * v, 2.0 * v) for k, v in start.items()}, "current_shape": (0.0, 20.0)}
 
 
 @numba.njit(cache=True)
@@ -133,7 +123,7 @@ def identify_damper(record: Record, map_params: DamperMapParams = DamperMapParam
     def residuals(values: dict[str, float]) -> dict[str, np.ndarray]:
         try:
             mp, dyn = damper_parameters(values, map_params, dynamics)
-        except ValueError:  # outside the map's validity (a start beyond the split bounds)
+        except ValueError:  # not a valid map: a soft curve above its hard one
             return {"F_d": np.full(int(fit_mask.sum()), np.nan)}
         return {"F_d": (simulate_damper(record, mp, dyn, h) - measured)[fit_mask]}
 

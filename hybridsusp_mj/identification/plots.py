@@ -47,25 +47,25 @@ def plot_fit(path: Path, time: np.ndarray, channels: list[tuple[str, float, np.n
 
 
 def plot_confidence(path: Path, fit: FitResult, truth: dict[str, float] | None = None) -> None:
-    """Each parameter as fitted / start value with its 2-sigma interval; refused ones at 1 in grey
-    (kept at the start); ``truth`` (synthetic data) as red marks."""
+    """Each parameter as its change from the start value (%) with its 2-sigma interval; refused
+    ones at 0 in grey (kept at the start); ``truth`` (synthetic data) as red marks."""
     names = list(fit.parameters)
     fig, ax = plt.subplots(figsize=(7, 0.9 + 0.45 * len(names)))
     for k, name in enumerate(names):
         start = fit.parameters[name].start
-        norm = abs(start) if start != 0 else 1.0
+        norm = start / 100.0 if start != 0 else 0.01
         if name in fit.names:
             i = fit.names.index(name)
-            ax.errorbar(fit.values[i] / norm, k, xerr=2 * fit.se[i] / norm, fmt="ko", capsize=3, ms=4)
+            ax.errorbar(fit.values[i] / norm - 100.0, k, xerr=2 * fit.se[i] / abs(norm), fmt="ko", capsize=3, ms=4)
         else:
-            ax.plot(1.0, k, "o", color="0.7", ms=6)
-            ax.text(1.0, k + 0.25, "not identified", fontsize=7, color="0.4", ha="center")
+            ax.plot(0.0, k, "o", color="0.7", ms=6)
+            ax.text(0.0, k + 0.25, "not identified", fontsize=7, color="0.4", ha="center")
         if truth and name in truth:
-            ax.plot(truth[name] / norm, k, "r|", ms=14, mew=2)
-    ax.axvline(1.0, color="0.6", lw=0.8, ls=":")
+            ax.plot(truth[name] / norm - 100.0, k, "r|", ms=14, mew=2)
+    ax.axvline(0.0, color="0.6", lw=0.8, ls=":")
     ax.set_yticks(range(len(names)), names)
     ax.set_ylim(-0.7, len(names) - 0.3)
-    ax.set_xlabel("value / start value (black: fitted +- 2 sigma" + (", red: true" if truth else "") + ")")
+    ax.set_xlabel("change from the start value (%); black: fitted +- 2 sigma" + (", red: true" if truth else ""))
     ax.set_title("Identified parameters and their confidence", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
     fig.tight_layout()
