@@ -89,7 +89,7 @@ def _e(value: Any) -> str:
 
 
 def report_kind(folder: Path) -> str:
-    """``"run"``, ``"comparison"``, ``"tune"`` or ``"front"`` for a folder the page can be made of;
+    """``"run"``, ``"comparison"``, ``"tune"``, ``"front"`` or ``"identification"`` for a folder the page can be made of;
     ValueError saying what the folder is otherwise."""
     if not folder.exists():
         raise ValueError(f"{folder} does not exist")
@@ -103,12 +103,15 @@ def report_kind(folder: Path) -> str:
         return "tune"
     if (folder / "front.json").is_file():
         return "front"
+    if (folder / "identification.json").is_file():
+        return "identification"
     for marker, what in (("DIVERGED.txt", "a diverged run"), ("ERROR.txt", "a run stopped by an error"),
                          ("comparison.partial.json", "an interrupted comparison")):
         if (folder / marker).is_file():
             raise ValueError(f"{folder} holds {what} ({marker}), not a finished result: nothing to report")
     raise ValueError(f"{folder} is not a result folder: no metrics.json (run, demo), comparison.json "
-                     "(compare), CONFIGURATION.json with a '_tune' entry (tune) or front.json (front)")
+                     "(compare), CONFIGURATION.json with a '_tune' entry (tune), front.json (front) or identification.json "
+                     "(identify)")
 
 
 def _tune_files(folder: Path) -> list[Path]:
@@ -339,7 +342,44 @@ def _front_body(folder: Path) -> Body:
         "<h2>Studies</h2>" + _json_block(result["studies"]))
 
 
-BODIES = {"run": _run_body, "comparison": _comparison_body, "tune": _tune_body, "front": _front_body}
+def _identification_body(folder: Path) -> Body:
+    result = _read_json(folder / "identification.json")
+    if not (isinstance(result, dict) and isinstance(result.get("parameters"), dict)):
+        raise ValueError(f"{folder / 'identification.json'}: not an identification of hybridsusp identify (no parameters)")
+    rows = ""
+    for name, p in result["parameters"].items():
+        se = p.get("standard_error")
+        rel = p.get("relative_standard_error")
+        status = "identified" if p.get("identified") else f"not identified: {p.get('reason', '')}"
+        cells = (significant(p.get("start"), 6), significant(p.get("value"), 6),
+                 significant(se, 2) if _number(se) else "-", f"{100 * rel:.2g}" if _number(rel) else "-")
+        rows += (f"<tr><td>{_e(name)}</td>" + "".join(f'<td class="value">{_e(c)}</td>' for c in cells)
+                 + f"<td>{_e(status)}</td></tr>")
+    body = ("<h2>Parameters</h2><table><thead><tr><th>parameter</th><th class=\"value\">start</th>"
+            '<th class="value">fitted</th><th class="value">standard error</th><th class="value">rel. (%)</th>'
+            f"<th>status</th></tr></thead><tbody>{rows}</tbody></table>")
+    notes = result.get("notes") or []
+    if notes:
+        body += "<h2>Notes</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>"
+    toml = folder / "parameters.toml"
+    if toml.is_file():
+        body += ("<h2>parameters.toml</h2><p class=\"note\"><code>hybridsusp run hybrid --scenario parameters.toml"
+                 f"</code> runs the rig with them.</p><pre>{_e(toml.read_text(encoding='utf-8'))}</pre>")
+
+    def nrms(key: str) -> str:
+        return ", ".join(f"{k} {100 * v:.3g} %" for k, v in (result.get(key) or {}).items() if _number(v)) or "-"
+
+    facts = [("data", f"{result.get('data')} ({result.get('samples')} samples every {result.get('sample_period_s')} s)"),
+             ("NRMS fitted", nrms("nrms_fit")), ("NRMS held out", f"{nrms('nrms_holdout')} (last "
+                                                                  f"{100 * (result.get('holdout') or 0):g} % of the record)"),
+             ("fit", f"{result.get('simulations')} simulations, {significant(result.get('wall_s'), 3)} s")]
+    kind = str(result.get("kind", "model"))
+    return f"{kind} identification", "Identification", facts, body, (
+        "<h2>Correlations</h2>" + _json_block(result.get("correlations")))
+
+
+BODIES = {"run": _run_body, "comparison": _comparison_body, "tune": _tune_body, "front": _front_body,
+          "identification": _identification_body}
 
 
 def report_page(folder: Path, page: Path, video_limit: int = VIDEO_EMBED_LIMIT) -> str:

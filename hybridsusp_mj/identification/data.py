@@ -98,7 +98,7 @@ def check_record(record: Record, kind: str) -> Record:
             raise ValueError(f"{where}: column {name!r} has a non-finite value at row "
                              f"{int(np.argmin(np.isfinite(values))) + 1}")
     steps = np.diff(record.time)
-    dt = float(np.median(steps))
+    dt = float(f"{float(np.median(steps)):.12g}")  # the period as written, not its float difference
     if not dt > 0 or np.max(np.abs(steps - dt)) > 1e-6 * max(dt, 1e-12) + 1e-9:
         raise ValueError(f"{where}: time must rise in even steps (median {dt:g} s, worst "
                          f"{float(np.max(np.abs(steps - dt))):g} s off); resample the record first")

@@ -37,13 +37,16 @@ class SensorNoise:
 
 def _sensor(values: np.ndarray, noise: tuple[float, float], rng: np.random.Generator) -> np.ndarray:
     std, step = noise
-    return np.round((values + std * rng.standard_normal(values.size)) / step) * step
+    noisy = values + std * rng.standard_normal(values.size)
+    return np.round(noisy / step) * step if step > 0 else noisy
 
 
 def synthetic_actuator_record(params: HydraulicParams, duration: float, seed: int = 0, friction: float = 0.0,
-                              noise: SensorNoise = SensorNoise(), h: float = 5e-4) -> tuple[Record, dict]:
+                              noise: SensorNoise = SensorNoise(), h: float = 5e-4,
+                              reference: np.ndarray | None = None) -> tuple[Record, dict]:
     """A bench record of ``duration`` s at 1 kHz with ``params`` as the truth, and the bench load
-    (``c_c``, ``F_c0``, ``g_axis``) it ran with."""
+    (``c_c``, ``F_c0``, ``g_axis``) it ran with; ``reference`` replaces the excitation (m, per ms).
+    A zero quantisation step leaves a sensor unquantised."""
     from hybridsusp_mj.analysis.validate_actuator import (
         BENCH_G_AXIS,
         bench_spring,
@@ -55,15 +58,19 @@ def synthetic_actuator_record(params: HydraulicParams, duration: float, seed: in
 
     dt = 1e-3
     spring = bench_spring(params)
-    w = actuator_excitation(duration, params.stroke, dt, seed=seed)
+    w = actuator_excitation(duration, params.stroke, dt, seed=seed) if reference is None else np.asarray(reference)
     x_mid = 0.5 * params.stroke
     model = make_actuator_bench(params, spring, BENCH_G_AXIS, h)
     model.dof_frictionloss[0] = friction
     cylinder = HydraulicCylinder.equilibrium(x_mid, spring.force(x_mid) - params.m_r * BENCH_G_AXIS, params)
     controller = PController(120.0, params.u_max)
     q = noise.u_step
-    run = simulate_coupled(model, cylinder, x_mid, (w.size - 1) * dt,
-                           lambda k, x, p: round(controller.update(w[k], x) / q) * q, control_period=dt)
+
+    def command(k: int, x: float, p: float) -> float:
+        u = controller.update(w[k], x)
+        return round(u / q) * q if q > 0 else u
+
+    run = simulate_coupled(model, cylinder, x_mid, (w.size - 1) * dt, command, control_period=dt)
     rng = np.random.default_rng(seed + 1000)
     signals = {"u": run["u"], "x_r": _sensor(run["x_r"], noise.x_r, rng), "p_c": _sensor(run["p_c"], noise.p_c, rng),
                "w": w}
