@@ -26,6 +26,8 @@ Figures (``run_benchmark(quick)`` returns them as a dict, :func:`main` prints a 
   the peak traced Python memory while streaming to a sink (flat);
 * ``front``: candidates per second of a ``hybridsusp front`` search and the estimated wall time
   of the published study (:func:`front_rate`);
+* ``identification``: wall time of ``hybridsusp identify`` for the actuator and the damper on
+  synthetic records of 20 s (``--full``: 60 s, the goal's length) (:func:`identification_time`);
 * ``soak`` (``--soak-hours``): an ISO class E run of that length with the hybrid controller and
   the hydraulic actuator, streamed to disk: real-time factor, MuJoCo warnings, non-finite
   samples and peak traced memory.
@@ -400,6 +402,40 @@ def front_rate(candidates: int) -> dict:
             "study_estimate_s": evaluations / rate}
 
 
+def identification_time(record_s: float) -> dict:
+    """Wall time of ``hybridsusp identify`` on synthetic records of ``record_s`` s (1 kHz) with
+    known parameters (:mod:`hybridsusp_mj.identification.synthetic`): the actuator with its
+    default free parameters (six, 0.5 s segments) and the damper with all fifteen; the records'
+    generation is timed apart (the actuator's steps MuJoCo from Python)."""
+    from dataclasses import replace
+
+    from hybridsusp_mj.damper import DamperDynamicsParams, DamperMapParams
+    from hybridsusp_mj.hydraulics import HydraulicParams
+    from hybridsusp_mj.identification.actuator_fit import identify_actuator
+    from hybridsusp_mj.identification.actuator_model import BenchLoad
+    from hybridsusp_mj.identification.damper_fit import damper_parameters, identify_damper
+    from hybridsusp_mj.identification.synthetic import synthetic_actuator_record, synthetic_damper_record
+
+    nominal = HydraulicParams()
+    t0 = time.perf_counter()
+    record, load = synthetic_actuator_record(replace(nominal, K_v=0.43, T_v=0.0016, d_v=0.7, d_r=8000.0), record_s)
+    truth = damper_parameters({"rebound_hard.c_low": 27000.0, "T_mech": 0.007}, DamperMapParams(),
+                              DamperDynamicsParams())
+    damper_record = synthetic_damper_record(*truth, record_s)
+    generation = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    actuator = identify_actuator(record, nominal, BenchLoad(c_c=load["c_c"]))
+    actuator_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    damper = identify_damper(damper_record)
+    damper_s = time.perf_counter() - t0
+    return {"record_s": record_s, "generation_s": generation,
+            "actuator_s": actuator_s, "actuator_simulations": actuator.fit.evaluations,
+            "actuator_nrms_holdout": actuator.nrms_holdout,
+            "damper_s": damper_s, "damper_simulations": damper.fit.evaluations,
+            "damper_nrms_holdout": damper.nrms_holdout}
+
+
 SOAK_ROAD_PERIOD_S = 600.0
 
 
@@ -459,6 +495,7 @@ def run_benchmark(quick: bool = True, soak_hours: float = 0.0, render: bool = Tr
                                     duration=SWEEP_RUN_S if quick else 4 * SWEEP_RUN_S)
     result["length_scaling"] = length_scaling([2.0, 4.0, 8.0] if quick else [10.0, 20.0, 40.0])
     result["front"] = front_rate(2 if quick else 8)
+    result["identification"] = identification_time(20.0 if quick else 60.0)
     if soak_hours > 0:
         result["soak"] = soak(soak_hours)
     return result
@@ -502,6 +539,10 @@ def format_table(r: dict) -> str:
                  f"at budget {f['study_budget']}, "
                  f"{f['study_evaluations']} evaluations): about {f['study_estimate_s'] / 60:.1f} min "
                  "(goal: under 20 min on 2 cores)")
+    k = r["identification"]
+    lines.append(f"identify {k['record_s']:g} s records (1 kHz): actuator {k['actuator_s']:.1f} s "
+                 f"({k['actuator_simulations']} simulations), damper {k['damper_s']:.1f} s "
+                 f"({k['damper_simulations']}); goal for 60 s: under 2 min on 2 cores")
     if "soak" in r:
         k = r["soak"]
         lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "
