@@ -18,7 +18,7 @@ from hybridsusp_mj.hydraulics import HydraulicParams
 from hybridsusp_mj.identification.actuator_fit import identify_actuator
 from hybridsusp_mj.identification.actuator_model import BenchLoad, segment_record, simulate_segments
 from hybridsusp_mj.identification.damper_fit import damper_parameters, identify_damper
-from hybridsusp_mj.identification.data import Record, read_record, write_record
+from hybridsusp_mj.identification.data import read_record, write_record
 from hybridsusp_mj.identification.excitation import actuator_excitation, damper_excitation, multisine
 from hybridsusp_mj.identification.synthetic import SensorNoise, synthetic_actuator_record, synthetic_damper_record
 

@@ -13,7 +13,7 @@ of the segments is kept out of the fit and only simulated with its result.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -155,7 +155,3 @@ def identify_actuator(record: Record, hydraulics: HydraulicParams = HydraulicPar
                                   fit_mask=fit_seg.mask, holdout_mask=hold_seg.mask, nrms_fit=nrms_fit,
                                   nrms_holdout=nrms_hold, whiteness=white, notes=notes)
 
-
-def hydraulic_fields() -> tuple[str, ...]:
-    """Every :class:`HydraulicParams` field (what a parameters TOML's ``[rig.hydraulics]`` may hold)."""
-    return tuple(f.name for f in fields(HydraulicParams))
