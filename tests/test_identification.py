@@ -93,10 +93,9 @@ def test_a_slow_record_determines_only_the_spools_delay():
     assert refused in ("T_v", "d_v") and "correlation" in why and "combination" in why
     delay = 2 * result.fit.value("T_v") * result.fit.value("d_v")
     assert delay == pytest.approx(2 * NOMINAL.T_v * NOMINAL.d_v, rel=0.01)
-    # on this slow record the stroke residuals are slightly coloured (lag-2 autocorrelation ~0.2,
-    # with the spool exact too), so the values are held to 0.1 %, not to their standard errors
-    assert result.fit.value("K_v") == pytest.approx(0.43, rel=1e-3)
-    assert result.fit.value("d_r") == pytest.approx(8000.0, rel=1e-3)
+    for name, value in (("K_v", 0.43), ("d_r", 8000.0)):
+        i = result.fit.names.index(name)
+        assert abs(result.fit.values[i] - value) < Z_LIMIT * result.fit.se[i]
 
 
 def test_a_richer_plant_is_reported_as_structure_error(actuator_record):

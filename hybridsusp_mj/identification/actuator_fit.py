@@ -2,11 +2,12 @@
 values and bounds, the residuals, and the result with its held-out validation.
 
 The model is :mod:`~hybridsusp_mj.identification.actuator_model` (the rig's cylinder kernels on
-the bench rod), driven by the measured valve voltage, segment by segment. Each segment's initial
-stroke is a nuisance parameter eliminated in closed form: the mean stroke residual of the
-segment is taken off the stroke and, through the load spring, ``c_c / A`` times it off the
-pressure (the start's offset persists, since the open loop integrates; its other transients are
-inside :data:`~hybridsusp_mj.identification.actuator_model.SETTLE`). The last ``holdout`` share
+the bench rod), driven by the measured valve voltage, segment by segment. Each segment's start
+stroke is a nuisance parameter eliminated by variable projection: its error does not die out within the settling
+(the open loop integrates; through the load spring and the valve's pressure slope it decays over
+hundreds of milliseconds where the valve is nearly closed), so a second simulation with every
+start shifted gives each segment's response to it, and the least-squares correction of the
+stroke residual is added to both channels (linear in the shift). The last ``holdout`` share
 of the segments is kept out of the fit and only simulated with its result.
 """
 
@@ -82,18 +83,27 @@ def _split(values: dict[str, float], par: HydraulicParams, load: BenchLoad) -> t
     return replace(par, **hyd), replace(load, **ld)
 
 
-def _offsets_removed(record: Record, seg: Segments, sim: dict[str, np.ndarray], par: HydraulicParams,
-                     load: BenchLoad) -> dict[str, np.ndarray]:
-    """The simulation with each segment's mean stroke residual (past settling) taken off, and its
-    spring-force share off the pressure (module docstring)."""
+SHIFT = 1e-5
+"""Start-stroke step (m) of the sensitivity simulation that eliminates each segment's start error."""
+
+
+def _start_errors_removed(record: Record, seg: Segments, par: HydraulicParams, load: BenchLoad,
+                          h: float) -> dict[str, np.ndarray]:
+    """The segments' simulation with each one's start stroke corrected by least squares on the
+    stroke: ``sim + d S`` with ``S`` the response to a start shifted by :data:`SHIFT` (one more
+    simulation of all segments at once) and ``d = sum(r S) / sum(S S)`` per segment."""
+    sim = simulate_segments(record, seg, par, load, h)
+    shifted = simulate_segments(record, seg, par, load, h, x_shift=SHIFT)
     out = {k: v.copy() for k, v in sim.items()}
     for a, b in zip(seg.starts, seg.stops):
         m = seg.mask[a:b]
         if not m.any():
             continue
-        delta = float(np.mean((sim["x_r"][a:b] - record["x_r"][a:b])[m]))
-        out["x_r"][a:b] -= delta
-        out["p_c"][a:b] -= load.c_c * delta / par.A
+        sens = {k: (shifted[k][a:b] - sim[k][a:b]) / SHIFT for k in sim}
+        r = (record["x_r"][a:b] - sim["x_r"][a:b])[m]
+        d = float(r @ sens["x_r"][m] / (sens["x_r"][m] @ sens["x_r"][m]))
+        for k in sim:
+            out[k][a:b] += d * sens[k]
     return out
 
 
@@ -127,7 +137,7 @@ def identify_actuator(record: Record, hydraulics: HydraulicParams = HydraulicPar
 
     def simulate(values: dict[str, float], seg: Segments) -> dict[str, np.ndarray]:
         par, ld = _split(values, hydraulics, load)
-        return _offsets_removed(record, seg, simulate_segments(record, seg, par, ld, h), par, ld)
+        return _start_errors_removed(record, seg, par, ld, h)
 
     def residuals(values: dict[str, float]) -> dict[str, np.ndarray]:
         try:

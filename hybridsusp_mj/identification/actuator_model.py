@@ -15,7 +15,8 @@ stroke away over seconds. The record is therefore simulated in segments (segment
 each started from the measurement: stroke and velocity from a straight-line fit of the first
 ``INIT_SAMPLES`` samples, ``p_c = p_v`` from the measured pressure (or the load's force balance),
 tube flow ``A v``, spool at rest at ``K_v u``; the first ``SETTLE`` seconds of a segment (the
-tube and spool transients of that start) are left out of the residuals.
+tube and spool transients of that start) are left out of the residuals. The start stroke's error
+does not die out so fast: the fit eliminates it (:mod:`~hybridsusp_mj.identification.actuator_fit`).
 """
 
 from __future__ import annotations
@@ -125,9 +126,10 @@ def _run(constants, state, u, starts, stops, init, ratio, h, m_r, d_r, c_c, F_c0
 
 
 def simulate_segments(record, seg: Segments, par: HydraulicParams, load: BenchLoad,
-                      h: float = 5e-4) -> dict[str, np.ndarray]:
+                      h: float = 5e-4, x_shift: float = 0.0) -> dict[str, np.ndarray]:
     """Simulated ``x_r`` and ``p_c`` at every sample of the segments (NaN outside them), from the
-    measured ``u``; RuntimeError naming the time where the simulation stopped being finite."""
+    measured ``u``, every segment's start stroke moved by ``x_shift``; RuntimeError naming the
+    time where the simulation stopped being finite."""
     dt = record.dt
     ratio = int(round(dt / h))
     if ratio < 1 or abs(ratio * h - dt) > 1e-9 * dt:
@@ -137,6 +139,7 @@ def simulate_segments(record, seg: Segments, par: HydraulicParams, load: BenchLo
     u = np.ascontiguousarray(record["u"], dtype=float)
     p_meas = record["p_c"] if "p_c" in record else None
     init = _initial_states(record["x_r"], p_meas, u, dt, seg, par, load)
+    init[:, 0] += x_shift
     x_out = np.full(u.size, np.nan)
     p_out = np.full(u.size, np.nan)
     failed = _run(cyl.constants, cyl.state, u, seg.starts, seg.stops, init, ratio, h, par.m_r, par.d_r,
