@@ -24,6 +24,7 @@ from hybridsusp_mj.cli_errors import error_line, held_warnings, quiet_mujoco_log
 from hybridsusp_mj.cli_inputs import check_output_file, parse_setting, read_front
 from hybridsusp_mj.controller_guard import TIMEOUT_VARIABLE, Interrupted, Terminated
 from hybridsusp_mj.cli_arguments import parser as _parser
+from hybridsusp_mj.identification.command import identify_command
 from hybridsusp_mj.terminal import demo_table, headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]
@@ -167,8 +168,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
         result = run_actuator_validation(folder, quick=args.quick, progress=say)
         result["equilibrium_pressure_bar"] = build_rig().static.cylinder_pressure / 1e5
-        lines = [f"static flow gain {significant(result['static_gain_pos_V_per_mps'])} V/(m/s) extending, "
-                 f"{significant(result['static_gain_neg_V_per_mps'])} retracting"]
+        lines = ["static flow gain extending/retracting (V/(m/s)): " + ", ".join(
+            f"{significant(g['pos'])}/{significant(g['neg'])} {law}"
+            for law, g in result["static_gains_V_per_mps"].items())]
         lines += [f"closed loop at the {name.removesuffix('Hz')} Hz setting: -3 dB "
                   + (f"at {significant(d['f_3db_hz'])} Hz" if d["f_3db_hz"] else f"above {max(d['freq_hz']):g} Hz")
                   + f" (report eq. 14: {significant(d['eq14_f_3db_hz'])} Hz)"
@@ -464,6 +466,7 @@ COMMANDS = {
     "report": _cmd_report,
     "front": _cmd_front,
     "export-fmu": lambda args: __import__("hybridsusp_mj.fmi.export", fromlist=["_"]).cli_export_fmu(args),
+    "identify": identify_command,
 }
 
 
