@@ -28,7 +28,14 @@ class WriteError(OSError):
         reason = getattr(cause, "strerror", None) or " ".join(str(cause).split()) or type(cause).__name__
         super().__init__(f"cannot {verb} {path}: {reason}")
         self.errno = getattr(cause, "errno", None)
-        self.path, self.reason = Path(path), reason
+        self.path, self.reason, self.verb = Path(path), reason, verb
+
+    def __reduce__(self):  # from a pool's worker back to its parent
+        return _rebuilt, (self.path, self.reason, self.verb, self.errno)
+
+
+def _rebuilt(path: Path, reason: str, verb: str, code: int | None) -> WriteError:
+    return WriteError(path, OSError(code, reason), verb)
 
 
 def _default_mode(path: Path) -> int:

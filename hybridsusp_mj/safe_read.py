@@ -33,7 +33,10 @@ class ReadError(ValueError):
 
     def __init__(self, what: str, path: Path, reason: str) -> None:
         super().__init__(f"{what} {path} {reason}")
-        self.path, self.reason = path, reason
+        self.what, self.path, self.reason = what, path, reason
+
+    def __reduce__(self):  # from a pool's worker back to its parent
+        return ReadError, (self.what, self.path, self.reason)
 
 
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import pickle
 import shutil
 import signal
 import subprocess
@@ -20,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from hybridsusp_mj.atomic_files import WriteError, atomic_paths, write_marker, write_text_atomic
+from hybridsusp_mj.safe_read import ReadError
 
 ENV = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
 TIMEOUT = 240
@@ -261,6 +263,15 @@ def test_a_set_of_files_lands_together_or_not_at_all(tmp_path):
             stage(tmp_path / "front.png")
             raise RuntimeError("the plot failed")
     assert {p.name: p.read_text() for p in tmp_path.iterdir()} == {"front.json": "old json", "front.csv": "old csv"}
+
+
+def test_the_errors_cross_from_a_worker_to_its_parent_intact():
+    write = WriteError("/x/metrics.json", OSError(28, "No space left on device"))
+    read = ReadError("scenario file", Path("/x/s.toml"), "is a FIFO (named pipe), not a regular file: refused")
+    for error in (write, read):
+        again = pickle.loads(pickle.dumps(error))
+        assert type(again) is type(error) and str(again) == str(error)
+    assert str(write) == "cannot write /x/metrics.json: No space left on device"
 
 
 def test_a_marker_is_written_even_on_a_full_disk(small_disk):
