@@ -21,6 +21,7 @@ from pathlib import Path
 from hybridsusp_mj.atomic_files import write_text_atomic
 from hybridsusp_mj.cli_arguments import EXIT_USAGE
 from hybridsusp_mj.cli_arguments import parser as _parser
+from hybridsusp_mj.safe_read import ReadError, read_text
 from hybridsusp_mj.terminal import HEADLINE_METRICS, headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]
@@ -240,8 +241,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     params = None
     if args.params:
-        from hybridsusp_mj.safe_read import read_text
-
         try:
             params = json.loads(read_text(args.params, "--params"))
         except json.JSONDecodeError as exc:
@@ -433,8 +432,6 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
 def _read_front(path: Path, road: str) -> dict:
     """A front.json of ``road`` (one clear error if it is not one)."""
     from hybridsusp_mj.analysis.answer import same_road_spectrum
-
-    from hybridsusp_mj.safe_read import ReadError, read_text
 
     try:
         front = json.loads(read_text(path, "--fronts"))
