@@ -297,14 +297,8 @@ class _LqBuiltin(_Builtin):
     design_road: str = "iso:C:20"
     """ISO 8608 road the CVD is linearised on and the cost normalised by."""
 
-    def _positive(self, name: str) -> float:
-        value = _real(self, name)
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{type(self).__name__}.{name} must be a finite number > 0, got {value!r}")
-        return value
-
     def _weights(self) -> tuple[float, float]:
-        return self._positive("wheel_load_weight"), self._positive("travel_weight")
+        return _real(self, "wheel_load_weight"), _real(self, "travel_weight")
 
     def _gain_weights(self) -> list[tuple[float, float]]:
         """The ``(q_t, q_s)`` of each gain set."""
@@ -312,7 +306,7 @@ class _LqBuiltin(_Builtin):
 
     def _design(self, rig: RigDescription) -> None:
         designs = concept_designs_for(rig, self.design_road, self._damper_time_constant())
-        self.design = designs.concepts[self.concept].with_control_weight(self._positive("control_weight"))
+        self.design = designs.concepts[self.concept].with_control_weight(_real(self, "control_weight"))
         self.damping = designs.damping
         gains = [self.design.gain(q_t, q_s) for q_t, q_s in self._gain_weights()]
         self.gain = gains[0]
@@ -386,10 +380,7 @@ class HybridLQ(SlowActiveLQ):
     """Lag (s) of the damper's controllable force in the design."""
 
     def _damper_time_constant(self) -> float:
-        value = _real(self, "damper_time_constant")
-        if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"HybridLQ.damper_time_constant must be a finite number >= 0 s, got {value!r}")
-        return value
+        return _real(self, "damper_time_constant")  # within its limits (checked at reset)
 
 
 @dataclass
@@ -429,12 +420,12 @@ class HybridAdaptive(HybridLQ):
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 2 <= n <= MAX_GAIN_SETS:
             raise ValueError(f"HybridAdaptive.gain_sets must be an integer in 2..{MAX_GAIN_SETS}, got {n!r}")
         comfort = np.log(self._weights())
-        safety = np.log([self._positive("safety_wheel_load_weight"), self._positive("safety_travel_weight")])
+        safety = np.log([_real(self, "safety_wheel_load_weight"), _real(self, "safety_travel_weight")])
         return [tuple(np.exp(comfort + share * (safety - comfort))) for share in np.linspace(0.0, 1.0, n)]
 
     def _design(self, rig: RigDescription) -> None:
         super()._design(rig)
-        self.params["release_rate"] = release_rate(self._positive("release_time"), rig.control_period)
+        self.params["release_rate"] = release_rate(_real(self, "release_time"), rig.control_period)
 
     @property
     def safety(self) -> float:

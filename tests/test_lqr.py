@@ -242,9 +242,9 @@ def test_the_bounds_control_weight_gives_a_gain_no_1_khz_controller_runs():
 
 
 @pytest.mark.parametrize("params, match", [
-    ({"wheel_load_weight": 0.0}, "wheel_load_weight must be a finite number > 0"),
-    ({"travel_weight": math.inf}, "travel_weight must be a finite number > 0"),
-    ({"control_weight": -1.0}, "control_weight must be a finite number > 0"),
+    ({"wheel_load_weight": 0.0}, r"ActiveLQR.wheel_load_weight must lie in \(0, inf\), got 0.0"),
+    ({"travel_weight": math.inf}, r"ActiveLQR.travel_weight must lie in \(0, inf\), got inf"),
+    ({"control_weight": -1.0}, r"ActiveLQR.control_weight must lie in \(0, inf\), got -1.0"),
     ({"design_road": "step:0.05"}, "ISO 8608 random road"),
 ])
 def test_design_parameters_are_checked(params, match):
