@@ -71,7 +71,8 @@ def read_front(path: Path, road: str) -> dict:
             and all(isinstance(p, dict) for p in front["points"])
             and any(p.get("configuration") == "passive" for p in front["points"])):
         raise ValueError(f"--fronts {path}: not a front.json of hybridsusp front (no passive point and studies)")
-    if not (isinstance(front.get("road"), str) and front["road"].startswith("iso") and same_road_spectrum(front["road"], road)):
+    on = front.get("road")
+    if not (isinstance(on, str) and on.startswith("iso") and same_road_spectrum(on, road)):
         raise ValueError(f"--fronts {path} is on road {front.get('road')!r}, the bounds on {road!r} (give --road)")
     for k, point in enumerate(front["points"]):
         bad = _first_non_finite(point, "")

@@ -229,7 +229,8 @@ def _failure(label: str, call: str, exc: BaseException, timeout: float) -> Contr
                                "(--controller-timeout)")
     if from_signal(exc):
         raise exc
-    return ControllerError(f"controller {label} raised {type(exc).__name__} in {call}" + (f": {exc}" if str(exc) else ""))
+    detail = f": {exc}" if str(exc) else ""
+    return ControllerError(f"controller {label} raised {type(exc).__name__} in {call}{detail}")
 
 
 def reset_controller(controller, rig: RigDescription, guard: CallGuard | None = None) -> None:

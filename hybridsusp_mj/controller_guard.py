@@ -12,9 +12,9 @@ call has been running for the timeout; a call itself costs two counter updates, 
 catches the exception and goes on is hit again at the next alarm, and one that returns after it
 still fails; one that catches it and keeps running for :data:`GRACE` more seconds ends the
 process (exit 2, after one ``hybridsusp: error:`` line in a main process; a pool worker ends
-silently and its pool reports it broken). Signals can only be handled in a process's main thread: that is where the command
-line and process-pool workers run; calls from other threads (``threads:N``, Dask workers) are not
-guarded. A call stuck inside a C extension that never returns to Python is not ended either.
+silently and its pool reports it broken). Signals can only be handled in a process's main
+thread: that is where the command line and process-pool workers run; calls from other threads
+(``threads:N``, Dask workers) are not guarded. A call stuck inside a C extension that never returns to Python is not ended either.
 
 Ctrl-C and SIGTERM must stop a run, not be taken for a controller's failure:
 :func:`from_signal` tells the exceptions of real signals (the command line's :class:`Interrupted`
