@@ -31,7 +31,8 @@ def plot_fit(path: Path, time: np.ndarray, channels: list[tuple[str, float, np.n
         axr.plot(time, sim - measured * factor, "C3", lw=0.6)
         axr.axhline(0.0, color="0.5", lw=0.6)
         ax.set_ylabel(label)
-        axr.set_ylabel("residual")
+        unit = label.rpartition("(")[2].rstrip(")") if "(" in label else ""
+        axr.set_ylabel(f"residual ({unit})" if unit else "residual")
         for a in (ax, axr):
             if held.size:
                 a.axvspan(time[held[0]], time[held[-1]], color="C0", alpha=0.08, lw=0)
