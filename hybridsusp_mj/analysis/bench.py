@@ -405,8 +405,9 @@ def front_rate(candidates: int) -> dict:
 def identification_time(record_s: float) -> dict:
     """Wall time of ``hybridsusp identify`` on synthetic records of ``record_s`` s (1 kHz) with
     known parameters (:mod:`hybridsusp_mj.identification.synthetic`): the actuator with its
-    default free parameters (six, 0.5 s segments) and the damper with all fifteen; the records'
-    generation is timed apart (the actuator's steps MuJoCo from Python)."""
+    default free parameters (six, 0.5 s segments) and the damper with all fifteen, after a fit of
+    a short piece of each has compiled the kernels; the records' generation is timed apart (the
+    actuator's steps MuJoCo from Python)."""
     from dataclasses import replace
 
     from hybridsusp_mj.damper import DamperDynamicsParams, DamperMapParams
@@ -414,6 +415,7 @@ def identification_time(record_s: float) -> dict:
     from hybridsusp_mj.identification.actuator_fit import identify_actuator
     from hybridsusp_mj.identification.actuator_model import BenchLoad
     from hybridsusp_mj.identification.damper_fit import damper_parameters, identify_damper
+    from hybridsusp_mj.identification.data import Record
     from hybridsusp_mj.identification.synthetic import synthetic_actuator_record, synthetic_damper_record
 
     nominal = HydraulicParams()
@@ -423,6 +425,10 @@ def identification_time(record_s: float) -> dict:
                               DamperDynamicsParams())
     damper_record = synthetic_damper_record(*truth, record_s)
     generation = time.perf_counter() - t0
+    head = Record(record.time[:2000], {k: v[:2000] for k, v in record.signals.items()})
+    identify_actuator(head, nominal, BenchLoad(c_c=load["c_c"]), free=("K_v",))  # compiles the kernels
+    identify_damper(Record(damper_record.time[:500], {k: v[:500] for k, v in damper_record.signals.items()}),
+                    free=("T_el",))
     t0 = time.perf_counter()
     actuator = identify_actuator(record, nominal, BenchLoad(c_c=load["c_c"]))
     actuator_s = time.perf_counter() - t0

@@ -94,16 +94,21 @@ def _start_errors_removed(record: Record, seg: Segments, par: HydraulicParams, l
     simulation of all segments at once) and ``d = sum(r S) / sum(S S)`` per segment."""
     sim = simulate_segments(record, seg, par, load, h)
     shifted = simulate_segments(record, seg, par, load, h, x_shift=SHIFT)
+    sens = {k: (shifted[k] - sim[k]) / SHIFT for k in sim}
+    used = seg.mask & np.isfinite(sens["x_r"])
+    s_x = np.where(used, sens["x_r"], 0.0)
+    r = np.where(used, record["x_r"] - sim["x_r"], 0.0)
+    num = np.add.reduceat(r * s_x, seg.starts)
+    den = np.add.reduceat(s_x * s_x, seg.starts)
+    d = np.zeros(num.size)
+    np.divide(num, den, out=d, where=den > 0)
+    owner = np.full(r.size, -1)
+    for i, (a, b) in enumerate(zip(seg.starts, seg.stops)):
+        owner[a:b] = i
+    inside = owner >= 0
     out = {k: v.copy() for k, v in sim.items()}
-    for a, b in zip(seg.starts, seg.stops):
-        m = seg.mask[a:b]
-        if not m.any():
-            continue
-        sens = {k: (shifted[k][a:b] - sim[k][a:b]) / SHIFT for k in sim}
-        r = (record["x_r"][a:b] - sim["x_r"][a:b])[m]
-        d = float(r @ sens["x_r"][m] / (sens["x_r"][m] @ sens["x_r"][m]))
-        for k in sim:
-            out[k][a:b] += d * sens[k]
+    for k in sim:
+        out[k][inside] += d[owner[inside]] * sens[k][inside]
     return out
 
 

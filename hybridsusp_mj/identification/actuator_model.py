@@ -81,18 +81,23 @@ def segment_record(n_samples: int, dt: float, segment: float) -> Segments:
     return Segments(starts.astype(np.int64), stops.astype(np.int64), mask)
 
 
+def _line_starts(y: np.ndarray, starts: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Value and slope at each start of the least-squares line through its first
+    :data:`INIT_SAMPLES` samples."""
+    t = (np.arange(INIT_SAMPLES) - 0.5 * (INIT_SAMPLES - 1)) * dt
+    window = y[starts[:, None] + np.arange(INIT_SAMPLES)[None, :]]
+    slope = (window @ t) / (t @ t)
+    return window.mean(axis=1) + slope * t[0], slope
+
+
 def _initial_states(x_r, p_c, u, dt, seg: Segments, par: HydraulicParams, load: BenchLoad) -> np.ndarray:
     """Per segment ``(x, v, p, x_v)`` from the measurement (module docstring)."""
-    out = np.empty((seg.starts.size, 4))
-    t = np.arange(INIT_SAMPLES) * dt
-    for i, a in enumerate(seg.starts):
-        slope, intercept = np.polyfit(t, x_r[a:a + INIT_SAMPLES], 1)
-        if p_c is not None:
-            _, p0 = np.polyfit(t, p_c[a:a + INIT_SAMPLES], 1)
-        else:
-            p0 = (load.c_c * intercept + load.F_c0 - par.m_r * load.g_axis + par.d_r * slope) / par.A
-        out[i] = (intercept, slope, max(p0, par.p_cav), par.K_v * u[max(a - 1, 0)])
-    return out
+    x0, v0 = _line_starts(x_r, seg.starts, dt)
+    if p_c is not None:
+        p0 = _line_starts(p_c, seg.starts, dt)[0]
+    else:
+        p0 = (load.c_c * x0 + load.F_c0 - par.m_r * load.g_axis + par.d_r * v0) / par.A
+    return np.column_stack([x0, v0, np.maximum(p0, par.p_cav), par.K_v * u[np.maximum(seg.starts - 1, 0)]])
 
 
 @numba.njit(cache=True)
