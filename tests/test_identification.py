@@ -175,10 +175,10 @@ def test_cli_identifies_writes_what_the_rig_runs_and_reports(tmp_path):
     proc = _cli("identify", "damper", str(DATA / "damper_record.csv"), "--out", str(out), "--free", "T_el", "T_mech",
                 cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    rig = Scenario.from_toml(out / "parameters.toml").make_rig().params
+    damper = Scenario.from_toml(out / "parameters.toml").make_simulator().suspension.damper
     summary = json.loads((out / "identification.json").read_text())
-    assert rig.damper_dynamics.T_el == pytest.approx(summary["parameters"]["T_el"]["value"])
-    assert rig.damper == DamperMapParams()  # only the lags were free
+    assert damper.dynamics.T_el == pytest.approx(summary["parameters"]["T_el"]["value"])  # the rig's element runs it
+    assert damper.map.params == DamperMapParams()  # only the lags were free
 
 
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path):
