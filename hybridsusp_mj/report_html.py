@@ -372,7 +372,7 @@ def _identification_body(folder: Path) -> Body:
     facts = [("data", f"{result.get('data')} ({result.get('samples')} samples every {result.get('sample_period_s')} s)"),
              ("NRMS fitted", nrms("nrms_fit")), ("NRMS held out", f"{nrms('nrms_holdout')} (last "
                                                                   f"{100 * (result.get('holdout') or 0):g} % of the record)"),
-             ("fit", f"{result.get('simulations')} simulations, {significant(result.get('wall_s'), 3)} s")]
+             ("fit", f"{result.get('evaluations')} model evaluations, {significant(result.get('wall_s'), 3)} s")]
     kind = str(result.get("kind", "model"))
     return f"{kind} identification", "Identification", facts, body, (
         "<h2>Correlations</h2>" + _json_block(result.get("correlations")))

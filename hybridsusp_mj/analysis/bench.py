@@ -436,9 +436,9 @@ def identification_time(record_s: float) -> dict:
     damper = identify_damper(damper_record)
     damper_s = time.perf_counter() - t0
     return {"record_s": record_s, "generation_s": generation,
-            "actuator_s": actuator_s, "actuator_simulations": actuator.fit.evaluations,
+            "actuator_s": actuator_s, "actuator_evaluations": actuator.fit.evaluations,
             "actuator_nrms_holdout": actuator.nrms_holdout,
-            "damper_s": damper_s, "damper_simulations": damper.fit.evaluations,
+            "damper_s": damper_s, "damper_evaluations": damper.fit.evaluations,
             "damper_nrms_holdout": damper.nrms_holdout}
 
 
@@ -547,8 +547,8 @@ def format_table(r: dict) -> str:
                  "(goal: under 20 min on 2 cores)")
     k = r["identification"]
     lines.append(f"identify {k['record_s']:g} s records (1 kHz): actuator {k['actuator_s']:.1f} s "
-                 f"({k['actuator_simulations']} simulations), damper {k['damper_s']:.1f} s "
-                 f"({k['damper_simulations']}); goal for 60 s: under 2 min on 2 cores")
+                 f"({k['actuator_evaluations']} model evaluations), damper {k['damper_s']:.1f} s "
+                 f"({k['damper_evaluations']}); goal for 60 s: under 2 min on 2 cores")
     if "soak" in r:
         k = r["soak"]
         lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "

@@ -46,7 +46,7 @@ def fit_summary(fit: FitResult) -> dict[str, Any]:
         "parameters": params,
         "correlations": {"names": fit.names, "matrix": [[num(c) for c in row] for row in fit.corr]},
         "channel_scales": fit.scales, "s2": num(fit.s2), "degrees_of_freedom": fit.dof,
-        "simulations": fit.evaluations, "optimizer": fit.message,
+        "evaluations": fit.evaluations, "optimizer": fit.message,
     }
 
 
