@@ -25,7 +25,7 @@ from hybridsusp_mj.cli_inputs import check_output_file, parse_setting, read_fron
 from hybridsusp_mj.controller_guard import TIMEOUT_VARIABLE, Interrupted, Terminated
 from hybridsusp_mj.cli_arguments import parser as _parser
 from hybridsusp_mj.identification.command import identify_command
-from hybridsusp_mj.safe_read import ReadError, read_text
+from hybridsusp_mj.safe_read import read_text
 from hybridsusp_mj.terminal import demo_table, headline_metrics, progress_counter, progress_fraction, significant
 
 __all__ = ["main"]

@@ -519,8 +519,8 @@ def format_table(r: dict) -> str:
                  f"{e['env_step_us_cpu'] - e['python_tick_us_cpu']:.0f}")
     k = r["identification"]
     lines.append(f"identify {k['record_s']:g} s records (1 kHz): actuator {k['actuator_s']:.1f} s "
-                 f"({k['actuator_simulations']} simulations), damper {k['damper_s']:.1f} s "
-                 f"({k['damper_simulations']}); goal for 60 s: under 2 min on 2 cores")
+                 f"({k['actuator_evaluations']} model evaluations), damper {k['damper_s']:.1f} s "
+                 f"({k['damper_evaluations']}); goal for 60 s: under 2 min on 2 cores")
     if "soak" in r:
         k = r["soak"]
         lines.append(f"soak {k['hours']} h ({k['backend']}): wall {k['wall_s']:.0f} s, RTF {k['rtf']:.1f}, "
