@@ -16,7 +16,9 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from hybridsusp_mj.controllers.damper_observer import write_damper_observer
 from hybridsusp_mj.controllers.lqr import (
+    MEASURED_STATES,
     active_lq_update,
     concept_designs_for,
     hybrid_adaptive_update,
@@ -321,8 +323,11 @@ class HybridLQ(SlowActiveLQ):
     (eq. 14 model) and a parallel force acting through the CVD's lag (``damper_time_constant``;
     0 is the bound's own instant force). The damper's demand is the linearised damper's ``c v``
     less that force, clipped in the controller to what the CVD can give at the measured strut
-    velocity (the damper map's range), so that its model of the lag runs on the force the
-    damper can realise; the inverse map turns it into valve currents."""
+    velocity (the damper map's range); the inverse map turns it into valve currents. The design's
+    damper-lag state is not run on the demands but read from a damper-force observer
+    (:mod:`hybridsusp_mj.controllers.damper_observer`): the CVD's map at the measured strut
+    velocity and the commanded currents through the element's current and force lags
+    (``observer_current_lag``, ``observer_force_lag``), its force times ``observer_map_scale``."""
 
     kind = KIND_HYBRID_LQ
     outputs = ("actuator_reference", "damper_force")
@@ -330,6 +335,21 @@ class HybridLQ(SlowActiveLQ):
 
     damper_time_constant: float = DAMPER_TIME_CONSTANT
     """Lag (s) of the damper's controllable force in the design."""
+    observer_current_lag: float = DamperDynamicsParams().T_el
+    """The observer's valve-current lag (s): the element's ``T_el``."""
+    observer_force_lag: float = DamperDynamicsParams().T_mech
+    """The observer's force lag (s): the element's ``T_mech``."""
+    observer_map_scale: float = 1.0
+    """Factor on the observer's static map (1: the rig's map)."""
+
+    def _design(self, rig: RigDescription) -> None:
+        super()._design(rig)
+        states = self.design.plant.states
+        if "force" in states:  # with damper_time_constant 0 the force is instant: no lag state
+            dynamics = DamperDynamicsParams(T_el=self._positive("observer_current_lag"),
+                                            T_mech=self._positive("observer_force_lag"))
+            write_damper_observer(self.params, states.index("force") - len(MEASURED_STATES), dynamics,
+                                  self._positive("observer_map_scale"))
 
     def _damper_time_constant(self) -> float:
         value = _real(self, "damper_time_constant")

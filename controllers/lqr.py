@@ -31,6 +31,7 @@ from scipy.linalg import expm
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
+from hybridsusp_mj.controllers.damper_observer import command_damper_observer, observed_damper_force
 from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_GAIN_SETS, MAX_MODEL_ORDER
 
 __all__ = [
@@ -223,13 +224,20 @@ def slow_active_lq_update(params, state, y, commands):
 def _hybrid_commands(params, state, y, commands, schedule):
     """The series actuator's reference and the damper force, the linearised damper's ``c v``
     less the parallel force, clipped to what the CVD can give at the measured strut velocity;
-    the model advanced on both as applied."""
+    the model advanced on both as applied. With the damper-force observer the model's damper-lag
+    state is ``c v - F_hat`` (:mod:`hybridsusp_mj.controllers.damper_observer`), not its lag run
+    on the demands."""
     p = params[0]
     m = y[0]
+    if p.damper_observer:
+        observed = observed_damper_force(params, state, m.strut_vel)
+        state[0].model[p.observer_force_state] = p.damper_slope * m.strut_vel - observed
     reference = _actuator_reference(params, state, y, schedule)
     free = _command(params, state, 1, y, schedule)
     linear = p.damper_slope * m.strut_vel
     damper = feasible_damper_force(params, linear - free, m.strut_vel)
+    if p.damper_observer:
+        command_damper_observer(params, state, damper, m.strut_vel)
     _advance_model(params, state, m.body_acc, reference - p.actuator_operating_point, linear - damper)
     c = commands[0]
     c.actuator_reference = reference

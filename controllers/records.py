@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybridsusp_mj.control import RigDescription
+from hybridsusp_mj.damper.law import ELEMENT, MAP, STATE
 
 __all__ = ["BUILTIN_PARAMS", "BUILTIN_STATE", "MAX_MODEL_ORDER", "MAX_GAIN_SETS", "DAMPER_RANGE_POINTS", "fill_rig"]
 
@@ -60,11 +61,19 @@ BUILTIN_PARAMS = np.dtype([
     ("damper_range_speed", "f8", (DAMPER_RANGE_POINTS,)),  # strut extension speeds (m/s), rising
     ("damper_range_low", "f8", (DAMPER_RANGE_POINTS,)),  # lowest damper force there (N)
     ("damper_range_high", "f8", (DAMPER_RANGE_POINTS,)),  # highest damper force there (N)
+    # damper-force observer (controllers/damper_observer.py): the CVD's map and lags, the scale of
+    # the force it reads, and the model state it sets
+    ("damper_observer", "?"),
+    ("observer_force_state", "i8"),
+    ("observer_map_scale", "f8"),
+    ("damper_law", MAP),
+    ("damper_element", ELEMENT),
 ], align=True)
 
 BUILTIN_STATE = np.dtype([
     ("safety", "f8"),  # comfort (0) to safety (1): HybridSkyhook's blend, HybridAdaptive's schedule
     ("model", "f8", (MAX_MODEL_ORDER,)),  # the LQ controllers' model states
+    ("damper", STATE),  # the damper-force observer's copy of the CVD element's state
 ], align=True)
 
 
