@@ -165,9 +165,13 @@ class RideMetrics:
     lift_off_share: float | None = None
     """Share of the samples with wheel_load <= 0 (-)."""
     deflection_rms: float | None = None
-    """RMS deflection (m)."""
+    """Dynamic travel: RMS of the deflection about its mean over the analysed time (m), the
+    travel the linear bounds give (their model moves about its equilibrium)."""
+    deflection_mean: float | None = None
+    """Mean deflection (m): the offset the dynamic travel leaves out (a digressive damper's
+    compression-rebound asymmetry lowers the body by some mm on a rough road)."""
     deflection_peak: float | None = None
-    """Largest |deflection| (m)."""
+    """Largest |deflection| (m), from the static position (what reaches a stop)."""
     stop_share: float | None = None
     """Share of the samples at or beyond a stop (needs both limits) (-)."""
     actuator_stroke_used: float | None = None
@@ -242,7 +246,8 @@ class RideMetrics:
                 out["wheel_load_ratio_rms"] = _rms(load[keep] - static) / static
         if (defl := signal("deflection")) is not None:
             d = defl[keep]
-            out["deflection_rms"] = _rms(d)
+            out["deflection_mean"] = float(np.mean(d))
+            out["deflection_rms"] = _rms(d - out["deflection_mean"])
             out["deflection_peak"] = float(np.max(np.abs(d)))
             lo, hi = scalar("deflection_min"), scalar("deflection_max")
             if lo is not None and hi is not None:

@@ -327,7 +327,7 @@ def _front_body(folder: Path) -> Body:
                  + "".join(f'<td class="value">{_e(c)}</td>' for c in cells) + f'<td class="params">{_e(params)}</td></tr>')
     body = ("<h2>Front points (held-out samples)</h2><table><thead><tr><th>configuration</th><th>controller</th>"
             '<th class="value">a_w (m/s²)</th><th class="value">wheel load RMS (% static)</th>'
-            '<th class="value">travel RMS (mm)</th><th class="value">power (W)</th>'
+            '<th class="value">dynamic travel RMS (mm)</th><th class="value">power (W)</th>'
             f"<th>parameters</th></tr></thead><tbody>{rows}</tbody></table>")
     seeds = result.get("held_out_seeds") or ["?"]
     facts = [("road", result.get("road")),

@@ -126,6 +126,17 @@ def test_ride_metrics_known_answers():
     assert "unrelated" not in m.to_dict()
 
 
+def test_travel_is_dynamic_beside_its_mean_offset():
+    """A sag of 6 mm under a 20 mm sine: the dynamic travel is the sine's RMS alone, the offset
+    is reported beside it, and the peak counts from the static position."""
+    t = _time()
+    defl = -0.006 + 0.02 * np.sin(2 * np.pi * 1.0 * t)
+    m = RideMetrics.from_signals({"time": t, "deflection": defl})
+    assert m.deflection_rms == pytest.approx(0.02 / math.sqrt(2), rel=1e-6)
+    assert m.deflection_mean == pytest.approx(-0.006, abs=1e-9)
+    assert m.deflection_peak == pytest.approx(0.026, rel=1e-6)
+
+
 def test_missing_signals_are_omitted_and_discard_applies():
     t = _time()
     acc = np.where(t < 2.0, 100.0, 1.0)

@@ -6,7 +6,8 @@ acceleration ``a_w`` (``body_acc_wk_rms``) and the RMS dynamic wheel load over t
 (``wheel_load_ratio_rms``), subject to (each constraint feasible at <= 0, :data:`CONSTRAINTS`)
 
 * no time at the travel stops: ``stop_share``;
-* RMS travel no worse than passive's on the same samples: ``deflection_rms / passive's - 1``;
+* dynamic travel (RMS about its mean) no worse than passive's on the same samples:
+  ``deflection_rms / passive's - 1``;
 * the series actuator inside its stroke: ``actuator_end_share`` (time within 1 mm of an end);
 * the parallel force inside its limit: ``active_force_limit_share`` (time at the 4 kN limit).
 
@@ -72,7 +73,8 @@ HELD_OUT_OFFSET = 1000
 OBJECTIVES = ("body_acc_wk_rms", "wheel_load_ratio_rms")
 CONSTRAINTS = ("stop_share", "deflection_rms", "actuator_end_share", "active_force_limit_share")
 """Metrics each constraint is made of, in order (module docstring)."""
-PUBLISHED = ("body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflection_rms", "mean_power_W",
+PUBLISHED = ("body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflection_rms", "deflection_mean",
+             "mean_power_W",
              "body_acc_wk_rms_se", "wheel_load_ratio_rms_se")
 """Figures of a front point."""
 

@@ -14,7 +14,7 @@ from typing import Any
 __all__ = ["write_front", "front_table", "CSV_COLUMNS"]
 
 CSV_COLUMNS = ("configuration", "controller", "body_acc_wk_rms", "body_acc_wk_rms_se", "body_acc_rms",
-               "wheel_load_ratio_rms", "wheel_load_ratio_rms_se", "deflection_rms", "mean_power_W",
+               "wheel_load_ratio_rms", "wheel_load_ratio_rms_se", "deflection_rms", "deflection_mean", "mean_power_W",
                "search_body_acc_wk_rms", "search_wheel_load_ratio_rms", "trial", "controller_params")
 """Columns of ``front.csv``: the held-out figures (SI units; ratios in 1), the same candidate's
 figures on the search samples, its trial number and its parameters as JSON."""
@@ -96,15 +96,16 @@ def _number(value: float, scale: float = 1.0) -> str:
 
 
 def front_table(result: dict[str, Any]) -> str:
-    """The points, one line each: held-out a_w and wheel load with standard errors, travel, power."""
+    """The points, one line each: held-out a_w and wheel load with standard errors, dynamic travel
+    and its mean offset, power."""
     lines = [f"road {result['road']}: {result['samples']} samples of {result['duration']:g} s, "
              f"held-out seeds {result['held_out_seeds'][0]}..{result['held_out_seeds'][-1]}",
-             f"{'configuration':<28} {'a_w m/s^2':>17} {'wheel load %':>15} {'travel mm':>10} {'power W':>9}"]
+             f"{'configuration':<28} {'a_w m/s^2':>17} {'wheel load %':>15} {'travel mm':>10} {'mean mm':>8} {'power W':>9}"]
     for p in result["points"]:
         a_w = f"{_number(p['body_acc_wk_rms'])} ± {_number(p['body_acc_wk_rms_se'])}"
         load = f"{_number(p['wheel_load_ratio_rms'], 100)} ± {_number(p['wheel_load_ratio_rms_se'], 100)}"
         lines.append(f"{p['front']['label']:<28} {a_w:>17} {load:>15} {_number(p['deflection_rms'], 1e3):>10} "
-                     f"{_number(p['mean_power_W']):>9}")
+                     f"{_number(p.get('deflection_mean'), 1e3):>8} {_number(p['mean_power_W']):>9}")
     for label, s in result["studies"].items():
         lines.append(f"{label}: {s['evaluated']} evaluated, {s['feasible']} feasible, {s['failed']} failed, "
                      f"{s['front']} on the front")
