@@ -131,7 +131,9 @@ SIGNALS = {
     "valve_voltage": "servo valve input, V",
     "hydraulic_power": "hydraulic power drawn from the supply, W",
     "damper_power": "power dissipated in the damper F_d * v, W",
-    "active_power": "mechanical power delivered by a force actuator, W",
+    "active_power": "mechanical power delivered by a force actuator, F_a v, W",
+    "rod_power": "mechanical power the series cylinder delivers to its rod, A p_c dx_r, W",
+    "active_supply_power": "supply power of the fully active actuator (hybridsusp_mj.power), W",
 }
 """Signal names :meth:`RideMetrics.from_signals` reads, with units; other keys are ignored."""
 
@@ -193,7 +195,20 @@ class RideMetrics:
     active_energy: float | None = None
     """Energy a force actuator supplies without recuperation, integral of max(P, 0) (J)."""
     active_mean_power: float | None = None
-    """Active energy over the analysed time (W)."""
+    """Active energy over the analysed time (W): the force actuator's positive mechanical power."""
+    active_net_power: float | None = None
+    """Mean of the force actuator's mechanical power ``F_a v`` (W), recuperation counted."""
+    rod_mean_power: float | None = None
+    """Mean of the series cylinder's positive mechanical power on its rod, ``max(A p_c dx_r, 0)`` (W)."""
+    rod_net_power: float | None = None
+    """Mean of the series cylinder's mechanical power on its rod (W), the spring's return counted."""
+    damper_mean_power: float | None = None
+    """Damper energy over the analysed time (W)."""
+    active_supply_mean_power: float | None = None
+    """Mean supply power of the fully active actuator (W, :class:`~hybridsusp_mj.power.ActiveActuatorSupply`)."""
+    supply_mean_power: float | None = None
+    """The concept's supply power on one basis (W): the series hydraulics' plus the fully active
+    actuator's, where the run has either (the CVD's valve currents are not counted)."""
 
     def to_dict(self) -> dict[str, float]:
         """The computed metrics only (no ``None``)."""
@@ -269,9 +284,19 @@ class RideMetrics:
             out["hydraulic_mean_power"] = out["hydraulic_energy"] / out["duration"]
         if (damp := signal("damper_power")) is not None:
             out["damper_energy"] = _trapezoid(damp[keep], tk)
+            out["damper_mean_power"] = out["damper_energy"] / out["duration"]
         if (act := signal("active_power")) is not None:
             out["active_energy"] = _trapezoid(np.maximum(act[keep], 0.0), tk)
             out["active_mean_power"] = out["active_energy"] / out["duration"]
+            out["active_net_power"] = _trapezoid(act[keep], tk) / out["duration"]
+        if (rod := signal("rod_power")) is not None:
+            out["rod_mean_power"] = _trapezoid(np.maximum(rod[keep], 0.0), tk) / out["duration"]
+            out["rod_net_power"] = _trapezoid(rod[keep], tk) / out["duration"]
+        if (supply := signal("active_supply_power")) is not None:
+            out["active_supply_mean_power"] = _trapezoid(supply[keep], tk) / out["duration"]
+        supplies = [out[k] for k in ("hydraulic_mean_power", "active_supply_mean_power") if k in out]
+        if supplies:
+            out["supply_mean_power"] = float(sum(supplies))
         return cls(**out)
 
 

@@ -216,10 +216,11 @@ class RunResult:
 
 
 def ride_metrics(recording: Recording, rig: Rig, discard: float,
-                 description: RigDescription | None = None) -> dict[str, float]:
+                 description: RigDescription | None = None, fully_active: bool = False) -> dict[str, float]:
     """Ride metrics of a recording (see :class:`hybridsusp_mj.metrics.RideMetrics`); with the
     suspension's ``description`` also the share of time at the series actuator's stroke ends
-    and at the parallel force limit."""
+    and at the parallel force limit, and for a ``fully_active`` one its actuator's supply power
+    (:class:`~hybridsusp_mj.power.ActiveActuatorSupply` at the rig's force limit)."""
     from hybridsusp_mj.kinematics import travel_limits
     from hybridsusp_mj.metrics import RideMetrics
 
@@ -238,7 +239,12 @@ def ride_metrics(recording: Recording, rig: Rig, discard: float,
         signals["active_force_limit"] = description.active_force_limit
         if "active_force" in recording.signals:
             signals["active_force"] = recording["active_force"]
-    for name in ("valve_voltage", "hydraulic_power", "damper_power", "active_power"):
+        if fully_active:
+            from hybridsusp_mj.power import ActiveActuatorSupply
+
+            supply = ActiveActuatorSupply(force_limit=description.active_force_limit)
+            signals["active_supply_power"] = supply.supply_power(recording["strut_vel"])
+    for name in ("valve_voltage", "hydraulic_power", "damper_power", "active_power", "rod_power"):
         if name in recording.signals:
             signals[name] = recording[name]
     return RideMetrics.from_signals(signals, discard=metrics_discard_used(discard, recording.time)).to_dict()
@@ -331,8 +337,9 @@ def run_scenario(
             (partial / reason).write_text(f"{exc}\n")
             exc.args = (f"{exc} (partial results in {partial})",)
         raise
-    metrics = ride_metrics(recording, sim.rig, discard,
-                           sim.suspension.description if sim.suspension is not None else None)
+    suspension = sim.suspension
+    metrics = ride_metrics(recording, sim.rig, discard, suspension.description if suspension is not None else None,
+                           fully_active=suspension is not None and suspension.settings.configuration == "fully_active")
     if folder is not None:
         write_signals(recording, partial)
         (partial / "metrics.json").write_text(json.dumps(metrics, indent=1))

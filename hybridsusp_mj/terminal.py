@@ -65,8 +65,14 @@ HEADLINE_METRICS = (
     ("deflection_peak", "wheel travel peak", "mm", 1e3),
     ("lift_off_share", "wheel lift-off", "% of time", 100.0),
     ("actuator_stroke_used", "actuator stroke used", "mm", 1e3),
-    ("hydraulic_mean_power", "hydraulic supply power", "W", 1.0),
-    ("active_mean_power", "active power", "W", 1.0),
+    ("supply_mean_power", "supply power", "W", 1.0),
+    ("hydraulic_mean_power", "series supply power", "W", 1.0),
+    ("active_supply_mean_power", "active supply power", "W", 1.0),
+    ("rod_mean_power", "rod power (positive)", "W", 1.0),
+    ("rod_net_power", "rod power (net)", "W", 1.0),
+    ("active_mean_power", "active power (positive)", "W", 1.0),
+    ("active_net_power", "active power (net)", "W", 1.0),
+    ("damper_mean_power", "damper dissipation", "W", 1.0),
 )
 """Metric key, label, unit shown and scale to it: what ``run`` prints."""
 

@@ -67,14 +67,16 @@ def test_a_candidate_drawn_twice_is_on_the_front_once():
 
 
 def test_summarise_takes_means_and_the_standard_error_over_samples():
-    runs = [{"body_acc_wk_rms": a, "wheel_load_ratio_rms": w, "hydraulic_mean_power": p, "active_mean_power": 0.0}
+    runs = [{"body_acc_wk_rms": a, "wheel_load_ratio_rms": w, "supply_mean_power": p, "active_mean_power": 0.0}
             for a, w, p in [(1.0, 0.2, 100.0), (1.2, 0.1, 300.0), (1.4, 0.3, 200.0)]]
     out = front.summarise([{"metrics": r} for r in runs])
     assert out["body_acc_wk_rms"] == pytest.approx(1.2)
     # sample standard deviation 0.2 over sqrt(3) samples
     assert out["body_acc_wk_rms_se"] == pytest.approx(0.2 / np.sqrt(3))
     assert out["wheel_load_ratio_rms_se"] == pytest.approx(0.1 / np.sqrt(3))
-    assert out["mean_power_W"] == pytest.approx(200.0)  # the hydraulic supply's where there is one
+    assert out["mean_power_W"] == pytest.approx(200.0)  # the supply's on one basis (docs/power.md)
+    no_supply = [{"metrics": {k: v for k, v in r.items() if k != "supply_mean_power"}} for r in runs]
+    assert front.summarise(no_supply)["mean_power_W"] == 0.0  # passive, semi-active
     assert out["samples_body_acc_wk_rms"] == [1.0, 1.2, 1.4]
     assert front.summarise([{"metrics": runs[0]}, {"error": "diverged"}]) == {"error": "diverged"}
 

@@ -291,8 +291,14 @@ COLUMNS = (
     ("deflection_mean", "travel mean (mm)", "{:+.1f}"),
     ("deflection_peak", "deflection peak (mm)", "{:.1f}"),
     ("stop_share", "stop share (-)", "{:.3f}"),
-    ("hydraulic_mean_power", "hydraulic power (W)", "{:.3g}"),
-    ("active_mean_power", "active power (W)", "{:.3g}"),
+    ("supply_mean_power", "supply power (W)", "{:.3g}"),
+    ("hydraulic_mean_power", "series supply power (W)", "{:.3g}"),
+    ("active_supply_mean_power", "active supply power (W)", "{:.3g}"),
+    ("rod_mean_power", "rod power + (W)", "{:.3g}"),
+    ("rod_net_power", "rod power net (W)", "{:.3g}"),
+    ("active_mean_power", "active power + (W)", "{:.3g}"),
+    ("active_net_power", "active power net (W)", "{:.3g}"),
+    ("damper_mean_power", "damper dissipation (W)", "{:.3g}"),
 )
 
 

@@ -77,6 +77,10 @@ PUBLISHED = ("body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflect
              "mean_power_W",
              "body_acc_wk_rms_se", "wheel_load_ratio_rms_se")
 """Figures of a front point."""
+POWERS = ("rod_mean_power", "rod_net_power", "active_mean_power", "active_net_power", "damper_mean_power",
+          "hydraulic_mean_power", "active_supply_mean_power")
+"""Power figures of a front point where its concept has them (docs/power.md): each actuator's
+positive and net mechanical power, the damper's dissipation, each supply's."""
 
 Progress = Callable[[str, int], Callable[[int], None] | None]
 """``progress(label, total)``: a callback given the index of each item done, or None."""
@@ -247,8 +251,9 @@ def reclaim_abandoned(study) -> int:
 def summarise(outs: list[dict[str, Any]]) -> dict[str, Any]:
     """One candidate's figures from its samples' :func:`~hybridsusp_mj.analysis.tuning.evaluate`
     results: the mean of every metric, the standard errors of a_w and of the wheel load, the mean
-    power (the hydraulic supply's where there is a cylinder, else the force actuator's positive
-    power) and each sample's a_w; ``{"error": ...}`` if a sample failed."""
+    supply power on one basis (``supply_mean_power``: the series hydraulics' or the fully active
+    actuator's, 0 for a concept with neither) and each sample's a_w; ``{"error": ...}`` if a
+    sample failed."""
     errors = [o["error"] for o in outs if "error" in o]
     if errors:
         return {"error": errors[0]}
@@ -258,8 +263,7 @@ def summarise(outs: list[dict[str, Any]]) -> dict[str, Any]:
     for key in OBJECTIVES:
         values = np.array([r[key] for r in runs])
         out[f"{key}_se"] = float(values.std(ddof=1) / math.sqrt(len(values)))
-    power = "hydraulic_mean_power" if "hydraulic_mean_power" in out else "active_mean_power"
-    out["mean_power_W"] = out[power]
+    out["mean_power_W"] = out.get("supply_mean_power", 0.0)
     out["samples_body_acc_wk_rms"] = [float(r["body_acc_wk_rms"]) for r in runs]
     return out
 
@@ -390,6 +394,7 @@ def _point(settings: FrontSettings, trial, held_out: dict[str, Any], passive_hel
              "controller_params": dict(trial.params), "scene": settings.configuration,
              "road": settings.road, "duration": settings.duration}
     point.update({k: held_out[k] for k in PUBLISHED})
+    point.update({k: held_out[k] for k in POWERS if k in held_out})
     point["front"] = {
         "label": settings.label, "trial": trial.number, "held_out": True, "seeds": settings.seeds(True),
         "samples_body_acc_wk_rms": held_out["samples_body_acc_wk_rms"],

@@ -15,6 +15,7 @@ __all__ = ["write_front", "front_table", "CSV_COLUMNS"]
 
 CSV_COLUMNS = ("configuration", "controller", "body_acc_wk_rms", "body_acc_wk_rms_se", "body_acc_rms",
                "wheel_load_ratio_rms", "wheel_load_ratio_rms_se", "deflection_rms", "deflection_mean", "mean_power_W",
+               "rod_mean_power", "active_mean_power", "damper_mean_power",
                "search_body_acc_wk_rms", "search_wheel_load_ratio_rms", "trial", "controller_params")
 """Columns of ``front.csv``: the held-out figures (SI units; ratios in 1), the same candidate's
 figures on the search samples, its trial number and its parameters as JSON."""

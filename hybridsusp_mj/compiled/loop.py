@@ -163,7 +163,7 @@ estimator's model has no term for)."""
 SUSPENSION_SIGNALS = ("damper_force", "damper_current_c", "damper_current_r", "damper_power",
                       "actuator_reference", "active_force", "active_power")
 """The Suspension's inputs and powers, the next columns."""
-CYLINDER_SIGNALS = ("cylinder_pressure", "valve_voltage", "hydraulic_power", "valve_flow")
+CYLINDER_SIGNALS = ("cylinder_pressure", "valve_voltage", "hydraulic_power", "valve_flow", "rod_power")
 """The hydraulic cylinder's signals, last, where the suspension has one."""
 
 INFO_SIZE = 4
@@ -374,6 +374,7 @@ def _record_suspension(c, ss, sensordata, rows, row, ds, cp, cs):
         rows[16, row] = cs[0]["u"]
         rows[17, row] = c.supply_pressure * py_max(q_v, 0.0)
         rows[18, row] = q_v
+        rows[19, row] = cp[0]["A"] * cs[0]["p_c"] * cs[0]["dx_r"]
 
 
 @numba.njit(cache=True)
