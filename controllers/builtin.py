@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from hybridsusp_mj.controllers.damper_command import write_damper_law
 from hybridsusp_mj.controllers.damper_observer import write_damper_observer
 from hybridsusp_mj.controllers.lqr import (
     MEASURED_STATES,
@@ -24,6 +25,7 @@ from hybridsusp_mj.controllers.lqr import (
     hybrid_adaptive_update,
     hybrid_lq_update,
     release_rate,
+    semi_active_lq_update,
     slow_active_lq_update,
     write_damper_range,
     write_design,
@@ -50,12 +52,13 @@ from hybridsusp_mj.records import new_record
 
 __all__ = [
     "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
-    "ActiveLQR", "SlowActiveLQ", "HybridLQ", "HybridAdaptive", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS", "compiled_kind",
+    "ActiveLQR", "SemiActiveLQ", "SlowActiveLQ", "HybridLQ", "HybridAdaptive", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS", "compiled_kind",
     "controller_update",
 ]
 
 KIND_PASSIVE, KIND_SKYHOOK, KIND_ACTUATOR_SKYHOOK, KIND_HYBRID_SKYHOOK = 0, 1, 2, 3
 KIND_ACTIVE_SKYHOOK, KIND_ACTIVE_LQ, KIND_SLOW_ACTIVE_LQ, KIND_HYBRID_LQ, KIND_HYBRID_ADAPTIVE = 4, 5, 6, 7, 8
+KIND_SEMI_ACTIVE_LQ = 9
 
 
 @numba.njit(cache=True)
@@ -89,6 +92,8 @@ def controller_update(kind, params, state, y, commands):
         hybrid_lq_update(params, state, y, commands)
     elif kind == KIND_HYBRID_ADAPTIVE:
         hybrid_adaptive_update(params, state, y, commands)
+    elif kind == KIND_SEMI_ACTIVE_LQ:
+        semi_active_lq_update(params, state, y, commands)
 
 
 def _real(controller, name: str) -> float:
@@ -139,17 +144,32 @@ class Passive(_Builtin):
     """No control: damper at its passive current, actuator held at its operating point."""
 
 
+def _passive_share(controller) -> float:
+    value = _real(controller, "passive_share")
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{type(controller).__name__}.passive_share must lie in [0, 1], got {value!r}")
+    return value
+
+
 @dataclass
 class SkyhookDamper(_Builtin):
-    """Semi-active skyhook: demand ``c_sky`` times body velocity, through the inverse map."""
+    """Semi-active skyhook: demand ``c_sky`` times body velocity, through the inverse map, its
+    valve currents ``passive_share`` of the way to the passive setting's
+    (:mod:`hybridsusp_mj.controllers.damper_command`; 1 is passive)."""
 
     kind = KIND_SKYHOOK
-    outputs = ("damper_force",)
+    outputs = ("damper_currents",)
     _fields = ("c_sky", "c_ground")
 
     c_sky: float = 4000.0
     """Skyhook damping at the wheel (N s/m)."""
     c_ground: float = 0.0
+    passive_share: float = 0.0
+    """Share of the way from the law's valve currents to the passive current (0 to 1)."""
+
+    def _design(self, rig: RigDescription) -> None:
+        write_damper_law(self.params)
+        self.params["passive_share"] = _passive_share(self)
 
 
 @dataclass
@@ -299,6 +319,27 @@ class ActiveLQR(_LqBuiltin):
     concept = "active_lag"
 
 
+def _semi_active_concept(rig: RigDescription, design_road: str, designs, damper_time_constant: float,
+                         control_weight: float):
+    """The semi-active LQ concept: the quarter car with the CVD linearised as in the bounds and a
+    parallel force acting through the CVD's lag (the controllable part of its force), on the
+    bounds' normalised cost (their passive reference, force scale and limits)."""
+    from hybridsusp_mj.analysis.bounds import LqConcept
+    from hybridsusp_mj.analysis.linear_models import (
+        QuarterCar,
+        add_lagged_force,
+        parse_iso_road,
+        quarter_car_plant,
+        road_velocity_intensity,
+    )
+
+    iso = parse_iso_road(design_road)
+    plant = quarter_car_plant(QuarterCar.from_description(rig), designs.damping)
+    add_lagged_force(plant, 1.0 / (2 * math.pi * damper_time_constant))
+    return LqConcept(plant, [rig.static_wheel_load], road_velocity_intensity(iso.road_class, iso.speed),
+                     designs.limits, designs.reference, control_weight)
+
+
 @dataclass
 class SlowActiveLQ(_LqBuiltin):
     """Slow active LQ: the bound's ``slow_active`` law, the series actuator's reference through
@@ -318,7 +359,55 @@ DAMPER_TIME_CONSTANT = DamperDynamicsParams().T_el + DamperDynamicsParams().T_me
 
 
 @dataclass
-class HybridLQ(SlowActiveLQ):
+class _ObservedDamper:
+    """The damper-force observer's model of the CVD (:mod:`hybridsusp_mj.controllers.damper_observer`)."""
+
+    observer_current_lag: float = DamperDynamicsParams().T_el
+    """The observer's valve-current lag (s): the element's ``T_el``."""
+    observer_force_lag: float = DamperDynamicsParams().T_mech
+    """The observer's force lag (s): the element's ``T_mech``."""
+    observer_map_scale: float = 1.0
+    """Factor on the observer's static map (1: the rig's map)."""
+
+    def _write_observer(self, plant) -> None:
+        """The observer into the params record, setting the design's lagged-force state."""
+        dynamics = DamperDynamicsParams(T_el=self._positive("observer_current_lag"),
+                                        T_mech=self._positive("observer_force_lag"))
+        write_damper_observer(self.params, plant.states.index("force") - len(MEASURED_STATES), dynamics,
+                              self._positive("observer_map_scale"))
+
+
+@dataclass
+class SemiActiveLQ(_ObservedDamper, _LqBuiltin):
+    """Semi-active clipped-optimal LQ: the LQ parallel force on the quarter car with the CVD
+    linearised at its passive current, acting through the CVD's lag (``damper_time_constant``),
+    realised by the damper: the linearised damper's ``c v`` less it, clipped to the CVD's
+    feasible forces at the measured strut velocity, its lag state from the damper-force observer,
+    and its valve currents ``passive_share`` of the way to the passive setting's (1: passive)."""
+
+    kind = KIND_SEMI_ACTIVE_LQ
+    outputs = ("damper_currents",)
+
+    damper_time_constant: float = DAMPER_TIME_CONSTANT
+    """Lag (s) of the damper's controllable force in the design (> 0)."""
+    passive_share: float = 0.0
+    """Share of the way from the law's valve currents to the passive current (0 to 1)."""
+
+    def _design(self, rig: RigDescription) -> None:
+        designs = concept_designs_for(rig, self.design_road)
+        self.design = _semi_active_concept(rig, self.design_road, designs, self._positive("damper_time_constant"),
+                                           self._positive("control_weight"))
+        self.damping = designs.damping
+        self.gain = self.design.gain(*self._weights())
+        write_design(self.params, self.design.plant, [self.gain], rig.control_period)
+        write_damper_range(self.params, self.damping)
+        write_damper_law(self.params)
+        self.params["passive_share"] = _passive_share(self)
+        self._write_observer(self.design.plant)
+
+
+@dataclass
+class HybridLQ(_ObservedDamper, SlowActiveLQ):
     """Hybrid clipped-optimal LQ: the ``hybrid_bound`` concept's law for the series actuator
     (eq. 14 model) and a parallel force acting through the CVD's lag (``damper_time_constant``;
     0 is the bound's own instant force). The damper's demand is the linearised damper's ``c v``
@@ -335,21 +424,11 @@ class HybridLQ(SlowActiveLQ):
 
     damper_time_constant: float = DAMPER_TIME_CONSTANT
     """Lag (s) of the damper's controllable force in the design."""
-    observer_current_lag: float = DamperDynamicsParams().T_el
-    """The observer's valve-current lag (s): the element's ``T_el``."""
-    observer_force_lag: float = DamperDynamicsParams().T_mech
-    """The observer's force lag (s): the element's ``T_mech``."""
-    observer_map_scale: float = 1.0
-    """Factor on the observer's static map (1: the rig's map)."""
 
     def _design(self, rig: RigDescription) -> None:
         super()._design(rig)
-        states = self.design.plant.states
-        if "force" in states:  # with damper_time_constant 0 the force is instant: no lag state
-            dynamics = DamperDynamicsParams(T_el=self._positive("observer_current_lag"),
-                                            T_mech=self._positive("observer_force_lag"))
-            write_damper_observer(self.params, states.index("force") - len(MEASURED_STATES), dynamics,
-                                  self._positive("observer_map_scale"))
+        if "force" in self.design.plant.states:  # with damper_time_constant 0 the force is instant
+            self._write_observer(self.design.plant)
 
     def _damper_time_constant(self) -> float:
         value = _real(self, "damper_time_constant")
@@ -410,8 +489,8 @@ class HybridAdaptive(HybridLQ):
 
 
 BUILTIN_KINDS = {cls: cls.kind for cls in (Passive, SkyhookDamper, GroundhookDamper, ActuatorSkyhook,
-                                           HybridSkyhook, ActiveSkyhook, ActiveLQR, SlowActiveLQ, HybridLQ,
-                                           HybridAdaptive)}
+                                           HybridSkyhook, ActiveSkyhook, ActiveLQR, SemiActiveLQ, SlowActiveLQ,
+                                           HybridLQ, HybridAdaptive)}
 """The built-in classes and their kernel ``kind``."""
 
 

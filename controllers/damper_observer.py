@@ -7,10 +7,10 @@ The rig's CVD (:class:`~hybridsusp_mj.damper.ContinuouslyVariableDamper`) is the
 advanced by the element's kernels (:func:`~hybridsusp_mj.damper.law.damper_set_command`,
 :func:`~hybridsusp_mj.damper.law.damper_commit`) once per control period: each tick it is
 committed to now on the *measured* strut velocity under the currents commanded a tick ago, which
-gives the damper force now; then the tick's damper force demand is turned into the currents the
-rig will command (the inverse map at the measured strut velocity,
-:func:`~hybridsusp_mj.damper.law.inverse_currents`, as the run loop does) and held for the next
-period. No force sensor is read: the estimate is open loop in the force, closed on the measured
+gives the damper force now; then the currents the rig commands this tick (the inverse map of
+the damper force demand at the measured strut velocity,
+:func:`~hybridsusp_mj.controllers.damper_command.blended_currents`, the run loop's conversion)
+are held for the next period. No force sensor is read: the estimate is open loop in the force, closed on the measured
 velocity, so its error is the map's and the lags' model error and the velocity's noise.
 
 The LQ design's damper-lag state (the parallel force ``c v - F_d`` through one first-order lag,
@@ -29,13 +29,11 @@ import math
 import numba
 import numpy as np
 
-from hybridsusp_mj.damper import DamperDynamicsParams, DamperMapParams, ParametricDamperMap
-from hybridsusp_mj.damper.law import damper_commit, damper_set_command, inverse_currents
+from hybridsusp_mj.damper import DamperDynamicsParams
+from hybridsusp_mj.controllers.damper_command import PARAMETRIC_TABLE, write_damper_law
+from hybridsusp_mj.damper.law import damper_commit, damper_set_command
 
-__all__ = ["command_damper_observer", "observed_damper_force", "write_damper_observer"]
-
-_PARAMETRIC_TABLE = np.zeros(0)
-"""The nodes of a parametric map: none."""
+__all__ = ["hold_observer_currents", "observed_damper_force", "write_damper_observer"]
 
 
 def write_damper_observer(params: np.ndarray, force_state: int, dynamics: DamperDynamicsParams,
@@ -45,7 +43,7 @@ def write_damper_observer(params: np.ndarray, force_state: int, dynamics: Damper
     if not (math.isfinite(map_scale) and map_scale > 0):
         raise ValueError(f"damper observer map scale must be a finite number > 0, got {map_scale!r}")
     p = params[0]
-    p["damper_law"] = ParametricDamperMap(DamperMapParams()).law[0]
+    write_damper_law(params)
     p["observer_map_scale"] = map_scale
     element = p["damper_element"]
     element["T_el"], element["T_mech"] = dynamics.T_el, dynamics.T_mech
@@ -62,17 +60,14 @@ def observed_damper_force(params, state, strut_vel):
     extension)."""
     p = params[0]
     observer = state["damper"]
-    damper_commit(params["damper_law"], _PARAMETRIC_TABLE, params["damper_element"], observer,
+    damper_commit(params["damper_law"], PARAMETRIC_TABLE, params["damper_element"], observer,
                   p.control_period, strut_vel)
     return p.observer_map_scale * observer[0]["force"]
 
 
 @numba.njit(cache=True)
-def command_damper_observer(params, state, damper_force, strut_vel):
-    """Hold the currents the rig commands for ``damper_force`` at the measured ``strut_vel`` (its
-    inverse map) until the next tick; a non-finite demand, which stops the run, leaves them."""
-    if not (math.isfinite(damper_force) and math.isfinite(strut_vel)):
-        return
-    law = params["damper_law"]
-    i_c, i_r = inverse_currents(law, _PARAMETRIC_TABLE, damper_force, strut_vel)
-    damper_set_command(law, state["damper"], i_c, i_r)
+def hold_observer_currents(params, state, i_c, i_r):
+    """Hold the currents the rig commands (A) until the next tick; non-finite ones, which stop
+    the run, leave the last."""
+    if math.isfinite(i_c) and math.isfinite(i_r):
+        damper_set_command(params["damper_law"], state["damper"], i_c, i_r)

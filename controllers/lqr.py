@@ -31,7 +31,8 @@ from scipy.linalg import expm
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
-from hybridsusp_mj.controllers.damper_observer import command_damper_observer, observed_damper_force
+from hybridsusp_mj.controllers.damper_command import blended_currents
+from hybridsusp_mj.controllers.damper_observer import hold_observer_currents, observed_damper_force
 from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_GAIN_SETS, MAX_MODEL_ORDER
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "hybrid_lq_update",
     "model_of_unmeasured_states",
     "release_rate",
+    "semi_active_lq_update",
     "slow_active_lq_update",
     "write_damper_range",
     "write_design",
@@ -237,13 +239,36 @@ def _hybrid_commands(params, state, y, commands, schedule):
     linear = p.damper_slope * m.strut_vel
     damper = feasible_damper_force(params, linear - free, m.strut_vel)
     if p.damper_observer:
-        command_damper_observer(params, state, damper, m.strut_vel)
+        i_c, i_r = blended_currents(params, damper, m.strut_vel)
+        hold_observer_currents(params, state, i_c, i_r)
     _advance_model(params, state, m.body_acc, reference - p.actuator_operating_point, linear - damper)
     c = commands[0]
     c.actuator_reference = reference
     c.has_actuator_reference = True
     c.damper_force = damper
     c.has_damper_force = True
+
+
+@numba.njit(cache=True)
+def semi_active_lq_update(params, state, y, commands):
+    """Semi-active clipped-optimal LQ: the design's free parallel force (its damper-lag state
+    from the observer) as the linearised damper's ``c v`` less it, clipped to what the CVD can
+    give at the measured strut velocity, into valve currents ``passive_share`` of the way to the
+    passive setting's (:mod:`hybridsusp_mj.controllers.damper_command`)."""
+    p = params[0]
+    m = y[0]
+    state[0].model[p.observer_force_state] = p.damper_slope * m.strut_vel - observed_damper_force(
+        params, state, m.strut_vel)
+    free = _command(params, state, 0, y, 0.0)
+    linear = p.damper_slope * m.strut_vel
+    damper = feasible_damper_force(params, linear - free, m.strut_vel)
+    i_c, i_r = blended_currents(params, damper, m.strut_vel)
+    hold_observer_currents(params, state, i_c, i_r)
+    _advance_model(params, state, m.body_acc, linear - damper, 0.0)
+    c = commands[0]
+    c.damper_current_c = i_c
+    c.damper_current_r = i_r
+    c.has_damper_currents = True
 
 
 @numba.njit(cache=True)

@@ -38,6 +38,7 @@ BUILTIN_PARAMS = np.dtype([
     ("static_wheel_load", "f8"),
     ("control_period", "f8"),
     ("active_force_limit", "f8"),  # at the strut (N)
+    ("passive_current", "f8"),  # both valves' current of the passive setting (A)
     # skyhook family
     ("c_sky", "f8"),
     ("c_ground", "f8"),
@@ -47,6 +48,7 @@ BUILTIN_PARAMS = np.dtype([
     ("c_ground_comfort", "f8"),
     ("travel_threshold", "f8"),
     ("load_threshold", "f8"),
+    ("passive_share", "f8"),  # semi-active: share of the way from the law's currents to passive's
     # LQ family: each command a linear function of the state [wheel travel, body velocity, tire
     # compression, wheel velocity, model states]; the model states advanced by the controller
     ("model_order", "i8"),
@@ -92,3 +94,4 @@ def fill_rig(params: np.ndarray, rig: RigDescription) -> None:
     p["static_wheel_load"] = rig.static_wheel_load
     p["control_period"] = rig.control_period
     p["active_force_limit"] = rig.active_force_limit
+    p["passive_current"] = rig.passive_current

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
+from hybridsusp_mj.controllers.damper_command import blended_currents
 
 __all__ = [
     "active_skyhook_update",
@@ -46,12 +47,14 @@ def actuator_reference(params, wheel_travel, body_vel, weight):
 
 @numba.njit(cache=True)
 def skyhook_update(params, state, y, commands):
-    """Semi-active skyhook/groundhook: ``(c_sky v_body - c_ground v_wheel) / i`` as damper force."""
+    """Semi-active skyhook/groundhook: ``(c_sky v_body - c_ground v_wheel) / i`` as damper force,
+    its valve currents ``passive_share`` of the way to the passive setting's."""
     p = params[0]
     m = y[0]
     c = commands[0]
-    c.damper_force = damper_force(params, p.c_sky, p.c_ground, m.body_vel, m.wheel_vel)
-    c.has_damper_force = True
+    demand = damper_force(params, p.c_sky, p.c_ground, m.body_vel, m.wheel_vel)
+    c.damper_current_c, c.damper_current_r = blended_currents(params, demand, m.strut_vel)
+    c.has_damper_currents = True
 
 
 @numba.njit(cache=True)

@@ -196,6 +196,7 @@ class Controller(Protocol):
 BUILTIN = {
     "passive": "hybridsusp_mj.controllers.builtin:Passive",
     "skyhook": "hybridsusp_mj.controllers.builtin:SkyhookDamper",
+    "semi-active-lq": "hybridsusp_mj.controllers.builtin:SemiActiveLQ",
     "groundhook": "hybridsusp_mj.controllers.builtin:GroundhookDamper",
     "hybrid-skyhook": "hybridsusp_mj.controllers.builtin:HybridSkyhook",
     "actuator-skyhook": "hybridsusp_mj.controllers.builtin:ActuatorSkyhook",

@@ -257,17 +257,34 @@ def _reset(name, description, **params):
 
 
 def test_skyhook_groundhook_and_active_skyhook_are_their_closed_forms(description):
+    """The semi-active laws' currents are the inverse map's for their closed-form force at the
+    measured strut velocity, ``passive_share`` of the way to the passive current."""
+    from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+
+    dmap = ParametricDamperMap(DamperMapParams())
     i = description.transmission_ratio
     rng = np.random.default_rng(4)
     sky = _reset("skyhook", description, c_sky=5200.0, c_ground=730.0)
     ground = _reset("groundhook", description)
+    blend = _reset("skyhook", description, c_sky=5200.0, c_ground=730.0, passive_share=0.25)
     active = _reset("active-skyhook", description)
-    for body_vel, wheel_vel in rng.standard_normal((50, 2)) * [0.3, 1.0]:
-        y = _measured(body_vel=body_vel, wheel_vel=wheel_vel)
+
+    def currents(force, strut_vel):
+        command = dmap.inverse(force, strut_vel)
+        return float(command.i_c), float(command.i_r)
+
+    for body_vel, wheel_vel, strut_vel in rng.standard_normal((50, 3)) * [0.3, 1.0, 0.3]:
+        y = Measurements(0.0, 0.0, 0.0, strut_vel, 0.043, 67e5, (0.6, 0.6), body_vel, wheel_vel)
         cmd = sky.update(0.0, y)
-        assert cmd.damper_force == pytest.approx((5200.0 * body_vel - 730.0 * wheel_vel) / i, rel=1e-14)
-        assert cmd.actuator_reference is None and cmd.active_force is None and cmd.damper_currents is None
-        assert ground.update(0.0, y).damper_force == pytest.approx(-3000.0 * wheel_vel / i, rel=1e-14)
+        law = currents((5200.0 * body_vel - 730.0 * wheel_vel) / i, strut_vel)
+        assert cmd.damper_currents == pytest.approx(law, rel=1e-12, abs=1e-12)
+        assert cmd.actuator_reference is None and cmd.active_force is None and cmd.damper_force is None
+        assert ground.update(0.0, y).damper_currents == pytest.approx(currents(-3000.0 * wheel_vel / i, strut_vel),
+                                                                      rel=1e-12, abs=1e-12)
+        passive = description.passive_current
+        assert blend.update(0.0, y).damper_currents == pytest.approx(
+            tuple(c + 0.25 * (passive - c) for c in law), rel=1e-12, abs=1e-12)
+        y = _measured(body_vel=body_vel, wheel_vel=wheel_vel)
         assert active.update(0.0, y).active_force == pytest.approx((-6000.0 * body_vel + 1000.0 * wheel_vel) / i,
                                                                     rel=1e-14)
     assert _reset("passive", description).update(0.0, _measured(body_vel=1.0)) == Commands()
@@ -318,7 +335,6 @@ def test_hybrid_skyhook_attacks_at_once_and_releases_with_half_a_second(descript
 
 
 @pytest.mark.parametrize("name, field, measurement", [
-    ("skyhook", "damper_force", "body_vel"),
     ("actuator-skyhook", "actuator_reference", "body_vel"),
     ("hybrid-skyhook", "actuator_reference", "wheel_travel"),
     ("active-skyhook", "active_force", "wheel_vel"),
@@ -328,6 +344,8 @@ def test_hybrid_skyhook_attacks_at_once_and_releases_with_half_a_second(descript
     ("hybrid-adaptive", "actuator_reference", "wheel_acc"),
 ])
 def test_a_non_finite_command_raises_naming_it(name, field, measurement, description):
+    """(The semi-active laws command currents, whose non-finite values the run loop reports:
+    tests/test_loop.py.)"""
     controller = _reset(name, description)
     with pytest.raises(ValueError, match=f"controller command {field} is nan"):
         controller.update(0.0, _measured(**{measurement: math.nan}))
@@ -346,10 +364,10 @@ def test_only_exact_builtin_classes_run_compiled(description):
 
     kinds = [compiled_kind(_reset(name, description)) for name in
              ("passive", "skyhook", "actuator-skyhook", "hybrid-skyhook", "active-skyhook", "active-lqr",
-              "slow-active-lq", "hybrid-lq", "hybrid-adaptive")]
+              "slow-active-lq", "hybrid-lq", "hybrid-adaptive", "semi-active-lq")]
     assert len(set(kinds)) == len(kinds) and min(kinds) >= 0
     assert compiled_kind(Softer()) == -1 and compiled_kind(object()) == -1
-    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 10
+    assert compiled_kind(HybridSkyhook()) >= 0 and len(BUILTIN_KINDS) == 11
 
 
 _PLAIN_PYTHON = """

@@ -50,7 +50,14 @@ from typing import Any
 
 import numpy as np
 
-from hybridsusp_mj.analysis.tuning import LOG_SCALE_PARAMETERS, EvalTask, default_params, evaluate, search_space
+from hybridsusp_mj.analysis.tuning import (
+    LOG_SCALE_PARAMETERS,
+    PASSIVE_EQUIVALENT,
+    EvalTask,
+    default_params,
+    evaluate,
+    search_space,
+)
 from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
@@ -319,10 +326,14 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
     if settings.space and not study.get_trials(deepcopy=False):
         defaults = default_params(settings.configuration, settings.controller)
         study.enqueue_trial({k: min(max(defaults[k], lo), hi) for k, (lo, hi) in settings.space.items()})
+        passive_corner = PASSIVE_EQUIVALENT.get(settings.controller)
+        if passive_corner is not None and budget > 1:
+            study.enqueue_trial({k: passive_corner.get(k, min(max(defaults[k], lo), hi))
+                                 for k, (lo, hi) in settings.space.items()})
 
-    def taken() -> int:
+    def taken() -> int:  # enqueued (waiting) trials are not taken: the next asks run them
         trials = study.get_trials(deepcopy=False)
-        return sum(_counted(t) or t.state in (TrialState.RUNNING, TrialState.WAITING) for t in trials)
+        return sum(_counted(t) or t.state == TrialState.RUNNING for t in trials)
 
     remaining = max(0, budget - taken())
     shown = progress(f"search {settings.label}", remaining) if progress and remaining else None

@@ -50,6 +50,7 @@ __all__ = [
     "LOG_SCALE_PARAMETERS",
     "OPTIMAL_CONTROLLERS",
     "search_space",
+    "PASSIVE_EQUIVALENT",
     "PENALTY_WHEEL_LOAD",
     "PENALTY_STOPS",
     "FAILED_OBJECTIVE",
@@ -72,7 +73,7 @@ FAILED_OBJECTIVE = 1e6
 
 SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "passive": {},
-    "semi_active": {"c_sky": (0.0, 8000.0), "c_ground": (0.0, 4000.0)},
+    "semi_active": {"c_sky": (0.0, 8000.0), "c_ground": (0.0, 4000.0), "passive_share": (0.0, 1.0)},
     "slow_active": {"c_sky": (0.0, 15000.0), "k_comp": (0.0, 1.0)},
     "hybrid": {
         "c_sky": (0.0, 15000.0),
@@ -93,6 +94,7 @@ _LQ_WEIGHTS = {"wheel_load_weight": (0.1, 10.0), "travel_weight": (0.01, 3.0)}
 _SAFETY_WEIGHTS = {"safety_wheel_load_weight": (0.5, 20.0), "safety_travel_weight": (0.05, 10.0)}
 
 CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
+    "semi-active-lq": {**_LQ_WEIGHTS, "passive_share": (0.0, 1.0)},
     "active-lqr": _LQ_WEIGHTS,
     "slow-active-lq": _LQ_WEIGHTS,
     "hybrid-lq": _LQ_WEIGHTS,
@@ -102,6 +104,15 @@ CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
 """Searched parameters of controllers other than a configuration's default (``controller=``).
 The LQ controllers' are the linear bounds' normalised weights ``(q_t, q_s)``, around their point
 at passive's wheel load and travel (0.86, 0.28)."""
+
+PASSIVE_EQUIVALENT: dict[str, dict[str, float]] = {
+    "skyhook": {"passive_share": 1.0},
+    "semi-active-lq": {"passive_share": 1.0},
+    "actuator-skyhook": {"c_sky": 0.0, "k_comp": 0.0},
+}
+"""The corner of a controller's box where it is the passive setting (the CVD at the passive
+current; for the slow-active law the actuator held at its operating point): a front search
+evaluates it first, so a family that holds passive reaches at least passive."""
 
 LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS) | frozenset(_SAFETY_WEIGHTS)
 """Parameters whose box spans decades (cost weights): a search samples them log-uniformly."""
