@@ -215,7 +215,7 @@ CASES = {
     "declared_active_in_hybrid": (RUN + ["--controller", "ctl.py:DeclaresActive"], "active_force"),
     "active_lqr_in_semi_active": (PASSIVE + ["--configuration", "semi_active", "--controller", "active-lqr"],
                                   "ActiveLQR commands active_force"),
-    "skyhook_in_passive": (PASSIVE + ["--controller", "skyhook"], "SkyhookDamper commands damper_force"),
+    "skyhook_in_passive": (PASSIVE + ["--controller", "skyhook"], "SkyhookDamper commands damper_currents"),
     "hybrid_skyhook_in_fully_active": (PASSIVE + ["--configuration", "fully_active", "--controller",
                                                   "hybrid-skyhook"], "actuator_reference, damper_force"),
     "unknown_configuration": (PASSIVE + ["--configuration", "sporty"], "unknown configuration 'sporty'"),
