@@ -31,7 +31,10 @@ share one. Each batch asks one population (:data:`POPULATION` trials, one NSGA-I
 runs all its samples through the executor and tells each candidate the moment its last sample
 is done; an interruption marks the batch's unfinished trials failed, and a later run fails the
 trials that a dead worker of this host left running. The budget counts the candidates that were
-evaluated (complete or failed in their simulation). The passive configuration is the study of
+evaluated (complete or failed in their simulation). A fresh study's first candidates are the
+controller's defaults and, where its box holds one, its passive corner
+(:data:`~hybridsusp_mj.analysis.tuning.PASSIVE_EQUIVALENT`), so a family that contains passive
+reaches it. The passive configuration is the study of
 one trial with no parameters: the reference of the travel constraint and a point of every
 front. The published front (:func:`front_trials`: feasible, non-dominated on the search
 samples) is re-run on the held-out samples, whose figures it is reported with.
