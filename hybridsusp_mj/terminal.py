@@ -70,12 +70,19 @@ HEADLINE_METRICS = (
     ("body_acc_wk_rms", "body acc W_k RMS (a_w)", "m/s^2", 1.0),
     ("body_acc_rms", "body acc RMS", "m/s^2", 1.0),
     ("wheel_load_ratio_rms", "dyn. wheel load RMS", "% static", 100.0),
-    ("deflection_rms", "wheel travel RMS", "mm", 1e3),
+    ("deflection_rms", "dynamic travel RMS", "mm", 1e3),
+    ("deflection_mean", "travel mean offset", "mm", 1e3),
     ("deflection_peak", "wheel travel peak", "mm", 1e3),
     ("lift_off_share", "wheel lift-off", "% of time", 100.0),
     ("actuator_stroke_used", "actuator stroke used", "mm", 1e3),
-    ("hydraulic_mean_power", "hydraulic supply power", "W", 1.0),
-    ("active_mean_power", "active power", "W", 1.0),
+    ("supply_mean_power", "supply power", "W", 1.0),
+    ("hydraulic_mean_power", "series supply power", "W", 1.0),
+    ("active_supply_mean_power", "active supply power", "W", 1.0),
+    ("rod_mean_power", "rod power (positive)", "W", 1.0),
+    ("rod_net_power", "rod power (net)", "W", 1.0),
+    ("active_mean_power", "active power (positive)", "W", 1.0),
+    ("active_net_power", "active power (net)", "W", 1.0),
+    ("damper_mean_power", "damper dissipation", "W", 1.0),
 )
 """Metric key, label, unit shown and scale to it: what ``run`` prints."""
 

@@ -293,11 +293,18 @@ COLUMNS = (
     ("body_acc_wk_rms", "a_w W_k RMS (m/s^2)", 1.0, "{:.3f}"),
     ("body_acc_rms", "body acc RMS (m/s^2)", 1.0, "{:.3f}"),
     ("wheel_load_ratio_rms", "dyn. wheel load RMS (% static)", 100.0, "{:.1f}"),
-    ("deflection_rms", "wheel travel RMS (mm)", 1e3, "{:.1f}"),
+    ("deflection_rms", "dynamic travel RMS (mm)", 1e3, "{:.1f}"),
+    ("deflection_mean", "travel mean (mm)", 1e3, "{:+.1f}"),
     ("deflection_peak", "wheel travel peak (mm)", 1e3, "{:.1f}"),
     ("stop_share", "at a stop (% of time)", 100.0, "{:.2f}"),
-    ("hydraulic_mean_power", "hydraulic power (W)", 1.0, "{:.3g}"),
-    ("active_mean_power", "active power (W)", 1.0, "{:.3g}"),
+    ("supply_mean_power", "supply power (W)", 1.0, "{:.3g}"),
+    ("hydraulic_mean_power", "series supply power (W)", 1.0, "{:.3g}"),
+    ("active_supply_mean_power", "active supply power (W)", 1.0, "{:.3g}"),
+    ("rod_mean_power", "rod power + (W)", 1.0, "{:.3g}"),
+    ("rod_net_power", "rod power net (W)", 1.0, "{:.3g}"),
+    ("active_mean_power", "active power + (W)", 1.0, "{:.3g}"),
+    ("active_net_power", "active power net (W)", 1.0, "{:.3g}"),
+    ("damper_mean_power", "damper dissipation (W)", 1.0, "{:.3g}"),
 )
 
 

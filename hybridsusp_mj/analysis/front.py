@@ -6,7 +6,8 @@ acceleration ``a_w`` (``body_acc_wk_rms``) and the RMS dynamic wheel load over t
 (``wheel_load_ratio_rms``), subject to (each constraint feasible at <= 0, :data:`CONSTRAINTS`)
 
 * no time at the travel stops: ``stop_share``;
-* RMS travel no worse than passive's on the same samples: ``deflection_rms / passive's - 1``;
+* dynamic travel (RMS about its mean) no worse than passive's on the same samples:
+  ``deflection_rms / passive's - 1``;
 * the series actuator inside its stroke: ``actuator_end_share`` (time within 1 mm of an end);
 * the parallel force inside its limit: ``active_force_limit_share`` (time at the 4 kN limit).
 
@@ -30,10 +31,12 @@ share one. Each batch asks one population (:data:`POPULATION` trials, one NSGA-I
 runs all its samples through the executor and tells each candidate the moment its last sample
 is done; an interruption marks the batch's unfinished trials failed, and a later run fails the
 trials that a dead worker of this host left running. The budget counts the candidates that were
-evaluated (complete or failed in their simulation) or are running; the controller's defaults,
-enqueued as the first candidate, count once evaluated (an interrupted first batch enqueues them
-again). One run at a time uses a storage (:func:`storage_lock`: a second is refused), so every
-candidate is evaluated once and the published budget is what the studies hold. The passive configuration is the study of
+evaluated (complete or failed in their simulation) or are running. A fresh study's first
+candidates are the controller's defaults and, where its box holds one, its passive corner
+(:data:`~hybridsusp_mj.analysis.tuning.PASSIVE_EQUIVALENT`), so a family that contains passive
+reaches it; they count once evaluated (an interrupted first batch enqueues them again). One run at
+a time uses a storage (:func:`storage_lock`: a second is refused), so every candidate is evaluated
+once and the published budget is what the studies hold. The passive configuration is the study of
 one trial with no parameters: the reference of the travel constraint and a point of every
 front. The published front (:func:`front_trials`: feasible, non-dominated on the search
 samples) is re-run on the held-out samples, whose figures it is reported with.
@@ -56,7 +59,14 @@ from typing import Any
 
 import numpy as np
 
-from hybridsusp_mj.analysis.tuning import LOG_SCALE_PARAMETERS, EvalTask, default_params, evaluate, search_space
+from hybridsusp_mj.analysis.tuning import (
+    LOG_SCALE_PARAMETERS,
+    PASSIVE_EQUIVALENT,
+    EvalTask,
+    default_params,
+    evaluate,
+    search_space,
+)
 from hybridsusp_mj.suspension import CONFIGURATIONS
 
 __all__ = [
@@ -80,9 +90,14 @@ HELD_OUT_OFFSET = 1000
 OBJECTIVES = ("body_acc_wk_rms", "wheel_load_ratio_rms")
 CONSTRAINTS = ("stop_share", "deflection_rms", "actuator_end_share", "active_force_limit_share")
 """Metrics each constraint is made of, in order (module docstring)."""
-PUBLISHED = ("body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflection_rms", "mean_power_W",
+PUBLISHED = ("body_acc_wk_rms", "body_acc_rms", "wheel_load_ratio_rms", "deflection_rms", "deflection_mean",
+             "mean_power_W",
              "body_acc_wk_rms_se", "wheel_load_ratio_rms_se")
 """Figures of a front point."""
+POWERS = ("rod_mean_power", "rod_net_power", "active_mean_power", "active_net_power", "damper_mean_power",
+          "hydraulic_mean_power", "active_supply_mean_power")
+"""Power figures of a front point where its concept has them (docs/power.md): each actuator's
+positive and net mechanical power, the damper's dissipation, each supply's."""
 
 Progress = Callable[[str, int], Callable[[int], None] | None]
 """``progress(label, total)``: a callback given the index of each item done, or None."""
@@ -332,8 +347,9 @@ def reclaim_abandoned(study) -> int:
 def summarise(outs: list[dict[str, Any]]) -> dict[str, Any]:
     """One candidate's figures from its samples' :func:`~hybridsusp_mj.analysis.tuning.evaluate`
     results: the mean of every metric, the standard errors of a_w and of the wheel load, the mean
-    power (the hydraulic supply's where there is a cylinder, else the force actuator's positive
-    power) and each sample's a_w; ``{"error": ...}`` if a sample failed."""
+    supply power on one basis (``supply_mean_power``: the series hydraulics' or the fully active
+    actuator's, 0 for a concept with neither) and each sample's a_w; ``{"error": ...}`` if a
+    sample failed."""
     errors = [o["error"] for o in outs if "error" in o]
     if errors:
         return {"error": errors[0]}
@@ -345,8 +361,7 @@ def summarise(outs: list[dict[str, Any]]) -> dict[str, Any]:
         out[f"{key}_se"] = float(values.std(ddof=1) / math.sqrt(len(values)))
     if all("discard" in o for o in outs):
         out["discard"] = max(o["discard"] for o in outs)
-    power = "hydraulic_mean_power" if "hydraulic_mean_power" in out else "active_mean_power"
-    out["mean_power_W"] = out[power]
+    out["mean_power_W"] = out.get("supply_mean_power", 0.0)
     out["samples_body_acc_wk_rms"] = [float(r["body_acc_wk_rms"]) for r in runs]
     return out
 
@@ -402,9 +417,15 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
     if settings.space:
         defaults = default_params(settings.configuration, settings.controller)
         first = {k: min(max(defaults[k], lo), hi) for k, (lo, hi) in settings.space.items()}
-        if not any(t.params == first and (_counted(t) or t.state == TrialState.RUNNING)
-                   or t.state == TrialState.WAITING for t in study.get_trials(deepcopy=False)):
-            study.enqueue_trial(first)  # a new study's, or the one an interruption left unevaluated
+        starts = [first]
+        passive_corner = PASSIVE_EQUIVALENT.get(settings.controller)
+        if passive_corner is not None and budget > 1:
+            starts.append({k: passive_corner.get(k, first[k]) for k in settings.space})
+        trials = study.get_trials(deepcopy=False)
+        for start in starts:  # a new study's, or the ones an interruption left unevaluated
+            if not any((t.params or t.system_attrs.get("fixed_params")) == start
+                       and (_counted(t) or t.state in (TrialState.RUNNING, TrialState.WAITING)) for t in trials):
+                study.enqueue_trial(start)
 
     def taken() -> int:
         """Candidates evaluated or being evaluated (an enqueued one is not yet taken)."""
@@ -481,6 +502,7 @@ def _point(settings: FrontSettings, trial, held_out: dict[str, Any], passive_hel
              "controller_params": dict(trial.params), "scene": settings.configuration,
              "road": settings.road, "duration": settings.duration}
     point.update({k: held_out[k] for k in PUBLISHED})
+    point.update({k: held_out[k] for k in POWERS if k in held_out})
     point["front"] = {
         "label": settings.label, "trial": trial.number, "held_out": True, "seeds": settings.seeds(True),
         "samples_body_acc_wk_rms": held_out["samples_body_acc_wk_rms"],
