@@ -66,16 +66,18 @@ nav:
       - Cluster runs: cluster.md
       - Command line: cli.md
       - Python API: python-api.md
-      # identification.md (hybridsusp identify) and gymnasium-fmi.md (Gymnasium env, FMI) go here
+      - Calibrating to measurements: identification.md
+      - Gymnasium and FMI: gymnasium-fmi.md
   - Physics:
       - Equations and parameters: physics.md
       - The model and its assumptions: model.md
-      # power.md goes here
+      - Power on one basis: power.md
   - Validation: validation.md
   - The comparison: comparison.md
   - Benchmarks: benchmarks.md
   - Robustness and limitations: limitations.md
-  # reproducing.md (the version lock) goes here
+  - Input guards: guards.md
+  - Reproducing published results: reproducing.md
   - API reference:
       - Simulator: api/simulator.md
       - Scenario: api/scenario.md
