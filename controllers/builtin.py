@@ -225,7 +225,7 @@ class _LqBuiltin(_Builtin):
     designed at reset on the bound's own plant and normalised cost
     (:mod:`hybridsusp_mj.controllers.lqr`): the weights ``(q_t, q_s)`` of a controller and of a
     point of the bound's front are the same numbers. After reset: ``design`` (the bound's
-    :class:`~hybridsusp_mj.analysis.bounds.LqConcept` at this control weight), ``damping`` (the
+    :class:`~hybridsusp_mj.linear.design.LqConcept` at this control weight), ``damping`` (the
     CVD's linearised strut damping in it, N s/m) and ``gain`` (``K`` of ``u = -K x``)."""
 
     concept = ""
@@ -275,7 +275,7 @@ class _LqBuiltin(_Builtin):
 
     def bound(self) -> dict:
         """This law's figures on its linear design plant (the parallel force unclipped): the
-        front point of its weights (:meth:`~hybridsusp_mj.analysis.bounds.LqConcept.point`)."""
+        front point of its weights (:meth:`~hybridsusp_mj.linear.design.LqConcept.point`)."""
         return self.design.point(*self._weights())
 
     @property

@@ -1,11 +1,12 @@
 """The LQ built-ins (:class:`~hybridsusp_mj.controllers.builtin.ActiveLQR`, ``SlowActiveLQ``,
-``HybridLQ``, ``HybridAdaptive``): their design from the linear bounds' plants, and their kernels.
+``HybridLQ``, ``HybridAdaptive``): their design on the rig's linear plants
+(:mod:`hybridsusp_mj.linear`), and their kernels.
 
-Design (Python, at reset): the controller's plant is the bound's own
-(:func:`hybridsusp_mj.analysis.bounds.concept_designs` on the rig's quarter car, the CVD at its
+Design (Python, at reset): the controller's plant is the bounds' own
+(:func:`hybridsusp_mj.linear.design.concept_designs` on the rig's quarter car, the CVD at its
 passive current statistically linearised on the design road), and its gain is the bound's LQ
 gain for the normalised weights ``(q_t, q_s)``
-(:meth:`~hybridsusp_mj.analysis.bounds.LqConcept.gain`): a controller's parameters and a point
+(:meth:`~hybridsusp_mj.linear.design.LqConcept.gain`): a controller's parameters and a point
 of the bound's front are one to one.
 
 The plant's state is ``x = [s, v_s, d, v_u, z]``: wheel travel ``s`` (bump positive), body and
@@ -14,7 +15,7 @@ the force actuator's lag, the series actuator's eq. 14 model, the damper's lag).
 ``s`` is measured, ``v_s`` and ``v_u`` are the estimator's, ``d = (m_s a_s + m_u a_u) / k_t`` is
 the dynamic wheel load from the accelerometers, and the controller runs ``z`` itself: the
 plant's ``z`` rows less the body acceleration they are driven by
-(:attr:`~hybridsusp_mj.analysis.linear_models.LinearPlant.body_acc_input`) are a linear system in
+(:attr:`~hybridsusp_mj.linear.plants.LinearPlant.body_acc_input`) are a linear system in
 the measured ``a_s`` and the inputs as the rig applies them (the force after the limit, the
 reference after the stroke clip, the damper's force after the clip to its feasible set),
 advanced by its exact zero-order hold over the control period
@@ -32,6 +33,8 @@ from scipy.linalg import expm
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
 from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_GAIN_SETS, MAX_MODEL_ORDER
+from hybridsusp_mj.linear.design import concept_designs
+from hybridsusp_mj.linear.plants import QuarterCar, parse_iso_road, road_velocity_intensity
 
 __all__ = [
     "MEASURED_STATES",
@@ -52,18 +55,16 @@ MEASURED_STATES = ("travel", "body_vel", "tire_compression", "wheel_vel")
 
 
 def concept_designs_for(rig: RigDescription, design_road: str, damper_time_constant: float = 0.0):
-    """The bound's LQ concepts (:func:`~hybridsusp_mj.analysis.bounds.concept_designs`) for this
+    """The bound's LQ concepts (:func:`~hybridsusp_mj.linear.design.concept_designs`) for this
     rig on ``design_road`` (an ISO 8608 spec: the road the CVD is linearised on and whose passive
     RMS values normalise the cost)."""
-    from hybridsusp_mj.analysis.bounds import concept_designs
-    from hybridsusp_mj.analysis.linear_models import QuarterCar, parse_iso_road, road_velocity_intensity
-
     iso = parse_iso_road(design_road)
     x0, stroke = rig.actuator_operating_point, rig.actuator_stroke
     return concept_designs(QuarterCar.from_description(rig), road_velocity_intensity(iso.road_class, iso.speed),
                            rig.passive_current, active_bandwidth_hz=rig.active_bandwidth_hz,
                            actuator_bandwidth_hz=rig.actuator_bandwidth_hz, force_limit=rig.active_force_limit,
-                           stroke_limit=min(x0, stroke - x0), damper_time_constant=damper_time_constant)
+                           stroke_limit=min(x0, stroke - x0), damper_time_constant=damper_time_constant,
+                           actuator_model=rig.actuator_mode)
 
 
 def model_of_unmeasured_states(plant, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

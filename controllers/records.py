@@ -15,9 +15,10 @@ from hybridsusp_mj.control import RigDescription
 
 __all__ = ["BUILTIN_PARAMS", "BUILTIN_STATE", "MAX_MODEL_ORDER", "MAX_GAIN_SETS", "DAMPER_RANGE_POINTS", "fill_rig"]
 
-MAX_MODEL_ORDER = 11
+MAX_MODEL_ORDER = 14
 """Most states an LQ controller runs itself (:mod:`hybridsusp_mj.controllers.lqr`): the W_k
-filter's 8, the series actuator's eq. 14 model's 2 and the force actuator's lag state."""
+filter's 8, the series actuator's identified loop's 5 (:mod:`hybridsusp_mj.linear.actuator`) and
+the force actuator's lag state."""
 MAX_GAIN_SETS = 5
 """Most LQ gain sets of a scheduled controller (``hybrid-adaptive``'s bank)."""
 DAMPER_RANGE_POINTS = 161

@@ -403,7 +403,7 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     from hybridsusp_mj.analysis.answer import answer_table, plot_answer
     from hybridsusp_mj.analysis.bounds import bounds_table, linear_bounds
     from hybridsusp_mj.analysis.bounds_plot import plot_bounds
-    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+    from hybridsusp_mj.linear.plants import parse_iso_road
 
     parse_iso_road(args.road)  # bad input fails before any computation
     if args.plot and args.plot.suffix.lower() != ".png":

@@ -77,6 +77,13 @@ class RigDescription:
     """Bandwidth of the fully active force actuator's first-order lag."""
     actuator_bandwidth_hz: float
     """Reference low-pass of the series actuator's position control (report eq. 14)."""
+    actuator_mode: str
+    """The series actuator's model in the rig: "hydraulic" or "servo" (eq. 14 imposed)."""
+    actuator_rod_mass: float
+    """The series actuator's moving mass (kg, part of ``sprung_mass``)."""
+    actuator_rod_lever: float
+    """Downward rod travel per unit actuator extension (``cos`` of the strut's angle to the
+    vertical): the rod's inertia reacts on the body with ``mass * lever * x_r''``."""
 
 
 @dataclass(frozen=True, init=False)

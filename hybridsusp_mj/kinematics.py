@@ -201,10 +201,21 @@ class DesignPoint:
     """N/m at the wheel."""
     transmission_ratio: float
     """Strut over wheel travel (-)."""
+    rod_mass: float
+    """Series actuator's moving mass: rod, piston and upper spring seat (kg, the MJCF body
+    ``actuator_rod``). It is part of ``sprung_mass``; extending the actuator moves it against the
+    chassis."""
+    rod_lever: float
+    """Downward travel of the rod per unit actuator extension, ``cos(theta)`` of the strut axis to
+    the vertical at design height (-): the rod's inertia reacts on the chassis with
+    ``rod_mass * rod_lever * x_r''``."""
 
 
 def design_point(rig: Rig) -> DesignPoint:
     """:class:`DesignPoint` of ``rig`` (kinematics evaluated within +-1 mm of design height)."""
     kin = corner_kinematics(rig, n=3, travel_range=(-1e-3, 1e-3))
+    data = pose_at_travel(rig, 0.0)
+    rod_axis = data.xaxis[rig.model.joint("actuator").id]
     return DesignPoint(rig.sprung_mass, effective_unsprung_mass(rig), float(kin.wheel_rate_N_per_m[1]),
-                       float(kin.transmission_ratio[1]))
+                       float(kin.transmission_ratio[1]), float(rig.model.body("actuator_rod").mass[0]),
+                       float(-rod_axis[2]))

@@ -281,6 +281,9 @@ class Suspension:
             passive_current=self.settings.passive_current,
             active_bandwidth_hz=self.settings.active_bandwidth_hz,
             actuator_bandwidth_hz=self.settings.actuator_bandwidth_hz,
+            actuator_mode=self.settings.actuator_mode,
+            actuator_rod_mass=design.rod_mass,
+            actuator_rod_lever=design.rod_lever,
         )
 
     def compiled_program(self, sim):

@@ -17,9 +17,10 @@ from scipy.integrate import trapezoid
 from scipy.signal import cont2discrete
 from test_metrics import WK_TABLE
 
-from hybridsusp_mj.analysis.bounds import covariance, cvd_linearisation, linear_bounds, lq_gain
+from hybridsusp_mj.analysis.bounds import linear_bounds
+from hybridsusp_mj.linear.design import covariance, cvd_linearisation, lq_gain
 from hybridsusp_mj.analysis.clipped import simulate_clipped
-from hybridsusp_mj.analysis.linear_models import (
+from hybridsusp_mj.linear.plants import (
     QuarterCar,
     add_force,
     add_lagged_force,

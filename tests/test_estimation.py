@@ -50,7 +50,9 @@ RIG = RigDescription(
     transmission_ratio=0.631, static_wheel_load=5659.0, actuator_operating_point=0.043,
     actuator_stroke=0.0859, travel_limits=(-0.08, 0.08), control_period=0.001,
     damper_current_max=1.6, active_force_limit=4000.0, spring_rate=82_000.0, tire_damping=100.0,
-    passive_current=0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
+    passive_current=0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0, actuator_mode="hydraulic",
+    actuator_rod_mass=9.88,
+    actuator_rod_lever=0.956,
 )
 
 

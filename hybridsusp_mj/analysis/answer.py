@@ -37,7 +37,7 @@ COLOURS = {"passive": "black", "semi_active": "C4", "slow_active": "C2", "hybrid
 
 def same_road_spectrum(a: str, b: str) -> bool:
     """Whether two ISO 8608 road specs have the same class and speed (seed and length aside)."""
-    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+    from hybridsusp_mj.linear.plants import parse_iso_road
 
     x, y = parse_iso_road(a), parse_iso_road(b)
     return (x.road_class, x.speed) == (y.road_class, y.speed)
@@ -45,7 +45,7 @@ def same_road_spectrum(a: str, b: str) -> bool:
 
 def parse_road_title(spec: str) -> str:
     """``class C at 20 m/s`` of an ISO 8608 road spec."""
-    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+    from hybridsusp_mj.linear.plants import parse_iso_road
 
     road = parse_iso_road(spec)
     return f"class {road.road_class} at {road.speed:g} m/s"

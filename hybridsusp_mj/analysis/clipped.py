@@ -20,7 +20,7 @@ import math
 import numpy as np
 from scipy.signal import cont2discrete
 
-from hybridsusp_mj.analysis.linear_models import LinearPlant
+from hybridsusp_mj.linear.plants import LinearPlant
 
 __all__ = ["simulate_clipped"]
 

@@ -45,6 +45,10 @@ class QuarterCar:
     tire_stiffness: float
     tire_damping: float
     static_wheel_load: float
+    rod_mass: float
+    """The series actuator's moving mass (kg), part of ``sprung_mass``."""
+    rod_lever: float
+    """Downward rod travel per unit actuator extension, ``cos(theta)`` of the strut axis (-)."""
 
     @classmethod
     def from_rig(cls, rig: Rig) -> "QuarterCar":
@@ -61,6 +65,8 @@ class QuarterCar:
             tire_stiffness=rig.params.tire_stiffness,
             tire_damping=rig.params.tire_damping,
             static_wheel_load=rig.static.tire_force,
+            rod_mass=design.rod_mass,
+            rod_lever=design.rod_lever,
         )
 
     @classmethod
@@ -75,7 +81,15 @@ class QuarterCar:
             tire_stiffness=rig.tire_stiffness,
             tire_damping=rig.tire_damping,
             static_wheel_load=rig.static_wheel_load,
+            rod_mass=rig.actuator_rod_mass,
+            rod_lever=rig.actuator_rod_lever,
         )
+
+    @property
+    def rod_zero_frequency(self) -> float:
+        """``sqrt(i k / (m_r cos(theta)))`` (rad/s): where the rod's inertia cancels the spring in
+        the series actuator's push on the body (docs/physics.md P33)."""
+        return math.sqrt(self.transmission_ratio * self.spring_rate / (self.rod_mass * self.rod_lever))
 
     @property
     def wheel_hop_frequency(self) -> float:
@@ -140,6 +154,9 @@ class LinearPlant:
     strut_force: np.ndarray
     body_acc_per_strut_force: float
     body_acc_input: np.ndarray
+    body_force: np.ndarray
+    """``dx'/dF`` for a vertical force F on the body alone (the series actuator rod's reaction)."""
+    body_acc_per_body_force: float
     states: list[str]
     C: dict[str, np.ndarray] = field(default_factory=dict)
     D: dict[str, np.ndarray] = field(default_factory=dict)
@@ -159,6 +176,7 @@ class LinearPlant:
         self.B_road = np.pad(self.B_road, (0, 1))
         self.B_control = np.pad(self.B_control, ((0, 1), (0, 0)))
         self.strut_force = np.pad(self.strut_force, (0, 1))
+        self.body_force = np.pad(self.body_force, (0, 1))
         self.body_acc_input = np.pad(self.body_acc_input, (0, 1))
         self.C = {key: np.pad(row, (0, 1)) for key, row in self.C.items()}
         self.states.append(name)
@@ -179,6 +197,13 @@ class LinearPlant:
         """Let ``gain * u[column]`` act as a strut force."""
         self.B_control[:, column] += gain * self.strut_force
         self.D["body_acc"][column] += gain * self.body_acc_per_strut_force
+
+    def body_force_from(self, state_row: np.ndarray, input_row: np.ndarray) -> None:
+        """Let ``state_row @ x + input_row @ u`` act as a vertical force on the body alone."""
+        self.A += np.outer(self.body_force, state_row)
+        self.B_control += np.outer(self.body_force, input_row)
+        self.C["body_acc"] = self.C["body_acc"] + self.body_acc_per_body_force * np.asarray(state_row)
+        self.D["body_acc"] = self.D["body_acc"] + self.body_acc_per_body_force * np.asarray(input_row)
 
 
 def quarter_car_plant(car: QuarterCar, damping: float) -> LinearPlant:
@@ -211,6 +236,8 @@ def quarter_car_plant(car: QuarterCar, damping: float) -> LinearPlant:
         strut_force=strut_force,
         body_acc_per_strut_force=i / m_s,
         body_acc_input=wk_input,
+        body_force=np.eye(n)[1] / m_s + wk_input / m_s,
+        body_acc_per_body_force=1.0 / m_s,
         states=["travel", "body_vel", "tire_compression", "wheel_vel"] + [f"wk{j}" for j in range(n_w)],
     )
     plant.output("a_w", np.concatenate([np.zeros(4), wk.C[0]]))
@@ -241,16 +268,34 @@ def add_lagged_force(plant: LinearPlant, bandwidth_hz: float) -> int:
     return j
 
 
-def add_series_actuator(plant: LinearPlant, car: QuarterCar, A_hy: np.ndarray, B_hy: np.ndarray) -> int:
-    """The series actuator through its closed-loop model (report eq. 14: ``(A_hy, B_hy)`` on
-    ``[x1, x_r]``, input ``x_r*``). Its extension ``x_r`` (from the operating point) compresses the
-    spring as bump travel does: a strut force ``k x_r``. Output ``stroke`` (``x_r``, m); its
-    column."""
-    x1 = plant.add_state("actuator_filter")
-    x_r = plant.add_state("actuator_extension")
+def add_series_actuator(plant: LinearPlant, car: QuarterCar, A_hy: np.ndarray, B_hy: np.ndarray,
+                        c_hy: np.ndarray | None = None) -> int:
+    """The series actuator through its closed-loop model ``(A_hy, B_hy)``, input ``x_r*`` (m),
+    extension ``x_r = c_hy z`` of its states ``z`` (default: the last; report eq. 14 on
+    ``[x1, x_r]``, or an identified loop, :mod:`hybridsusp_mj.linear.actuator`); its column.
+    The extension (from the operating point) compresses the spring as bump travel does: a strut
+    force ``k x_r``; the rod's inertia reacts on the body with ``m_r cos(theta) x_r''``
+    (docs/physics.md P33; the model's relative degree must be at least two, so that ``x_r''`` is
+    a function of its states and input). Output ``stroke`` (``x_r``, m)."""
+    A_hy, B_hy = np.asarray(A_hy, dtype=float), np.asarray(B_hy, dtype=float)
+    order = A_hy.shape[0]
+    c_hy = np.eye(order)[-1] if c_hy is None else np.asarray(c_hy, dtype=float)
+    names = ["actuator_filter", "actuator_extension"] if order == 2 else [f"actuator_{k}" for k in range(order)]
+    states = [plant.add_state(name) for name in names]
     j = plant.add_input()
-    plant.A[np.ix_([x1, x_r], [x1, x_r])] = A_hy
-    plant.B_control[[x1, x_r], j] = B_hy
-    plant.strut_force_from_state(x_r, car.spring_rate)
-    plant.output("stroke", np.eye(len(plant.states))[x_r])
+    plant.A[np.ix_(states, states)] = A_hy
+    plant.B_control[states, j] = B_hy
+    n = len(plant.states)
+    extension = np.zeros(n)
+    extension[states] = c_hy
+    plant.A += np.outer(plant.strut_force, car.spring_rate * extension)
+    plant.C["body_acc"] = plant.C["body_acc"] + car.spring_rate * plant.body_acc_per_strut_force * extension
+    plant.output("stroke", extension)
+    if abs(c_hy @ B_hy) > 1e-12 * np.abs(c_hy).max() * np.abs(B_hy).max():
+        raise ValueError("the actuator model's extension must not follow its input directly")
+    state_row, input_row = np.zeros(n), np.zeros(plant.inputs)
+    state_row[states] = c_hy @ A_hy @ A_hy
+    input_row[j] = c_hy @ A_hy @ B_hy
+    reaction = car.rod_mass * car.rod_lever
+    plant.body_force_from(reaction * state_row, reaction * input_row)
     return j
