@@ -143,11 +143,17 @@ def _kernel_maps(ctrl, channels):
     return maps[:1, : len(channels)], maps[:1, len(channels):], maps[1:, : len(channels)], maps[1:, len(channels):]
 
 
+SAMPLED_TOLERANCE = {"active-lqr": 0.02, "slow-active-lq": 0.05}
+"""The sampled loop against the continuous design: the hydraulic loop the series law is designed
+on is resonant near 28 Hz, where the 1 kHz hold's half-period delay is 5 degrees (its wheel load
+comes out 4 % above the design's)."""
+
+
 @pytest.mark.parametrize("name", ["active-lqr", "slow-active-lq"])
 def test_the_kernel_on_the_sampled_plant_gives_the_designs_covariance(name):
     """The kernel at 1 kHz, on measurements of the exact zero-order-hold plant (stiff tire, so
     that ``m_s a_s + m_u a_u`` is the tire's force), gives the continuous design's RMS figures
-    within 2 % (discrete Lyapunov equation, noise by Van Loan's integral)."""
+    within :data:`SAMPLED_TOLERANCE` (discrete Lyapunov equation, noise by Van Loan's integral)."""
     rig = dataclasses.replace(RIG, tire_damping=0.0)
     ctrl = _reset(name, rig)
     plant = ctrl.design.plant
@@ -171,7 +177,7 @@ def test_the_kernel_on_the_sampled_plant_gives_the_designs_covariance(name):
     figures = (("a_w", "body_acc_wk_rms"), ("wheel_load", "wheel_load_ratio_rms"), ("travel", "deflection_rms"))
     for output, key in figures:
         c = plant.C[output]
-        assert math.sqrt(c @ P @ c) == pytest.approx(bound[key], rel=0.02), output
+        assert math.sqrt(c @ P @ c) == pytest.approx(bound[key], rel=SAMPLED_TOLERANCE[name]), output
 
 
 def test_the_model_states_are_the_continuous_filters_on_the_samples():

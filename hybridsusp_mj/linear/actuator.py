@@ -15,6 +15,7 @@ from dataclasses import astuple, dataclass
 
 import control
 import numpy as np
+from scipy.linalg import matrix_balance
 from scipy.optimize import least_squares
 
 __all__ = ["ActuatorLoop", "fit_actuator_loop", "IDENTIFIED_LOOPS", "actuator_loop", "ACTUATOR_MODELS",
@@ -50,7 +51,10 @@ class ActuatorLoop:
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, c)`` of a state-space realisation (extension ``x_r = c x``)."""
         ss = control.ss(self.transfer_function())
-        return np.asarray(ss.A), np.asarray(ss.B)[:, 0], np.asarray(ss.C)[0]
+        # balanced (scipy matrix_balance), so that the states are of one order and an LQ gain on
+        # them is too
+        A, T = matrix_balance(np.asarray(ss.A), permute=False)
+        return A, np.linalg.solve(T, np.asarray(ss.B)[:, 0]), np.asarray(ss.C)[0] @ T
 
 
 def fit_actuator_loop(f_hz: np.ndarray, response: np.ndarray, weight: np.ndarray,
