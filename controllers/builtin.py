@@ -27,6 +27,7 @@ from hybridsusp_mj.controllers.lqr import (
     write_design,
 )
 from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, MAX_GAIN_SETS, fill_rig
+from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT
 from hybridsusp_mj.controllers.skyhook import (
     active_skyhook_update,
     actuator_skyhook_update,
@@ -237,11 +238,9 @@ class _LqBuiltin(_Builtin):
     travel on class C at 20 m/s)."""
     travel_weight: float = 0.28
     """``q_s``: weight of the squared travel, likewise."""
-    control_weight: float = 0.1
+    control_weight: float = CONTROLLER_CONTROL_WEIGHT
     """Weight of each squared input over its scale (force over the static wheel load, reference
-    over the half stroke). The bounds' 1e-6 asks for gains no sampled controller runs (the force
-    lag closed at about 40 kHz; at a 1 kHz control rate the loop is unstable up to a weight near
-    0.02); 0.1 keeps the fully active law's fastest pole at 125 Hz."""
+    over the half stroke; :data:`~hybridsusp_mj.linear.design.CONTROLLER_CONTROL_WEIGHT`)."""
     design_road: str = "iso:C:20"
     """ISO 8608 road the CVD is linearised on and the cost normalised by."""
 

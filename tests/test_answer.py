@@ -65,13 +65,16 @@ def test_table_and_figure(tmp_path):
     front = _front()
     bounds = {"road": "iso:C:20",
               "reference": {"body_acc_wk_rms": 1.2, "wheel_load_ratio_rms": 0.2, "deflection_rms": 0.01},
+              "control_weight": 1e-6,
               "concepts": {name: {"description": name, "body_acc_wk_improvement_pct": 17.0,
+                                  "kind": "achieved" if name in ("cvd", "hybrid_clipped") else "bound",
                                   "front": [{"body_acc_wk_rms": 1.0, "wheel_load_ratio_rms": 0.2, "deflection_rms": 0.01},
                                             {"body_acc_wk_rms": 0.9, "wheel_load_ratio_rms": 0.25,
                                              "deflection_rms": 0.01}]}
                            for name in ("cvd", "hybrid_bound", "hybrid_clipped")}}
     table = answer_table(front, bounds)
-    assert "| hybrid, hybrid-lq | 1.147 ± 0.029 | -10.0 ± 0.0 % | -17.0 % (hybrid_bound), -17.0 % (hybrid_clipped)" in table
+    assert ("| hybrid, hybrid-lq | 1.147 ± 0.029 | -10.0 ± 0.0 % | -17.0 % (hybrid_bound, bound), "
+            "-17.0 % (hybrid_clipped, achieved)") in table
     assert "| semi_active, skyhook | no point at passive's wheel load and travel within the constraints (16 evaluated) | - | - |" in table
     assert "| passive, passive | 1.275 ± 0.032 | - | - | 17.0 % | 12.00 | 0 |" in table
     plot_answer(front, bounds, tmp_path / "answer.png")
@@ -91,3 +94,14 @@ def test_a_bound_that_does_not_reach_passive_is_left_out():
                            "hybrid_clipped": {"body_acc_wk_improvement_pct": 16.0}}}
     rows = {r["label"]: r for r in concept_table(_front(), bounds)}
     assert rows["hybrid (hybrid-lq)"]["bounds_pct"] == {"hybrid_clipped": -16.0}
+
+
+def test_the_linear_figure_is_read_at_the_controllers_weight_with_the_bounds_beside():
+    bounds = {"control_weight": 1e-6,
+              "concepts": {"hybrid_bound": {"kind": "bound", "body_acc_wk_improvement_pct": 17.6,
+                                            "body_acc_wk_improvement_controller_weight_pct": 16.2},
+                           "hybrid_clipped": {"kind": "achieved", "body_acc_wk_improvement_pct": 14.8}}}
+    rows = {r["label"]: r for r in concept_table(_front(), bounds)}
+    assert rows["hybrid (hybrid-lq)"]["bounds_pct"] == {"hybrid_bound": -16.2, "hybrid_clipped": -14.8}
+    assert "-16.2 % (hybrid_bound, bound; -17.6 % at 1e-06), -14.8 % (hybrid_clipped, achieved)" in \
+        answer_table(_front(), bounds)

@@ -33,6 +33,7 @@ from hybridsusp_mj.linear.plants import (
 from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
 from hybridsusp_mj.metrics import weighted_acceleration, wk_analog_response
 from hybridsusp_mj.roads import ISO8608_BAND, parse_road_spec
+from hybridsusp_mj.rig import build_rig
 from hybridsusp_mj.simulator import Simulator
 
 INTENSITY = road_velocity_intensity("C", 20.0)
@@ -161,6 +162,10 @@ def _simulated_rms(plant, gain, outputs, seed=0, chains=400, duration=30.0, sett
 
 LQ_WEIGHTS = {"a_w": 1.0, "body_acc": 0.1, "wheel_load": 20.0, "travel": 1e4}
 """An LQ cost of the order of linear_bounds' normalised one (outputs in SI units)."""
+STROKE_WEIGHT = 1e3
+"""Weight of the series actuator's squared extension (SI) in the test laws: with a free parallel
+force cancelling the spring, the rod's reaction alone moves the body and the extension would
+drift (metres RMS) under the small control weight alone."""
 
 
 def _concept_plant_and_gain(car, concept):
@@ -178,7 +183,8 @@ def _concept_plant_and_gain(car, concept):
         scales.append(car.static_wheel_load)
     if concept == "passive":
         return plant, None
-    return plant, lq_gain(plant, LQ_WEIGHTS, scales)
+    weights = {**LQ_WEIGHTS, "stroke": STROKE_WEIGHT} if "stroke" in plant.C else LQ_WEIGHTS
+    return plant, lq_gain(plant, weights, scales)
 
 
 @pytest.mark.parametrize("concept", ["passive", "active_ideal", "active_lag", "slow_active", "hybrid_bound"])
@@ -195,10 +201,17 @@ def test_lyapunov_covariance_equals_a_long_time_simulation(car, concept):
 
 def test_clipped_simulation_without_limits_is_the_covariance(car):
     """With a feasible set that holds every force the clipped run is the linear closed loop
-    (sampled once per 0.5 ms step: within 2 %)."""
-    plant, gain = _concept_plant_and_gain(car, "hybrid_bound")
-    unlimited = simulate_clipped(plant, gain, 6000.0, 1, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
-                                 INTENSITY, chains=128, duration=30.0)
+    (sampled once per step, a tenth of its fastest time constant: within 2 %), for the law the
+    bounds simulate clipped (the hybrid bound's at the controllers' control weight)."""
+    from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, concept_designs
+
+    designs = concept_designs(car, INTENSITY, 0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
+                              force_limit=4000.0, stroke_limit=0.04295)
+    hybrid = designs.concepts["hybrid_bound"].with_control_weight(CONTROLLER_CONTROL_WEIGHT)
+    plant, gain = hybrid.plant, hybrid.gain(0.86, 0.28)
+    unlimited = simulate_clipped(plant, gain, designs.damping, 1,
+                                 lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
+                                 INTENSITY, chains=128, duration=20.0)
     expected = covariance(plant, INTENSITY, gain, low_share=False)
     assert unlimited["damper_clipped_share"] == 0.0
     for name in ("a_w", "body_acc", "wheel_load", "travel", "stroke"):
@@ -262,6 +275,9 @@ def test_invariant_point_holds_for_every_suspension_force(stiff_tire_car):
 
     for damping in (0.0, 2000.0, 8000.0, 30000.0):
         assert body_acc_per_displacement(quarter_car_plant(car, damping)) == pytest.approx(expected, rel=1e-9)
+    # the series actuator's rod reacts on the body alone (m_s a_s + m_u a_u = k_t d + m_r cos(theta)
+    # x_r''): the invariant holds for a massless rod and not for the rig's
+    rig_car, car = car, dataclasses.replace(car, rod_mass=0.0)
     weights = LQ_WEIGHTS
     ideal = quarter_car_plant(car, 0.0)
     add_force(ideal)
@@ -272,6 +288,10 @@ def test_invariant_point_holds_for_every_suspension_force(stiff_tire_car):
     for plant, scale in ((ideal, car.static_wheel_load), (lag, car.static_wheel_load), (slow, 0.043)):
         gain = lq_gain(plant, weights, [scale])
         assert body_acc_per_displacement(plant, gain) == pytest.approx(expected, rel=1e-9)
+    with_rod = quarter_car_plant(rig_car, 6000.0)
+    add_series_actuator(with_rod, rig_car, *ClosedLoopActuatorModel(bandwidth_hz=5.0).matrices())
+    gain = lq_gain(with_rod, weights, [0.043])
+    assert abs(body_acc_per_displacement(with_rod, gain) / expected - 1) > 1e-3
 
 
 # --- statistical linearisation of the CVD ---------------------------------------------------------
@@ -337,26 +357,38 @@ def test_bounds_at_the_passive_reference(study):
     ref = study["reference"]
     concepts = study["concepts"]
     for name in ("active_ideal", "active_lag", "slow_active", "hybrid_bound"):
-        point = concepts[name]["at_reference"]
-        assert point is not None, name
-        assert point["wheel_load_ratio_rms"] == pytest.approx(ref["wheel_load_ratio_rms"], rel=1e-3)
-        assert point["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-3)
-        assert point["body_acc_rms"] <= ref["body_acc_rms"]
-        assert point["body_acc_below_0_5Hz_share"] < 0.01
+        assert concepts[name]["kind"] == "bound"
+        for point in (concepts[name]["at_reference"], concepts[name]["at_reference_controller_weight"]):
+            assert point is not None, name
+            if point["wheel_load_binding"]:
+                assert point["wheel_load_ratio_rms"] == pytest.approx(ref["wheel_load_ratio_rms"], rel=1e-3)
+            assert point["wheel_load_ratio_rms"] <= ref["wheel_load_ratio_rms"]
+            assert point["deflection_rms"] <= ref["deflection_rms"]
+            assert point["body_acc_rms"] <= ref["body_acc_rms"]
+            assert point["body_acc_below_0_5Hz_share"] < 0.01
+    assert concepts["hybrid_clipped"]["kind"] == "achieved"
     a_w = {name: concepts[name]["at_reference"]["body_acc_wk_rms"] for name in concepts if name != "hybrid_clipped"}
-    # the ideal force is the least constrained actuator: no concept beats it, the hybrid bound
-    # (more inputs) never loses to slow active
-    for name in ("active_lag", "slow_active", "hybrid_bound"):
-        assert a_w["active_ideal"] <= a_w[name] * (1 + 1e-4)
+    # the ideal force beats the lagged one; the hybrid bound (more inputs) never loses to slow
+    # active; a larger control weight never helps
+    assert a_w["active_ideal"] <= a_w["active_lag"] * (1 + 1e-4)
     assert a_w["hybrid_bound"] <= a_w["slow_active"] * (1 + 1e-4)
+    for name in ("active_ideal", "active_lag", "slow_active", "hybrid_bound"):
+        assert a_w[name] <= concepts[name]["at_reference_controller_weight"]["body_acc_wk_rms"] * (1 + 1e-4)
+    # the bracket: what hybrid policies achieve, at most the free parallel force's bound
+    bracket = study["hybrid_bracket"]
+    assert bracket["achieved_pct"] >= concepts["slow_active"]["body_acc_wk_improvement_pct"]
+    assert bracket["achieved_pct"] <= bracket["bound_pct"]
     # the issue's estimate for this quarter car: an ideal LQ 10-20 % better than passive
     assert 10.0 <= concepts["active_ideal"]["body_acc_wk_improvement_pct"] <= 20.0
     assert concepts["active_lag"]["at_reference"]["force_limit_share"] < 0.01
     # the passive sweep passes through the reference: the passive LQ-free families lie above
     passive = [p for p in concepts["passive"]["front"] if p["deflection_rms"] <= ref["deflection_rms"]]
     assert all(p["body_acc_wk_rms"] >= a_w["active_ideal"] for p in passive)
-    clipped = concepts["hybrid_clipped"]["at_reference"]
-    assert 0 < clipped["damper_clipped_share"] < 1 and clipped["body_acc_wk_rms_se"] < 0.01 * clipped["body_acc_wk_rms"]
+    for clipped in concepts["hybrid_clipped"]["front"]:
+        assert 0 < clipped["damper_clipped_share"] < 1 and clipped["body_acc_wk_rms_se"] < 0.01 * clipped["body_acc_wk_rms"]
+        # a simulated policy of the hybrid: never past its bound's front at its wheel load
+        assert clipped["body_acc_wk_rms"] >= a_w["hybrid_bound"] or \
+            clipped["wheel_load_ratio_rms"] > ref["wheel_load_ratio_rms"]
 
 
 @pytest.mark.slow
@@ -366,8 +398,31 @@ def test_bounds_table_and_plot(study, tmp_path):
 
     table = bounds_table(study)
     assert all(name in table for name in ("active_ideal", "active_lag", "slow_active", "hybrid_bound"))
+    assert "hybrid bracket: achieved" in table
     plot_bounds(study, tmp_path / "bounds.png")
     assert (tmp_path / "bounds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("xtol", [1e-2, 1e-4, 1e-7])
+def test_front_points_meet_the_travel_constraint_whatever_the_root_tolerance(xtol):
+    """The travel root is stepped to its feasible side: every point of a front keeps the
+    reference's travel or less and lies within the tolerance's reach of it, so a plot that keeps
+    the points within the reference's travel drops none (it dropped some, with kinks, when
+    brentq's answer fell on the far side)."""
+    from hybridsusp_mj.analysis.bounds_plot import within_travel
+    from hybridsusp_mj.linear.design import concept_designs
+
+    car = QuarterCar.from_rig(build_rig())
+    designs = concept_designs(car, INTENSITY, 0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
+                              force_limit=4000.0, stroke_limit=0.04295)
+    ref = designs.reference
+    concept = designs.concepts["slow_active"]
+    reference = {"deflection_rms": ref["travel"]}
+    for q_t in (0.1, 1.0, 10.0):
+        q_s, rms = concept.at_travel(q_t, ref["travel"], xtol=xtol)
+        assert within_travel({"deflection_rms": rms["travel"]}, reference)
+        # one step of xtol further down in the weight breaks the constraint (it binds)
+        assert concept.evaluate(q_t, q_s * math.exp(-2 * xtol))["travel"] > ref["travel"]
 
 
 def test_cli_bounds_bad_input_is_one_line_and_exit_2(tmp_path):

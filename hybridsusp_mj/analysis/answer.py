@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from hybridsusp_mj.analysis.bounds_plot import within_travel
+
 __all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer", "same_road_spectrum"]
 
 BOUND_OF = {
@@ -98,9 +100,15 @@ def concept_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) -
                        deflection_rms=point["deflection_rms"], mean_power_W=point["mean_power_W"],
                        controller_params=point["controller_params"])
         if bounds is not None and study["configuration"] != "passive":
-            row["bounds_pct"] = {name: -gain for name in BOUND_OF[study["configuration"]]
-                                 if name in bounds["concepts"]
-                                 and (gain := bounds["concepts"][name]["body_acc_wk_improvement_pct"]) is not None}
+            concepts = {name: bounds["concepts"][name] for name in BOUND_OF[study["configuration"]]
+                        if name in bounds["concepts"] and bounds["concepts"][name]["body_acc_wk_improvement_pct"] is not None}
+            # at the controllers' own control weight where the bounds give it, the bounds' own beside
+            row["bounds_pct"] = {name: -c.get("body_acc_wk_improvement_controller_weight_pct")
+                                 if c.get("body_acc_wk_improvement_controller_weight_pct") is not None
+                                 else -c["body_acc_wk_improvement_pct"] for name, c in concepts.items()}
+            row["bounds_kind"] = {name: c.get("kind", "bound") for name, c in concepts.items()}
+            row["bounds_low_weight_pct"] = {name: -c["body_acc_wk_improvement_pct"] for name, c in concepts.items()
+                                            if c.get("body_acc_wk_improvement_controller_weight_pct") is not None}
         rows.append(row)
     return rows
 
@@ -111,12 +119,15 @@ def _number(value: float | None, form: str) -> str:
 
 def answer_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) -> str:
     """:func:`concept_table` as a Markdown table (the README's)."""
-    head = ("| configuration, controller | a_w (m/s^2) | vs passive | linear bound | wheel load (RMS) "
+    head = ("| configuration, controller | a_w (m/s^2) | vs passive | linear figure (kind) | wheel load (RMS) "
             "| travel (mm RMS) | power (W) |\n|---|---|---|---|---|---|---|")
     lines = [head]
     for row in concept_table(front, bounds):
         name = f"{row['configuration']}, {row['controller']}"
-        bound = ", ".join(f"{v:+.1f} % ({k})" for k, v in row.get("bounds_pct", {}).items()) or "-"
+        low = row.get("bounds_low_weight_pct", {})
+        bound = ", ".join(f"{v:+.1f} % ({k}, {row['bounds_kind'][k]}"
+                          + (f"; {low[k]:+.1f} % at {bounds.get('control_weight', 1e-6):g})" if k in low else ")")
+                          for k, v in row.get("bounds_pct", {}).items()) or "-"
         if row["point"] is None:
             lines.append(f"| {name} | no point at passive's wheel load and travel within the constraints ({row['evaluated']} evaluated) "
                          f"| - | {bound} | - | - | - |")
@@ -150,8 +161,7 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
                 continue
             drawn.add(name)
             concept = bounds["concepts"][name]
-            points = [p for p in concept["front"]
-                      if name == "hybrid_clipped" or p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)]
+            points = [p for p in concept["front"] if name == "hybrid_clipped" or within_travel(p, ref)]
             if not points:
                 continue
             style = {"ls": "--" if name in ("active_ideal", "hybrid_bound") else "-", "lw": 1.2, "alpha": 0.8}
@@ -160,7 +170,7 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
             ax.plot([p["wheel_load_ratio_rms"] / ref["wheel_load_ratio_rms"] for p in points],
                     [100 * (p["body_acc_wk_rms"] / ref["body_acc_wk_rms"] - 1) for p in points],
                     color=COLOURS["passive" if name == "cvd" else configuration],
-                    label=f"bound: {concept['description']}", **style)
+                    label=f"{concept['kind']}: {concept['description']}", **style)
     for label, study in front["studies"].items():
         if study["configuration"] == "passive":
             continue

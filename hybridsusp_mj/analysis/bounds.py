@@ -42,20 +42,34 @@ from typing import Callable
 import numpy as np
 
 from hybridsusp_mj.analysis.clipped import simulate_clipped
-from hybridsusp_mj.linear.design import concept_designs, covariance, cvd_linearisation, front_point, gaussian_exceedance
+from hybridsusp_mj.linear.design import (
+    CONTROL_WEIGHT,
+    CONTROLLER_CONTROL_WEIGHT,
+    concept_designs,
+    covariance,
+    cvd_linearisation,
+    front_point,
+    gaussian_exceedance,
+)
 from hybridsusp_mj.linear.plants import QuarterCar, parse_iso_road, quarter_car_plant, road_velocity_intensity
 
-__all__ = ["CONCEPTS", "linear_bounds", "bounds_table"]
+__all__ = ["CONCEPTS", "KINDS", "linear_bounds", "hybrid_bracket", "bounds_table"]
 
 CONCEPTS = {
     "passive": "linear strut damper, swept",
     "cvd": "CVD at fixed currents (statistically linearised)",
     "active_ideal": "fully active, ideal force (LQ)",
     "active_lag": "fully active, 25 Hz lag actuator (LQ with the lag state)",
-    "slow_active": "slow active, series actuator eq. 14 at 5 Hz (LQ)",
+    "slow_active": "slow active, series actuator's identified loop and rod (LQ)",
     "hybrid_bound": "hybrid upper bound: slow active + free parallel force (LQ)",
-    "hybrid_clipped": "hybrid clipped-optimal: the bound's law, CVD force clipped (simulated)",
+    "hybrid_clipped": "hybrid clipped: the bound's laws at the controllers' weight, CVD force clipped (simulated)",
 }
+
+KINDS = {"passive": "achieved", "cvd": "achieved", "active_ideal": "bound", "active_lag": "bound",
+         "slow_active": "bound", "hybrid_bound": "bound", "hybrid_clipped": "achieved"}
+"""What each concept's figure is: ``bound``, no controller of the concept does better on the
+linear model (the LQ optimum of a linear Gaussian problem, whose constraints the weights hold);
+``achieved``, what one policy gives on the linear model (a fixed damper, the clipped law)."""
 
 PASSIVE_DAMPING_RANGE = (300.0, 30_000.0)
 """Strut damping (N s/m) of the passive sweep."""
@@ -109,15 +123,18 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
     concepts, limits = designs.concepts, designs.limits
 
     at_reference = {"passive": reference, "cvd": reference}
+    at_controller_weight = {}
     for name, concept in concepts.items():
         say(name)
         fronts[name] = concept.front(travel)
         at_reference[name] = concept.at_wheel_load(wheel_load, travel)
+        at_controller_weight[name] = concept.with_control_weight(CONTROLLER_CONTROL_WEIGHT).at_wheel_load(
+            wheel_load, travel)
 
     say("hybrid_clipped")
     speeds = np.linspace(-CLIP_TABLE_SPEED, CLIP_TABLE_SPEED, 4001)
     lowest, highest = dmap.force_range(speeds)
-    hybrid = concepts["hybrid_bound"]
+    hybrid = concepts["hybrid_bound"].with_control_weight(CONTROLLER_CONTROL_WEIGHT)
 
     def clipped(point: dict) -> dict:
         q_t, q_s = point["wheel_load_weight"], point["travel_weight"]
@@ -125,47 +142,73 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
                                lambda v: (np.interp(v, speeds, lowest), np.interp(v, speeds, highest)),
                                intensity)
         return front_point(rms, body_acc_wk_rms_se=rms["a_w_se"] * rms["a_w"],
-                      stroke_limit_share=gaussian_exceedance(rms["stroke"], limits["stroke"]),
-                      damper_clipped_share=rms["damper_clipped_share"], wheel_load_weight=q_t, travel_weight=q_s)
+                           stroke_limit_share=gaussian_exceedance(rms["stroke"], limits["stroke"]),
+                           damper_clipped_share=rms["damper_clipped_share"], wheel_load_weight=q_t,
+                           travel_weight=q_s)
 
     fronts["hybrid_clipped"] = [clipped(p) for p in fronts["hybrid_bound"][::CLIPPED_FRONT_STRIDE]]
-    bound = at_reference["hybrid_bound"]
-    at_reference["hybrid_clipped"] = clipped(bound) if bound is not None else None
+    # the clipped law's best simulated point at the reference's wheel load and travel or less
+    at_reference["hybrid_clipped"] = min(
+        (p for p in fronts["hybrid_clipped"] if p["wheel_load_ratio_rms"] <= wheel_load and p["deflection_rms"] <= travel),
+        key=lambda p: p["body_acc_wk_rms"], default=None)
+
+    def improvement(point: dict | None) -> float | None:
+        return None if point is None else 100.0 * (1.0 - point["body_acc_wk_rms"] / reference["body_acc_wk_rms"])
 
     result = {
         "road": road,
         "road_velocity_intensity_m2_per_s": intensity,
         "quarter_car": asdict(car),
         "passive_current_A": current,
+        "actuator_model": settings.actuator_mode,
+        "travel": "dynamic: RMS about the mean (deflection_mean_m is the mean offset)",
+        "control_weight": CONTROL_WEIGHT,
+        "controller_control_weight": CONTROLLER_CONTROL_WEIGHT,
         "reference": reference,
         "concepts": {},
     }
     for name, description in CONCEPTS.items():
-        point = at_reference[name]
-        improvement = None
-        if point is not None:
-            improvement = 100.0 * (1.0 - point["body_acc_wk_rms"] / reference["body_acc_wk_rms"])
-        result["concepts"][name] = {
-            "description": description,
-            "front": fronts[name],
-            "at_reference": point,
-            "body_acc_wk_improvement_pct": improvement,
-        }
+        entry = {"description": description, "kind": KINDS[name], "front": fronts[name],
+                 "at_reference": at_reference[name],
+                 "body_acc_wk_improvement_pct": improvement(at_reference[name])}
+        if name in at_controller_weight:
+            entry["at_reference_controller_weight"] = at_controller_weight[name]
+            entry["body_acc_wk_improvement_controller_weight_pct"] = improvement(at_controller_weight[name])
+        result["concepts"][name] = entry
+    result["hybrid_bracket"] = hybrid_bracket(result)
     return result
 
 
+def hybrid_bracket(result: dict) -> dict:
+    """The hybrid's optimum on the linear model lies between what its policies achieve and its
+    bound: ``achieved``, the better of slow active's optimum (the CVD held at its passive current
+    is a hybrid policy) and the clipped law's best point at the reference's wheel load and
+    travel; ``bound``, the free parallel force's (a_w improvements over passive, %)."""
+    concepts = result["concepts"]
+    candidates = {name: concepts[name]["body_acc_wk_improvement_pct"] for name in ("slow_active", "hybrid_clipped")
+                  if concepts[name]["body_acc_wk_improvement_pct"] is not None}
+    best = max(candidates, key=candidates.get, default=None)
+    return {"achieved_pct": candidates.get(best), "achieved_by": best,
+            "bound_pct": concepts["hybrid_bound"]["body_acc_wk_improvement_pct"]}
+
+
 def bounds_table(result: dict) -> str:
-    """Each concept at the passive reference's wheel load and travel, as a text table."""
+    """Each concept at the passive reference's wheel load and dynamic travel, as a text table:
+    its kind, its a_w change at the bounds' control weight and at the controllers' own, and the
+    hybrid's bracket."""
     ref = result["reference"]
+    weight, own = result["control_weight"], result["controller_control_weight"]
     lines = [
         f"road {result['road']}: passive reference = CVD at {result['passive_current_A']:g} A "
         f"(linear {ref['damping_Ns_per_m']:.0f} N s/m at the strut): a_w {ref['body_acc_wk_rms']:.3f} m/s^2, "
-        f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, travel {1e3 * ref['deflection_rms']:.2f} mm RMS "
-        f"about a mean {1e3 * ref['deflection_mean_m']:.1f} mm in bump (the CVD's asymmetry)",
-        f"{'concept':<14} {'a_w m/s^2':>10} {'vs passive':>10} {'load %':>7} {'travel mm':>9} "
-        f"{'body acc':>9} {'<0.5Hz %':>8} {'force N':>8} {'>limit':>8} {'stroke mm':>9} {'>stroke':>8}",
+        f"wheel load {100 * ref['wheel_load_ratio_rms']:.1f} %, dynamic travel {1e3 * ref['deflection_rms']:.2f} mm "
+        f"RMS about a mean {1e3 * ref['deflection_mean_m']:.1f} mm in bump (the CVD's asymmetry); series actuator: "
+        f"{result['actuator_model']} loop with its rod",
+        f"{'concept':<14} {'kind':>8} {'a_w m/s^2':>10} {'vs passive':>10} {f'r={own:g}':>8} {'load %':>7} "
+        f"{'travel mm':>9} {'body acc':>9} {'<0.5Hz %':>8} {'force N':>8} {'>limit':>8} {'stroke mm':>9} "
+        f"{'>stroke':>8}",
     ]
-    columns = (("body_acc_wk_rms", 1.0, "10.3f"), ("improvement", 1.0, "+10.1f"),
+    columns = (("body_acc_wk_rms", 1.0, "10.3f"), ("improvement", 1.0, "+10.1f"), ("own", 1.0, "+8.1f"),
                ("wheel_load_ratio_rms", 100.0, "7.1f"), ("deflection_rms", 1e3, "9.2f"),
                ("body_acc_rms", 1.0, "9.3f"), ("body_acc_below_0_5Hz_share", 100.0, "8.2f"),
                ("force_rms_N", 1.0, "8.0f"), ("force_limit_share", 1.0, "8.1e"),
@@ -175,10 +218,21 @@ def bounds_table(result: dict) -> str:
             continue
         p = concept["at_reference"]
         if p is None:
-            lines.append(f"{name:<14} not reached at the reference wheel load and travel")
+            lines.append(f"{name:<14} {concept['kind']:>8} not reached at the reference wheel load and travel")
             continue
-        p = {**p, "improvement": -concept["body_acc_wk_improvement_pct"]}
+        own_gain = concept.get("body_acc_wk_improvement_controller_weight_pct")
+        p = {**p, "improvement": -concept["body_acc_wk_improvement_pct"],
+             "own": None if own_gain is None else -own_gain}
         cells = [format(p[key] * scale, fmt) if p.get(key) is not None
                  else format("-", ">" + fmt.lstrip("+").split(".")[0]) for key, scale, fmt in columns]
-        lines.append(f"{name:<14} " + " ".join(cells))
+        note = "" if p.get("wheel_load_binding", True) else "  (wheel load below the reference's at the lowest weight)"
+        lines.append(f"{name:<14} {concept['kind']:>8} " + " ".join(cells) + note)
+    bracket = result["hybrid_bracket"]
+
+    def pct(value: float | None) -> str:
+        return "-" if value is None else f"{-value:+.1f} %"
+
+    lines.append(f"hybrid bracket: achieved {pct(bracket['achieved_pct'])} ({bracket['achieved_by']}) .. "
+                 f"bound {pct(bracket['bound_pct'])} (free parallel force); 'vs passive' at control weight "
+                 f"{weight:g}, 'r={own:g}' at the LQ controllers' own")
     return "\n".join(lines)

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["plot_bounds"]
+__all__ = ["plot_bounds", "within_travel"]
+
+
+def within_travel(point: dict, reference: dict) -> bool:
+    """Whether a front point's dynamic travel is no more than the reference's: the LQ fronts meet
+    it by construction (their travel roots are stepped to the feasible side), so only a passive
+    family's points with more travel fail."""
+    return point["deflection_rms"] <= reference["deflection_rms"]
 
 
 def plot_bounds(result: dict, path: Path) -> None:
@@ -19,8 +26,7 @@ def plot_bounds(result: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(11, 5.2))
     for name, concept in result["concepts"].items():
         front = concept["front"]
-        feasible = [p for p in front if p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)
-                    or name == "hybrid_clipped"]  # simulated at its own travel
+        feasible = [p for p in front if within_travel(p, ref) or name == "hybrid_clipped"]  # at its own travel
         style = {"passive": dict(color="0.45"), "cvd": dict(marker="o", ms=4, color="0.1"),
                  "active_ideal": dict(color="C0", lw=3), "active_lag": dict(color="C1"),
                  "slow_active": dict(color="C2"), "hybrid_bound": dict(color="C3", ls="--"),
@@ -30,7 +36,7 @@ def plot_bounds(result: dict, path: Path) -> None:
                     **{**style, "ls": ":", "lw": 1.0})
         if feasible:
             ax.plot([100 * p["wheel_load_ratio_rms"] for p in feasible], [p["body_acc_wk_rms"] for p in feasible],
-                    label=concept["description"], **style)
+                    label=f"{concept['kind']}: {concept['description']}", **style)
     ax.plot([100 * ref["wheel_load_ratio_rms"]], [ref["body_acc_wk_rms"]], "k*", ms=14,
             label=f"passive: CVD at {result['passive_current_A']:g} A (RMS travel {1e3 * ref['deflection_rms']:.1f} mm)")
     ax.set_xlabel("RMS dynamic wheel load / static load (%)")

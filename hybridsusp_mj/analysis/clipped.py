@@ -29,12 +29,14 @@ OUTPUTS = ("a_w", "body_acc", "wheel_load", "travel", "stroke")
 
 def simulate_clipped(plant: LinearPlant, gain: np.ndarray, damping: float, force_column: int,
                      force_range, intensity: float, seed: int = 0, chains: int = 64,
-                     duration: float = 30.0, settle: float = 5.0, dt: float = 5e-4) -> dict[str, float]:
+                     duration: float = 30.0, settle: float = 5.0, dt: float | None = None) -> dict[str, float]:
     """RMS outputs of ``plant`` under ``u = -gain x`` with input ``force_column`` (a free strut
     force on top of the linear strut damper ``damping`` N s/m that ``plant`` holds) replaced by
     the clipped CVD force. ``force_range(v)`` gives the (lowest, highest) damper force at strut
     extension velocities ``v`` (vectorised). Keys: the outputs, ``<output>_se`` (relative
-    standard error of the RMS), ``damper_clipped_share``."""
+    standard error of the RMS), ``damper_clipped_share``. The law is sampled once per step
+    ``dt``: by default 0.5 ms or a tenth of the linear closed loop's fastest time constant if that
+    is shorter (a law that leans on the rod's reaction closes loops at several thousand rad/s)."""
     n = plant.A.shape[0]
     others = [j for j in range(plant.inputs) if j != force_column]
     # the law's other inputs act through the loop; the damper force enters as an open input
@@ -48,6 +50,9 @@ def simulate_clipped(plant: LinearPlant, gain: np.ndarray, damping: float, force
     A = A + np.outer(plant.strut_force, damping * v_row)
     C = C + np.outer(np.array([plant.body_acc_per_strut_force if k == "body_acc" else 0.0 for k in outputs]),
                      damping * v_row)
+    if dt is None:
+        fastest = np.abs(np.linalg.eigvals(plant.A - plant.B_control @ gain)).max()
+        dt = min(5e-4, 0.1 / fastest)
     Ad, Bd, *_ = cont2discrete((A, B, np.eye(n), np.zeros((n, 2))), dt, method="zoh")
     demand_row = damping * v_row + gain[force_column]  # F_d demanded = c v - u, u = -gain x
     rng = np.random.default_rng(seed)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import control
 import numpy as np
@@ -31,19 +32,28 @@ from hybridsusp_mj.linear.plants import (
 )
 
 __all__ = ["LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain", "cvd_linearisation",
-           "cvd_equivalent_damping", "front_point", "gaussian_exceedance", "CONTROL_WEIGHT", "BODY_ACC_WEIGHT", "WHEEL_LOAD_WEIGHTS"]
+           "cvd_equivalent_damping", "front_point", "gaussian_exceedance", "CONTROL_WEIGHT", "CONTROLLER_CONTROL_WEIGHT", "BODY_ACC_WEIGHT", "WHEEL_LOAD_WEIGHTS"]
 
 LOW_FREQUENCY_HZ = 0.5
 """Upper end of the band whose share of the body acceleration variance is reported."""
 CONTROL_WEIGHT = 1e-6
 """LQ weight on each normalised input (force over static load, stroke over half stroke): small,
 so that the fronts approach the ideal bounds, and large enough for a well-posed Riccati."""
+CONTROLLER_CONTROL_WEIGHT = 0.1
+"""The LQ controllers' weight on each normalised input (the built-ins' ``control_weight``): the
+bounds' 1e-6 asks for gains no sampled controller runs (the force lag closed at about 40 kHz; at a
+1 kHz control rate the loop is unstable up to a weight near 0.02); 0.1 keeps the fully active
+law's fastest pole at 125 Hz."""
 WHEEL_LOAD_WEIGHTS = np.geomspace(1e-2, 1e2, 25)
 """Wheel-load weights q_t of an LQ front."""
 BODY_ACC_WEIGHT = 0.1
 """LQ weight of the unweighted body acceleration next to a_w's 1 (both normalised): without it
 the optimum shakes the body above W_k's band (an ideal force is free to), several times the
 passive RMS body acceleration for a few per cent of a_w."""
+WHEEL_LOAD_SEARCH = (1e-4, 1e2)
+"""Wheel-load weights q_t searched for a point at a given wheel load."""
+ROOT_XTOL = 1e-4
+"""Tolerance (in the log weight) of the roots that meet the travel and wheel-load constraints."""
 _TRAVEL_WEIGHT_RANGE = (1e-4, 1e4)
 """Travel weights q_s searched for the travel constraint (normalised cost: order one)."""
 
@@ -180,17 +190,17 @@ class LqConcept:
     def evaluate(self, q_t: float, q_s: float, low_share: bool = False) -> dict[str, float]:
         return covariance(self.plant, self.intensity, self.gain(q_t, q_s), low_share)
 
-    def at_travel(self, q_t: float, travel: float) -> tuple[float, dict[str, float]] | None:
-        """The smallest travel weight whose RMS travel is at most ``travel``; None if none is."""
+    def at_travel(self, q_t: float, travel: float, xtol: float = ROOT_XTOL) -> tuple[float, dict[str, float]] | None:
+        """The smallest travel weight whose RMS travel is at most ``travel`` (to ``xtol`` in
+        ``log q_s``, always on the feasible side); None if none is."""
         lo, hi = (math.log(q) for q in _TRAVEL_WEIGHT_RANGE)
         rms = self.evaluate(q_t, math.exp(lo))
         if rms["travel"] <= travel:
             return math.exp(lo), rms
         if self.evaluate(q_t, math.exp(hi))["travel"] > travel:
             return None
-        log_q = brentq(lambda x: self.evaluate(q_t, math.exp(x))["travel"] - travel, lo, hi, xtol=1e-4)
-        q_s = math.exp(log_q)
-        return q_s, self.evaluate(q_t, q_s)
+        log_q = _feasible_root(lambda x: self.evaluate(q_t, math.exp(x))["travel"] - travel, lo, hi, xtol)
+        return math.exp(log_q), self.evaluate(q_t, math.exp(log_q))
 
     def point(self, q_t: float, q_s: float) -> dict:
         rms = self.evaluate(q_t, q_s, low_share=True)
@@ -209,19 +219,35 @@ class LqConcept:
                 points.append(self.point(float(q_t), solved[0]))
         return points
 
-    def at_wheel_load(self, wheel_load: float, travel: float) -> dict | None:
-        """The point of the front at RMS wheel load ``wheel_load`` and travel at most ``travel``."""
+    def at_wheel_load(self, wheel_load: float, travel: float, xtol: float = ROOT_XTOL) -> dict | None:
+        """The lowest-a_w point of the front with RMS wheel load at most ``wheel_load`` and travel
+        at most ``travel`` (both roots to ``xtol`` in the log weight, on the feasible side): where
+        the wheel-load constraint binds, or the lowest wheel-load weight searched where even it
+        meets the constraint (``wheel_load_binding`` False); None if no weight reaches it."""
 
         def excess(log_q: float) -> float:
-            solved = self.at_travel(math.exp(log_q), travel)
+            solved = self.at_travel(math.exp(log_q), travel, xtol)
             return (solved[1]["wheel_load"] if solved else math.inf) - wheel_load
 
-        lo, hi = math.log(WHEEL_LOAD_WEIGHTS[0]), math.log(WHEEL_LOAD_WEIGHTS[-1])
-        if not (excess(lo) > 0 > excess(hi)):
+        lo, hi = (math.log(q) for q in WHEEL_LOAD_SEARCH)
+        if excess(lo) <= 0:
+            log_q, binding = lo, False
+        elif excess(hi) > 0:
             return None
-        log_q = brentq(excess, lo, hi, xtol=1e-4)
-        q_s, _ = self.at_travel(math.exp(log_q), travel)
-        return self.point(math.exp(log_q), q_s)
+        else:
+            log_q, binding = _feasible_root(excess, lo, hi, xtol), True
+        q_s, _ = self.at_travel(math.exp(log_q), travel, xtol)
+        return {**self.point(math.exp(log_q), q_s), "wheel_load_binding": binding}
+
+
+def _feasible_root(excess: Callable[[float], float], lo: float, hi: float, xtol: float) -> float:
+    """The root of ``excess`` (positive at ``lo``, falling to negative at ``hi``) to ``xtol``
+    (brentq), then stepped to its feasible side ``excess <= 0``: brentq's answer lies within
+    ``xtol`` of the root on either side."""
+    x = brentq(excess, lo, hi, xtol=xtol)
+    while excess(x) > 0 and x < hi:
+        x = min(x + xtol, hi)
+    return x
 
 
 @dataclass
