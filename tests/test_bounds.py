@@ -211,7 +211,7 @@ def test_clipped_simulation_without_limits_is_the_covariance(car):
     plant, gain = hybrid.plant, hybrid.gain(0.86, 0.28)
     unlimited = simulate_clipped(plant, gain, designs.damping, 1,
                                  lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
-                                 INTENSITY, chains=128, duration=20.0)
+                                 INTENSITY, chains=128, duration=30.0)
     expected = covariance(plant, INTENSITY, gain, low_share=False)
     assert unlimited["damper_clipped_share"] == 0.0
     for name in ("a_w", "body_acc", "wheel_load", "travel", "stroke"):
