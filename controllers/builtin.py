@@ -306,6 +306,10 @@ class SlowActiveLQ(_LqBuiltin):
     outputs = ("actuator_reference",)
     concept = "slow_active"
 
+    travel_weight: float = 0.028
+    """``q_s``: the slow-active design plant's point at passive's wheel load and travel on class C
+    at 20 m/s (with ``q_t`` 0.86, at the control weight 0.1; the rod and the identified loop in)."""
+
     margin: float = 0.004
     """Distance (m) the actuator reference keeps from the end stops."""
 
@@ -326,6 +330,11 @@ class HybridLQ(SlowActiveLQ):
     kind = KIND_HYBRID_LQ
     outputs = ("actuator_reference", "damper_force")
     concept = "hybrid_bound"
+
+    travel_weight: float = 0.28
+    """``q_s``: the design plant has no point at passive's wheel load and travel to take it from
+    (its lagged free force, with the rod's reaction, passes below passive's wheel load at every
+    weight), so the fully active law's."""
 
     damper_time_constant: float = DAMPER_TIME_CONSTANT
     """Lag (s) of the damper's controllable force in the design."""

@@ -41,7 +41,7 @@ from typing import Callable
 
 import numpy as np
 
-from hybridsusp_mj.analysis.clipped import simulate_clipped
+from hybridsusp_mj.analysis.clipped import ClippedDiverged, simulate_clipped
 from hybridsusp_mj.linear.design import (
     CONTROL_WEIGHT,
     CONTROLLER_CONTROL_WEIGHT,
@@ -146,7 +146,12 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
                            damper_clipped_share=rms["damper_clipped_share"], wheel_load_weight=q_t,
                            travel_weight=q_s)
 
-    fronts["hybrid_clipped"] = [clipped(p) for p in fronts["hybrid_bound"][::CLIPPED_FRONT_STRIDE]]
+    fronts["hybrid_clipped"], diverged = [], []
+    for point in fronts["hybrid_bound"][::CLIPPED_FRONT_STRIDE]:
+        try:
+            fronts["hybrid_clipped"].append(clipped(point))
+        except ClippedDiverged:  # a law the CVD cannot follow: no policy, no point
+            diverged.append({"wheel_load_weight": point["wheel_load_weight"], "travel_weight": point["travel_weight"]})
     # the clipped law's best simulated point at the reference's wheel load and travel or less
     at_reference["hybrid_clipped"] = min(
         (p for p in fronts["hybrid_clipped"] if p["wheel_load_ratio_rms"] <= wheel_load and p["deflection_rms"] <= travel),
@@ -171,6 +176,8 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
         entry = {"description": description, "kind": KINDS[name], "front": fronts[name],
                  "at_reference": at_reference[name],
                  "body_acc_wk_improvement_pct": improvement(at_reference[name])}
+        if name == "hybrid_clipped":
+            entry["diverged_laws"] = diverged
         if name in at_controller_weight:
             entry["at_reference_controller_weight"] = at_controller_weight[name]
             entry["body_acc_wk_improvement_controller_weight_pct"] = improvement(at_controller_weight[name])

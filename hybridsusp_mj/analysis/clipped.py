@@ -22,9 +22,15 @@ from scipy.signal import cont2discrete
 
 from hybridsusp_mj.linear.plants import LinearPlant
 
-__all__ = ["simulate_clipped"]
+__all__ = ["simulate_clipped", "ClippedDiverged"]
+
+
+class ClippedDiverged(RuntimeError):
+    """The clipped law drove the linear model unstable (its states left every finite bound)."""
 
 OUTPUTS = ("a_w", "body_acc", "wheel_load", "travel", "stroke")
+DIVERGED = 1e6
+"""A state past this (SI units; the road's are of order 0.01-10) counts as diverged."""
 
 
 def simulate_clipped(plant: LinearPlant, gain: np.ndarray, damping: float, force_column: int,
@@ -72,6 +78,8 @@ def simulate_clipped(plant: LinearPlant, gain: np.ndarray, damping: float, force
             sums += y * y
             clipped += int(np.count_nonzero(force != demand))
         x = Ad @ x + Bd @ np.vstack([scale * rng.standard_normal(chains), strut])
+        if k % 1000 == 0 and not np.all(np.abs(x) < DIVERGED):
+            raise ClippedDiverged(f"the clipped law diverged at t = {k * dt:.3f} s (a state past {DIVERGED:g})")
     per_chain = sums / (steps - steps_settle)
     mean = per_chain.mean(axis=1)
     se = per_chain.std(axis=1, ddof=1) / math.sqrt(chains)

@@ -1,6 +1,6 @@
 """The series actuator's loaded position loop as identified on the rig: a low-order fit of its
 response from reference to extension, the design plant's actuator where eq. 14 alone is not the
-rig's (docs/physics.md P33).
+rig's (docs/physics.md P45-P47).
 
 ``x_r / x_r* = (1 + s/z) / ((1 + s/p_1)(1 + s/p_2)(1 + 2 zeta s/omega + s^2/omega^2))``: unit
 static gain, relative degree three (so the rod's acceleration is a function of the loop's states

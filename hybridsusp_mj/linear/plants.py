@@ -88,7 +88,7 @@ class QuarterCar:
     @property
     def rod_zero_frequency(self) -> float:
         """``sqrt(i k / (m_r cos(theta)))`` (rad/s): where the rod's inertia cancels the spring in
-        the series actuator's push on the body (docs/physics.md P33)."""
+        the series actuator's push on the body (docs/physics.md P45-P47)."""
         return math.sqrt(self.transmission_ratio * self.spring_rate / (self.rod_mass * self.rod_lever))
 
     @property
@@ -275,7 +275,7 @@ def add_series_actuator(plant: LinearPlant, car: QuarterCar, A_hy: np.ndarray, B
     ``[x1, x_r]``, or an identified loop, :mod:`hybridsusp_mj.linear.actuator`); its column.
     The extension (from the operating point) compresses the spring as bump travel does: a strut
     force ``k x_r``; the rod's inertia reacts on the body with ``m_r cos(theta) x_r''``
-    (docs/physics.md P33; the model's relative degree must be at least two, so that ``x_r''`` is
+    (docs/physics.md P45-P47; the model's relative degree must be at least two, so that ``x_r''`` is
     a function of its states and input). Output ``stroke`` (``x_r``, m)."""
     A_hy, B_hy = np.asarray(A_hy, dtype=float), np.asarray(B_hy, dtype=float)
     order = A_hy.shape[0]
