@@ -219,6 +219,18 @@ def test_clipped_simulation_without_limits_is_the_covariance(car):
         assert unlimited[name] == pytest.approx(expected[name], rel=0.02), name
 
 
+def test_a_clipped_law_that_diverges_says_so(car):
+    """A law that destabilises the linear model raises instead of returning NaN figures."""
+    from hybridsusp_mj.analysis.clipped import ClippedDiverged
+
+    plant, gain = _concept_plant_and_gain(car, "hybrid_bound")
+    unstable = np.zeros_like(gain)
+    unstable[1] = -1e5 * plant.C["strut_vel"]  # the free force pushing with the strut's motion
+    with pytest.raises(ClippedDiverged, match="diverged at t = "):
+        simulate_clipped(plant, unstable, 6000.0, 1, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
+                         INTENSITY, chains=4, duration=5.0, settle=0.0, dt=5e-4)
+
+
 def test_clipped_simulation_of_a_plain_damper_is_the_passive_car(car):
     """Series actuator at rest and a feasible set that allows only the linear damper's force:
     the passive quarter car."""

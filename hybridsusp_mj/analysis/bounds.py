@@ -76,6 +76,9 @@ PASSIVE_DAMPING_RANGE = (300.0, 30_000.0)
 CLIP_TABLE_SPEED = 3.0
 """Strut speed (m/s) up to which the CVD's feasible set is tabulated for the clipped runs (over
 ten times the RMS strut velocity on class C at 20 m/s); beyond it the end forces hold."""
+STROKE_SHARE_NOTED = 0.01
+"""A figure whose Gaussian stroke would pass the actuator's ends more often than this is marked:
+the LQ cost holds the stroke only through the control weight, so such a bound is loose."""
 CLIPPED_FRONT_STRIDE = 3
 """Every third point of the hybrid bound's front is simulated clipped."""
 
@@ -233,6 +236,8 @@ def bounds_table(result: dict) -> str:
         cells = [format(p[key] * scale, fmt) if p.get(key) is not None
                  else format("-", ">" + fmt.lstrip("+").split(".")[0]) for key, scale, fmt in columns]
         note = "" if p.get("wheel_load_binding", True) else "  (wheel load below the reference's at the lowest weight)"
+        if (p.get("stroke_limit_share") or 0.0) > STROKE_SHARE_NOTED:
+            note += f"  (stroke past its ends {100 * p['stroke_limit_share']:.0f} % of the time: a loose bound)"
         lines.append(f"{name:<14} {concept['kind']:>8} " + " ".join(cells) + note)
     bracket = result["hybrid_bracket"]
 
