@@ -155,6 +155,7 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     passive = _passive(front)
     fig, ax = plt.subplots(figsize=(10.0, 8.2))
     drawn = set()
+    lowest = -35.0
     for configuration, names in BOUND_OF.items():
         for name in names:
             if name in drawn or name not in bounds["concepts"]:
@@ -167,8 +168,9 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
             style = {"ls": "--" if name in ("active_ideal", "hybrid_bound") else "-", "lw": 1.2, "alpha": 0.8}
             if name in ("cvd", "hybrid_clipped"):
                 style.update(marker=".", ms=4)
-            ax.plot([p["wheel_load_ratio_rms"] / ref["wheel_load_ratio_rms"] for p in points],
-                    [100 * (p["body_acc_wk_rms"] / ref["body_acc_wk_rms"] - 1) for p in points],
+            changes = [100 * (p["body_acc_wk_rms"] / ref["body_acc_wk_rms"] - 1) for p in points]
+            lowest = min([lowest, *(c - 5.0 for c in changes if math.isfinite(c))])
+            ax.plot([p["wheel_load_ratio_rms"] / ref["wheel_load_ratio_rms"] for p in points], changes,
                     color=COLOURS["passive" if name == "cvd" else configuration],
                     label=f"{concept['kind']}: {concept['description']}", **style)
     for label, study in front["studies"].items():
@@ -189,7 +191,7 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     ax.axvline(1.0, color="0.6", lw=0.8)
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_xlim(0.6, 1.8)
-    ax.set_ylim(-35, 40)
+    ax.set_ylim(lowest, 40)
     ax.set_xlabel("RMS dynamic wheel load relative to passive's (1 = passive)")
     ax.set_ylabel("a_w change relative to passive (%)")
     road = parse_road_title(front["road"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 __all__ = ["plot_bounds", "within_travel"]
@@ -48,7 +49,10 @@ def plot_bounds(result: dict, path: Path) -> None:
         "fronts at RMS travel <= passive's (dotted: more travel)", fontsize=9)
     xr = 100 * ref["wheel_load_ratio_rms"]
     ax.set_xlim(0.5 * xr, 1.8 * xr)
-    ax.set_ylim(0.6 * ref["body_acc_wk_rms"], 1.6 * ref["body_acc_wk_rms"])
+    # down to the lowest front (the hybrid's free-force bound leans on the rod's reaction)
+    lowest = min((p["body_acc_wk_rms"] for c in result["concepts"].values() for p in c["front"]
+                  if math.isfinite(p["body_acc_wk_rms"])), default=ref["body_acc_wk_rms"])
+    ax.set_ylim(min(0.6 * ref["body_acc_wk_rms"], 0.9 * lowest), 1.6 * ref["body_acc_wk_rms"])
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
