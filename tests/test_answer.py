@@ -105,3 +105,6 @@ def test_the_linear_figure_is_read_at_the_controllers_weight_with_the_bounds_bes
     assert rows["hybrid (hybrid-lq)"]["bounds_pct"] == {"hybrid_bound": -16.2, "hybrid_clipped": -14.8}
     assert "-16.2 % (hybrid_bound, bound; -17.6 % at 1e-06), -14.8 % (hybrid_clipped, achieved)" in \
         answer_table(_front(), bounds)
+    bounds["hybrid_bracket"] = {"achieved_pct": 14.8, "achieved_by": "hybrid_clipped", "bound_pct": 17.6}
+    assert "| bracket -14.8 % (hybrid_clipped, achieved) .. -17.6 % (bound); -16.2 % (hybrid_bound" in \
+        answer_table(_front(), bounds)

@@ -107,6 +107,10 @@ def concept_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) -
                                  if c.get("body_acc_wk_improvement_controller_weight_pct") is not None
                                  else -c["body_acc_wk_improvement_pct"] for name, c in concepts.items()}
             row["bounds_kind"] = {name: c.get("kind", "bound") for name, c in concepts.items()}
+            bracket = bounds.get("hybrid_bracket")
+            if study["configuration"] == "hybrid" and bracket and bracket["achieved_pct"] is not None:
+                row["bracket_pct"] = (-bracket["achieved_pct"], bracket["achieved_by"],
+                                      None if bracket["bound_pct"] is None else -bracket["bound_pct"])
             row["bounds_low_weight_pct"] = {name: -c["body_acc_wk_improvement_pct"] for name, c in concepts.items()
                                             if c.get("body_acc_wk_improvement_controller_weight_pct") is not None}
         rows.append(row)
@@ -128,6 +132,9 @@ def answer_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) ->
         bound = ", ".join(f"{v:+.1f} % ({k}, {row['bounds_kind'][k]}"
                           + (f"; {low[k]:+.1f} % at {bounds.get('control_weight', 1e-6):g})" if k in low else ")")
                           for k, v in row.get("bounds_pct", {}).items()) or "-"
+        if "bracket_pct" in row:
+            achieved, by, top = row["bracket_pct"]
+            bound = f"bracket {achieved:+.1f} % ({by}, achieved) .. {_number(top, '+.1f')} % (bound); " + bound
         if row["point"] is None:
             lines.append(f"| {name} | no point at passive's wheel load and travel within the constraints ({row['evaluated']} evaluated) "
                          f"| - | {bound} | - | - | - |")
