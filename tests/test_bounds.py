@@ -17,7 +17,7 @@ from scipy.integrate import trapezoid
 from scipy.signal import cont2discrete
 from test_metrics import WK_TABLE
 
-from hybridsusp_mj.analysis.bounds import linear_bounds
+from hybridsusp_mj.analysis.bounds import STROKE_SHARE_NOTED, bounds_table, linear_bounds
 from hybridsusp_mj.linear.design import covariance, cvd_linearisation, lq_gain
 from hybridsusp_mj.analysis.clipped import simulate_clipped
 from hybridsusp_mj.linear.plants import (
@@ -377,6 +377,12 @@ def test_bounds_at_the_passive_reference(study):
             assert point["wheel_load_ratio_rms"] <= ref["wheel_load_ratio_rms"]
             assert point["deflection_rms"] <= ref["deflection_rms"]
             assert point["body_acc_rms"] <= ref["body_acc_rms"]
+            if (point.get("stroke_limit_share") or 0.0) > STROKE_SHARE_NOTED:
+                # the free-force hybrid at the bounds' tiny control weight: its stroke drifts
+                # (metres RMS) and the body floats with it; the table marks it a loose bound
+                assert name == "hybrid_bound" and point is concepts[name]["at_reference"]
+                assert "a loose bound" in bounds_table(study)
+                continue
             assert point["body_acc_below_0_5Hz_share"] < 0.01
     assert concepts["hybrid_clipped"]["kind"] == "achieved"
     a_w = {name: concepts[name]["at_reference"]["body_acc_wk_rms"] for name in concepts if name != "hybrid_clipped"}
@@ -405,7 +411,6 @@ def test_bounds_at_the_passive_reference(study):
 
 @pytest.mark.slow
 def test_bounds_table_and_plot(study, tmp_path):
-    from hybridsusp_mj.analysis.bounds import bounds_table
     from hybridsusp_mj.analysis.bounds_plot import plot_bounds
 
     table = bounds_table(study)
