@@ -2,8 +2,9 @@
 
 Every concept of the report's Fig. 1 on the rig's linear quarter car
 (:mod:`hybridsusp_mj.linear.plants`, designed by :mod:`hybridsusp_mj.linear.design`) under white
-ISO 8608 road velocity. A figure of a linear concept is a steady-state covariance, ``A P + P A' + W b b' = 0`` (python-control
-``lyap``), so it holds exactly, with no road sample and no search noise:
+ISO 8608 road velocity. A figure of a linear concept is a steady-state covariance,
+``A P + P A' + W b b' = 0`` (python-control ``lyap``), so it holds exactly, with no road sample
+and no search noise:
 
 * ``passive``: a linear strut damper swept over its coefficient;
 * ``cvd``: the CVD at each fixed current, as the linear damper that dissipates the same mean
@@ -15,15 +16,22 @@ ISO 8608 road velocity. A figure of a linear concept is a steady-state covarianc
 * ``active_lag``: the scene's force actuator, a 25 Hz first-order lag designed with its state in
   the model, the CVD at the passive current in parallel; the share of time the force would pass
   the 4 kN limit is reported (Gaussian force);
-* ``slow_active``: the series actuator through its report eq. 14 closed-loop model at 5 Hz, the CVD
-  at its current in parallel; the share of time beyond the +-43 mm stroke is reported;
+* ``slow_active``: the series actuator through its loop identified on the rig
+  (:mod:`hybridsusp_mj.linear.actuator`), its rod reacting on the body, the CVD at its current in
+  parallel; the share of time beyond the +-43 mm stroke is reported;
 * ``hybrid_bound``: slow active plus a parallel force free in sign and acting at once, the
-  hybrid's damper without its passivity constraint: an upper bound on the hybrid. A free
-  parallel force is an ideal actuator, so this bound equals ``active_ideal``'s;
-* ``hybrid_clipped``: the hybrid bound's LQ laws with the parallel force clipped to the CVD's
-  feasible set at the current strut velocity (:mod:`hybridsusp_mj.analysis.clipped`, a
-  simulation of the linear model: figures with standard errors, at their own wheel load and
-  travel, not matched to the reference's).
+  hybrid's damper without its passivity constraint: an upper bound on the hybrid. With the rod in,
+  a free force that cancels the spring leaves the rod's reaction to move the body alone, so this
+  bound lies far beyond ``active_ideal``'s (and, at the bounds' tiny control weight, with a
+  stroke that drifts past the actuator's ends: a loose bound, marked in the table);
+* ``hybrid_clipped``: the hybrid bound's LQ laws at the controllers' control weight with the
+  parallel force clipped to the CVD's feasible set at the current strut velocity
+  (:mod:`hybridsusp_mj.analysis.clipped`, a simulation of the linear model: figures with standard
+  errors, at their own wheel load and travel; a law that diverges is listed, not drawn).
+
+Each concept carries its kind (:data:`KINDS`), each LQ figure is given at the bounds' control
+weight and at the controllers' own, and the hybrid's optimum is bracketed
+(:func:`hybrid_bracket`). Travel is the dynamic travel, RMS about the mean, throughout.
 
 An LQ front: the cost ``a_w^2 + 0.1 a^2 + q_t (F_dyn/F_stat)^2 + q_s s^2 + r (u/u_ref)^2``, each
 output normalised by the passive reference's RMS, ``r`` small and fixed; for each ``q_t`` the
@@ -35,7 +43,6 @@ body motion above W_k's band; each point carries ``a``'s RMS and its variance sh
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict
 from typing import Callable
 
