@@ -42,6 +42,7 @@ from hybridsusp_mj.controllers.lqr import (
     write_design,
 )
 from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, MAX_GAIN_SETS, fill_rig
+from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT
 from hybridsusp_mj.controllers.skyhook import (
     active_skyhook_update,
     actuator_skyhook_update,
@@ -298,7 +299,7 @@ class _LqBuiltin(_Builtin):
     designed at reset on the bound's own plant and normalised cost
     (:mod:`hybridsusp_mj.controllers.lqr`): the weights ``(q_t, q_s)`` of a controller and of a
     point of the bound's front are the same numbers. After reset: ``design`` (the bound's
-    :class:`~hybridsusp_mj.analysis.bounds.LqConcept` at this control weight), ``damping`` (the
+    :class:`~hybridsusp_mj.linear.design.LqConcept` at this control weight), ``damping`` (the
     CVD's linearised strut damping in it, N s/m) and ``gain`` (``K`` of ``u = -K x``)."""
 
     concept = ""
@@ -311,11 +312,9 @@ class _LqBuiltin(_Builtin):
     travel on class C at 20 m/s)."""
     travel_weight: float = 0.28
     """``q_s``: weight of the squared travel, likewise."""
-    control_weight: float = 0.1
+    control_weight: float = CONTROLLER_CONTROL_WEIGHT
     """Weight of each squared input over its scale (force over the static wheel load, reference
-    over the half stroke). The bounds' 1e-6 asks for gains no sampled controller runs (the force
-    lag closed at about 40 kHz; at a 1 kHz control rate the loop is unstable up to a weight near
-    0.02); 0.1 keeps the fully active law's fastest pole at 125 Hz."""
+    over the half stroke; :data:`~hybridsusp_mj.linear.design.CONTROLLER_CONTROL_WEIGHT`)."""
     design_road: str = "iso:C:20"
     """ISO 8608 road the CVD is linearised on and the cost normalised by."""
 
@@ -343,7 +342,7 @@ class _LqBuiltin(_Builtin):
 
     def bound(self) -> dict:
         """This law's figures on its linear design plant (the parallel force unclipped): the
-        front point of its weights (:meth:`~hybridsusp_mj.analysis.bounds.LqConcept.point`)."""
+        front point of its weights (:meth:`~hybridsusp_mj.linear.design.LqConcept.point`)."""
         return self.design.point(*self._weights())
 
     @property
@@ -396,6 +395,10 @@ class SlowActiveLQ(_LqBuiltin):
     outputs = ("actuator_reference",)
     concept = "slow_active"
     limits = {**_LqBuiltin.limits, "margin": GAIN}
+
+    travel_weight: float = 0.028
+    """``q_s``: the slow-active design plant's point at passive's wheel load and travel on class C
+    at 20 m/s (with ``q_t`` 0.86, at the control weight 0.1; the rod and the identified loop in)."""
 
     margin: float = 0.004
     """Distance (m) the actuator reference keeps from the end stops."""
@@ -469,6 +472,11 @@ class HybridLQ(_ObservedDamper, SlowActiveLQ):
     outputs = ("actuator_reference", "damper_force")
     concept = "hybrid_bound"
     limits = {**SlowActiveLQ.limits, "damper_time_constant": GAIN}
+
+    travel_weight: float = 0.28
+    """``q_s``: the design plant has no point at passive's wheel load and travel to take it from
+    (its lagged free force, with the rod's reaction, passes below passive's wheel load at every
+    weight), so the fully active law's."""
 
     damper_time_constant: float = DAMPER_TIME_CONSTANT
     """Lag (s) of the damper's controllable force in the design."""

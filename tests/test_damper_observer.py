@@ -87,7 +87,7 @@ def test_the_hybrid_lq_beats_passive_with_its_damper_model_off(params):
     """With the observer's map 10 % off or its lags halved or doubled, hybrid-lq still gives at
     least 5 % less a_w than passive at no more than 3 % more wheel load, inside the stops
     (held-out means over seeds 101-103, 30 s: -8.8 to -14.1 % a_w at -1.1 to +0.4 % wheel
-    load, docs/physics.md P45)."""
+    load, docs/physics.md P48)."""
     passive = _passive()
     a_w, load, stops = _figures("hybrid", "hybrid-lq", **params)
     assert stops == 0.0

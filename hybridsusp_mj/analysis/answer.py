@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from hybridsusp_mj.atomic_files import save_figure
+from hybridsusp_mj.analysis.bounds_plot import within_travel
 
 __all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer", "same_road_spectrum"]
 
@@ -39,7 +40,7 @@ COLOURS = {"passive": "black", "semi_active": "C4", "slow_active": "C2", "hybrid
 
 def same_road_spectrum(a: str, b: str) -> bool:
     """Whether two ISO 8608 road specs have the same class and speed (seed and length aside)."""
-    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+    from hybridsusp_mj.linear.plants import parse_iso_road
 
     x, y = parse_iso_road(a), parse_iso_road(b)
     return (x.road_class, x.speed) == (y.road_class, y.speed)
@@ -47,7 +48,7 @@ def same_road_spectrum(a: str, b: str) -> bool:
 
 def parse_road_title(spec: str) -> str:
     """``class C at 20 m/s`` of an ISO 8608 road spec."""
-    from hybridsusp_mj.analysis.linear_models import parse_iso_road
+    from hybridsusp_mj.linear.plants import parse_iso_road
 
     road = parse_iso_road(spec)
     return f"class {road.road_class} at {road.speed:g} m/s"
@@ -100,9 +101,19 @@ def concept_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) -
                        deflection_rms=point["deflection_rms"], mean_power_W=point["mean_power_W"],
                        controller_params=point["controller_params"])
         if bounds is not None and study["configuration"] != "passive":
-            row["bounds_pct"] = {name: -gain for name in BOUND_OF[study["configuration"]]
-                                 if name in bounds["concepts"]
-                                 and (gain := bounds["concepts"][name]["body_acc_wk_improvement_pct"]) is not None}
+            concepts = {name: bounds["concepts"][name] for name in BOUND_OF[study["configuration"]]
+                        if name in bounds["concepts"] and bounds["concepts"][name]["body_acc_wk_improvement_pct"] is not None}
+            # at the controllers' own control weight where the bounds give it, the bounds' own beside
+            row["bounds_pct"] = {name: -c.get("body_acc_wk_improvement_controller_weight_pct")
+                                 if c.get("body_acc_wk_improvement_controller_weight_pct") is not None
+                                 else -c["body_acc_wk_improvement_pct"] for name, c in concepts.items()}
+            row["bounds_kind"] = {name: c.get("kind", "bound") for name, c in concepts.items()}
+            bracket = bounds.get("hybrid_bracket")
+            if study["configuration"] == "hybrid" and bracket and bracket["achieved_pct"] is not None:
+                row["bracket_pct"] = (-bracket["achieved_pct"], bracket["achieved_by"],
+                                      None if bracket["bound_pct"] is None else -bracket["bound_pct"])
+            row["bounds_low_weight_pct"] = {name: -c["body_acc_wk_improvement_pct"] for name, c in concepts.items()
+                                            if c.get("body_acc_wk_improvement_controller_weight_pct") is not None}
         rows.append(row)
     return rows
 
@@ -113,12 +124,18 @@ def _number(value: float | None, form: str) -> str:
 
 def answer_table(front: dict[str, Any], bounds: dict[str, Any] | None = None) -> str:
     """:func:`concept_table` as a Markdown table (the README's)."""
-    head = ("| configuration, controller | a_w (m/s^2) | vs passive | linear bound | wheel load (RMS) "
+    head = ("| configuration, controller | a_w (m/s^2) | vs passive | linear figure (kind) | wheel load (RMS) "
             "| travel (mm RMS) | power (W) |\n|---|---|---|---|---|---|---|")
     lines = [head]
     for row in concept_table(front, bounds):
         name = f"{row['configuration']}, {row['controller']}"
-        bound = ", ".join(f"{v:+.1f} % ({k})" for k, v in row.get("bounds_pct", {}).items()) or "-"
+        low = row.get("bounds_low_weight_pct", {})
+        bound = ", ".join(f"{v:+.1f} % ({k}, {row['bounds_kind'][k]}"
+                          + (f"; {low[k]:+.1f} % at {bounds.get('control_weight', 1e-6):g})" if k in low else ")")
+                          for k, v in row.get("bounds_pct", {}).items()) or "-"
+        if "bracket_pct" in row:
+            achieved, by, top = row["bracket_pct"]
+            bound = f"bracket {achieved:+.1f} % ({by}, achieved) .. {_number(top, '+.1f')} % (bound); " + bound
         if row["point"] is None:
             lines.append(f"| {name} | no point at passive's wheel load and travel within the constraints ({row['evaluated']} evaluated) "
                          f"| - | {bound} | - | - | - |")
@@ -146,23 +163,24 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     passive = _passive(front)
     fig, ax = plt.subplots(figsize=(10.0, 8.2))
     drawn = set()
+    lowest = -35.0
     for configuration, names in BOUND_OF.items():
         for name in names:
             if name in drawn or name not in bounds["concepts"]:
                 continue
             drawn.add(name)
             concept = bounds["concepts"][name]
-            points = [p for p in concept["front"]
-                      if name == "hybrid_clipped" or p["deflection_rms"] <= ref["deflection_rms"] * (1 + 1e-6)]
+            points = [p for p in concept["front"] if name == "hybrid_clipped" or within_travel(p, ref)]
             if not points:
                 continue
             style = {"ls": "--" if name in ("active_ideal", "hybrid_bound") else "-", "lw": 1.2, "alpha": 0.8}
             if name in ("cvd", "hybrid_clipped"):
                 style.update(marker=".", ms=4)
-            ax.plot([p["wheel_load_ratio_rms"] / ref["wheel_load_ratio_rms"] for p in points],
-                    [100 * (p["body_acc_wk_rms"] / ref["body_acc_wk_rms"] - 1) for p in points],
+            changes = [100 * (p["body_acc_wk_rms"] / ref["body_acc_wk_rms"] - 1) for p in points]
+            lowest = min([lowest, *(c - 5.0 for c in changes if math.isfinite(c))])
+            ax.plot([p["wheel_load_ratio_rms"] / ref["wheel_load_ratio_rms"] for p in points], changes,
                     color=COLOURS["passive" if name == "cvd" else configuration],
-                    label=f"bound: {concept['description']}", **style)
+                    label=f"{concept['kind']}: {concept['description']}", **style)
     for label, study in front["studies"].items():
         if study["configuration"] == "passive":
             continue
@@ -181,7 +199,7 @@ def plot_answer(front: dict[str, Any], bounds: dict[str, Any], path: Path | str)
     ax.axvline(1.0, color="0.6", lw=0.8)
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_xlim(0.6, 1.8)
-    ax.set_ylim(-35, 40)
+    ax.set_ylim(lowest, 40)
     ax.set_xlabel("RMS dynamic wheel load relative to passive's (1 = passive)")
     ax.set_ylabel("a_w change relative to passive (%)")
     road = parse_road_title(front["road"])
