@@ -42,7 +42,14 @@ from hybridsusp_mj.controllers.lqr import (
     write_design,
 )
 from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, MAX_GAIN_SETS, fill_rig
-from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT
+from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, LqConcept
+from hybridsusp_mj.linear.plants import (
+    QuarterCar,
+    add_lagged_force,
+    parse_iso_road,
+    quarter_car_plant,
+    road_velocity_intensity,
+)
 from hybridsusp_mj.controllers.skyhook import (
     active_skyhook_update,
     actuator_skyhook_update,
@@ -295,7 +302,7 @@ class ActiveSkyhook(_Builtin):
 
 @dataclass
 class _LqBuiltin(_Builtin):
-    """The LQ law of one concept of the linear bounds (:mod:`hybridsusp_mj.analysis.bounds`),
+    """The LQ law of one concept of the rig's linear model (:mod:`hybridsusp_mj.linear.design`),
     designed at reset on the bound's own plant and normalised cost
     (:mod:`hybridsusp_mj.controllers.lqr`): the weights ``(q_t, q_s)`` of a controller and of a
     point of the bound's front are the same numbers. After reset: ``design`` (the bound's
@@ -369,15 +376,6 @@ def _semi_active_concept(rig: RigDescription, design_road: str, designs, damper_
     """The semi-active LQ concept: the quarter car with the CVD linearised as in the bounds and a
     parallel force acting through the CVD's lag (the controllable part of its force), on the
     bounds' normalised cost (their passive reference, force scale and limits)."""
-    from hybridsusp_mj.analysis.bounds import LqConcept
-    from hybridsusp_mj.analysis.linear_models import (
-        QuarterCar,
-        add_lagged_force,
-        parse_iso_road,
-        quarter_car_plant,
-        road_velocity_intensity,
-    )
-
     iso = parse_iso_road(design_road)
     plant = quarter_car_plant(QuarterCar.from_description(rig), designs.damping)
     add_lagged_force(plant, 1.0 / (2 * math.pi * damper_time_constant))
@@ -419,12 +417,15 @@ class _ObservedDamper:
     observer_map_scale: float = 1.0
     """Factor on the observer's static map (1: the rig's map)."""
 
+    OBSERVER_LIMITS: ClassVar[dict[str, Limits]] = {
+        "observer_current_lag": WEIGHT, "observer_force_lag": WEIGHT, "observer_map_scale": WEIGHT}
+
     def _write_observer(self, plant) -> None:
         """The observer into the params record, setting the design's lagged-force state."""
-        dynamics = DamperDynamicsParams(T_el=self._positive("observer_current_lag"),
-                                        T_mech=self._positive("observer_force_lag"))
+        dynamics = DamperDynamicsParams(T_el=_real(self, "observer_current_lag"),
+                                        T_mech=_real(self, "observer_force_lag"))
         write_damper_observer(self.params, plant.states.index("force") - len(MEASURED_STATES), dynamics,
-                              self._positive("observer_map_scale"))
+                              _real(self, "observer_map_scale"))
 
 
 @dataclass
@@ -437,6 +438,8 @@ class SemiActiveLQ(_ObservedDamper, _LqBuiltin):
 
     kind = KIND_SEMI_ACTIVE_LQ
     outputs = ("damper_currents",)
+    limits = {**_LqBuiltin.limits, **_ObservedDamper.OBSERVER_LIMITS, "damper_time_constant": WEIGHT,
+              "passive_share": SHARE}
 
     damper_time_constant: float = DAMPER_TIME_CONSTANT
     """Lag (s) of the damper's controllable force in the design (> 0)."""
@@ -445,8 +448,8 @@ class SemiActiveLQ(_ObservedDamper, _LqBuiltin):
 
     def _design(self, rig: RigDescription) -> None:
         designs = concept_designs_for(rig, self.design_road)
-        self.design = _semi_active_concept(rig, self.design_road, designs, self._positive("damper_time_constant"),
-                                           self._positive("control_weight"))
+        self.design = _semi_active_concept(rig, self.design_road, designs, _real(self, "damper_time_constant"),
+                                           _real(self, "control_weight"))
         self.damping = designs.damping
         self.gain = self.design.gain(*self._weights())
         write_design(self.params, self.design.plant, [self.gain], rig.control_period)
@@ -471,7 +474,7 @@ class HybridLQ(_ObservedDamper, SlowActiveLQ):
     kind = KIND_HYBRID_LQ
     outputs = ("actuator_reference", "damper_force")
     concept = "hybrid_bound"
-    limits = {**SlowActiveLQ.limits, "damper_time_constant": GAIN}
+    limits = {**SlowActiveLQ.limits, **_ObservedDamper.OBSERVER_LIMITS, "damper_time_constant": GAIN}
 
     travel_weight: float = 0.28
     """``q_s``: the design plant has no point at passive's wheel load and travel to take it from
