@@ -42,6 +42,13 @@ from hybridsusp_mj.controllers.lqr import (
     write_design,
 )
 from hybridsusp_mj.controllers.records import BUILTIN_PARAMS, BUILTIN_STATE, MAX_GAIN_SETS, fill_rig
+from hybridsusp_mj.controllers.skyhook import (
+    active_skyhook_update,
+    actuator_skyhook_update,
+    hybrid_skyhook_update,
+    skyhook_update,
+)
+from hybridsusp_mj.damper.params import DamperDynamicsParams
 from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, LqConcept
 from hybridsusp_mj.linear.plants import (
     QuarterCar,
@@ -50,13 +57,6 @@ from hybridsusp_mj.linear.plants import (
     quarter_car_plant,
     road_velocity_intensity,
 )
-from hybridsusp_mj.controllers.skyhook import (
-    active_skyhook_update,
-    actuator_skyhook_update,
-    hybrid_skyhook_update,
-    skyhook_update,
-)
-from hybridsusp_mj.damper.params import DamperDynamicsParams
 from hybridsusp_mj.records import new_record
 
 __all__ = [

@@ -29,8 +29,8 @@ import math
 import numba
 import numpy as np
 
-from hybridsusp_mj.damper import DamperDynamicsParams
 from hybridsusp_mj.controllers.damper_command import PARAMETRIC_TABLE, write_damper_law
+from hybridsusp_mj.damper import DamperDynamicsParams
 from hybridsusp_mj.damper.law import damper_commit, damper_set_command
 
 __all__ = ["hold_observer_currents", "observed_damper_force", "write_damper_observer"]

@@ -16,14 +16,13 @@ import subprocess
 import sys
 import threading
 from dataclasses import asdict
-from pathlib import Path
 
 from hybridsusp_mj.atomic_files import write_text_atomic
 from hybridsusp_mj.cli_arguments import EXIT_USAGE, command_of
+from hybridsusp_mj.cli_arguments import parser as _parser
 from hybridsusp_mj.cli_errors import error_line, held_warnings, quiet_mujoco_log
 from hybridsusp_mj.cli_inputs import check_output_file, parse_setting, read_front
 from hybridsusp_mj.controller_guard import TIMEOUT_VARIABLE, Interrupted, Terminated
-from hybridsusp_mj.cli_arguments import parser as _parser
 from hybridsusp_mj.identification.command import identify_command
 from hybridsusp_mj.safe_read import read_text
 from hybridsusp_mj.terminal import demo_table, headline_metrics, progress_counter, progress_fraction, significant

@@ -119,7 +119,8 @@ def fraction(text: str) -> float:
 def _identify_parser(sub, common: argparse.ArgumentParser) -> None:
     """``identify actuator|damper DATA`` and ``identify excite actuator|damper``."""
     p = sub.add_parser("identify", parents=[common],
-                       help="fit the actuator's or the damper's parameters to a measured record (docs/identification.md)")
+                       help="fit the actuator's or the damper's parameters to a measured record "
+                            "(docs/identification.md)")
     models = p.add_subparsers(dest="model", required=True, metavar="WHAT")
     for model, free in (("actuator", "K_v T_v d_v beta d_r F_c0"), ("damper", "every curve parameter and both lags")):
         q = models.add_parser(model, parents=[common], help=f"identify the {model} from a record CSV")

@@ -14,7 +14,8 @@ still fails; one that catches it and keeps running for :data:`GRACE` more second
 process (exit 2, after one ``hybridsusp: error:`` line in a main process; a pool worker ends
 silently and its pool reports it broken). Signals can only be handled in a process's main
 thread: that is where the command line and process-pool workers run; calls from other threads
-(``threads:N``, Dask workers) are not guarded. A call stuck inside a C extension that never returns to Python is not ended either.
+(``threads:N``, Dask workers) are not guarded. A call stuck inside a C extension that never
+returns to Python is not ended either.
 
 Ctrl-C and SIGTERM must stop a run, not be taken for a controller's failure:
 :func:`from_signal` tells the exceptions of real signals (the command line's :class:`Interrupted`

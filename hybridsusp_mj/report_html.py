@@ -91,8 +91,8 @@ def _e(value: Any) -> str:
 
 
 def report_kind(folder: Path) -> str:
-    """``"run"``, ``"comparison"``, ``"tune"``, ``"front"`` or ``"identification"`` for a folder the page can be made of;
-    ValueError saying what the folder is otherwise."""
+    """``"run"``, ``"comparison"``, ``"tune"``, ``"front"`` or ``"identification"`` for a folder the page
+    can be made of; ValueError saying what the folder is otherwise."""
     if not folder.exists():
         raise ValueError(f"{folder} does not exist")
     if not folder.is_dir():
@@ -112,8 +112,8 @@ def report_kind(folder: Path) -> str:
         if (folder / marker).is_file():
             raise ValueError(f"{folder} holds {what} ({marker}), not a finished result: nothing to report")
     raise ValueError(f"{folder} is not a result folder: no metrics.json (run, demo), comparison.json "
-                     "(compare), CONFIGURATION.json with a '_tune' entry (tune), front.json (front) or identification.json "
-                     "(identify)")
+                     "(compare), CONFIGURATION.json with a '_tune' entry (tune), front.json (front) or "
+                     "identification.json (identify)")
 
 
 def _tune_files(folder: Path) -> list[Path]:
@@ -358,7 +358,8 @@ def _front_body(folder: Path) -> Body:
 def _identification_body(folder: Path) -> Body:
     result = _read_json(folder / "identification.json")
     if not (isinstance(result, dict) and isinstance(result.get("parameters"), dict)):
-        raise ValueError(f"{folder / 'identification.json'}: not an identification of hybridsusp identify (no parameters)")
+        raise ValueError(f"{folder / 'identification.json'}: not an identification of hybridsusp identify "
+                         "(no parameters)")
     rows = ""
     for name, p in result["parameters"].items():
         se = p.get("standard_error")
@@ -382,9 +383,10 @@ def _identification_body(folder: Path) -> Body:
     def nrms(key: str) -> str:
         return ", ".join(f"{k} {100 * v:.3g} %" for k, v in (result.get(key) or {}).items() if _number(v)) or "-"
 
-    facts = [("data", f"{result.get('data')} ({result.get('samples')} samples every {result.get('sample_period_s')} s)"),
-             ("NRMS fitted", nrms("nrms_fit")), ("NRMS held out", f"{nrms('nrms_holdout')} (last "
-                                                                  f"{100 * (result.get('holdout') or 0):g} % of the record)"),
+    facts = [("data", f"{result.get('data')} ({result.get('samples')} samples every "
+                      f"{result.get('sample_period_s')} s)"),
+             ("NRMS fitted", nrms("nrms_fit")),
+             ("NRMS held out", f"{nrms('nrms_holdout')} (last {100 * (result.get('holdout') or 0):g} % of the record)"),
              ("fit", f"{result.get('evaluations')} model evaluations, {significant(result.get('wall_s'), 3)} s")]
     kind = str(result.get("kind", "model"))
     return f"{kind} identification", "Identification", facts, body, (

@@ -152,7 +152,8 @@ class RigParams:
         object.__setattr__(self, "damper_dynamics", _group("damper_dynamics", self.damper_dynamics,
                                                            DamperDynamicsParams))
         for name, value in vars(self).items():
-            if name not in ("hydraulics", "damper", "damper_dynamics") and not (value is None and name == "strut_support_N") and (
+            if name not in ("hydraulics", "damper", "damper_dynamics") and not (
+                    value is None and name == "strut_support_N") and (
                     isinstance(value, bool) or not isinstance(value, (int, float))):
                 raise ValueError(f"rig parameter {name} must be a number, got {value!r}")
         for name in (

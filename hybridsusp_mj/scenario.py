@@ -353,7 +353,8 @@ def run_scenario(
             raise
         suspension = sim.suspension
         metrics = ride_metrics(recording, sim.rig, discard, suspension.description if suspension is not None else None,
-                               fully_active=suspension is not None and suspension.settings.configuration == "fully_active")
+                               fully_active=(suspension is not None
+                                             and suspension.settings.configuration == "fully_active"))
         if folder is not None:
             _write_results(scenario, sim, recording, metrics, partial, duration, video)
             partial.rename(folder)

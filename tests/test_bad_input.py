@@ -346,7 +346,8 @@ CASES = {
     "toml_scene_conflicts": (SCENARIO + ["toml_scene_hybrid.toml", "--out", "out"],
                              "has scene 'hybrid', the command line 'passive'"),
     "bounds_fronts_nan": (["bounds", "--fronts", "front_nan.json"], "point 0 (passive): body_acc_wk_rms is nan"),
-    "bounds_plot_in_no_folder": (["bounds", "--plot", "no/such/folder/b.png"], "the folder no/such/folder does not exist"),
+    "bounds_plot_in_no_folder": (["bounds", "--plot", "no/such/folder/b.png"],
+                                 "the folder no/such/folder does not exist"),
     "bounds_plot_is_a_folder": (["bounds", "--plot", "a_folder.png"], "a_folder.png is a folder"),
     "bounds_plot_not_png": (["bounds", "--plot", "b.svg"], "must end in .png"),
     # one line, not MuJoCo's and numpy's warnings first: physical ranges checked before simulating

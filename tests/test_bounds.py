@@ -18,8 +18,9 @@ from scipy.signal import cont2discrete
 from test_metrics import WK_TABLE
 
 from hybridsusp_mj.analysis.bounds import STROKE_SHARE_NOTED, bounds_table, linear_bounds
-from hybridsusp_mj.linear.design import covariance, cvd_linearisation, lq_gain
 from hybridsusp_mj.analysis.clipped import simulate_clipped
+from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
+from hybridsusp_mj.linear.design import covariance, cvd_linearisation, lq_gain
 from hybridsusp_mj.linear.plants import (
     QuarterCar,
     add_force,
@@ -30,10 +31,9 @@ from hybridsusp_mj.linear.plants import (
     road_velocity_intensity,
     wk_state_space,
 )
-from hybridsusp_mj.hydraulics import ClosedLoopActuatorModel
 from hybridsusp_mj.metrics import weighted_acceleration, wk_analog_response
-from hybridsusp_mj.roads import ISO8608_BAND, parse_road_spec
 from hybridsusp_mj.rig import build_rig
+from hybridsusp_mj.roads import ISO8608_BAND, parse_road_spec
 from hybridsusp_mj.simulator import Simulator
 
 INTENSITY = road_velocity_intensity("C", 20.0)
@@ -403,7 +403,8 @@ def test_bounds_at_the_passive_reference(study):
     passive = [p for p in concepts["passive"]["front"] if p["deflection_rms"] <= ref["deflection_rms"]]
     assert all(p["body_acc_wk_rms"] >= a_w["active_ideal"] for p in passive)
     for clipped in concepts["hybrid_clipped"]["front"]:
-        assert 0 < clipped["damper_clipped_share"] < 1 and clipped["body_acc_wk_rms_se"] < 0.01 * clipped["body_acc_wk_rms"]
+        assert 0 < clipped["damper_clipped_share"] < 1 and \
+            clipped["body_acc_wk_rms_se"] < 0.01 * clipped["body_acc_wk_rms"]
         # a simulated policy of the hybrid: never past its bound's front at its wheel load
         assert clipped["body_acc_wk_rms"] >= a_w["hybrid_bound"] or \
             clipped["wheel_load_ratio_rms"] > ref["wheel_load_ratio_rms"]

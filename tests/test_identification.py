@@ -55,7 +55,8 @@ def test_the_fit_model_steps_as_the_mujoco_bench():
 def test_actuator_fit_recovers_the_perturbed_parameters_within_their_standard_errors(actuator_record):
     record, load = actuator_record
     result = identify_actuator(record, NOMINAL, BenchLoad(c_c=load["c_c"]))
-    truth = {"K_v": TRUE.K_v, "T_v": TRUE.T_v, "d_v": TRUE.d_v, "beta": TRUE.beta, "d_r": TRUE.d_r, "F_c0": load["F_c0"]}
+    truth = {"K_v": TRUE.K_v, "T_v": TRUE.T_v, "d_v": TRUE.d_v, "beta": TRUE.beta, "d_r": TRUE.d_r,
+             "F_c0": load["F_c0"]}
     assert not result.fit.refused and set(result.fit.names) == set(truth)
     z = {n: (v - truth[n]) / s for n, v, s in zip(result.fit.names, result.fit.values, result.fit.se)}
     assert all(abs(v) < Z_LIMIT for v in z.values()), z

@@ -12,9 +12,9 @@ import pytest
 from scipy.linalg import expm, solve_continuous_are, solve_continuous_lyapunov, solve_discrete_lyapunov
 from scipy.signal import cont2discrete, lsim
 
-from hybridsusp_mj.linear.plants import QuarterCar, road_velocity_intensity, wk_state_space
 from hybridsusp_mj.control import Measurements, load_controller
 from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+from hybridsusp_mj.linear.plants import QuarterCar, road_velocity_intensity, wk_state_space
 from hybridsusp_mj.metrics import weighted_acceleration
 from hybridsusp_mj.scenario import Scenario
 from hybridsusp_mj.suspension import Suspension

@@ -106,7 +106,8 @@ def test_scenes_lists_one_line_per_scene_with_configuration_controller_and_descr
 def test_run_prints_headline_metrics_and_its_folder(tmp_path):
     proc = cli("run", "passive", "--duration", "1.5", "--out", str(tmp_path / "r"), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    for label in ("a_w", "body acc RMS", "dyn. wheel load RMS", "dynamic travel RMS", "travel mean offset", "wheel lift-off"):
+    for label in ("a_w", "body acc RMS", "dyn. wheel load RMS", "dynamic travel RMS", "travel mean offset",
+                  "wheel lift-off"):
         assert label in proc.stdout, label
     (folder,) = (tmp_path / "r").iterdir()
     assert str(folder) in proc.stdout

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from hybridsusp_mj.atomic_files import save_figure
 from hybridsusp_mj.analysis.bounds_plot import within_travel
+from hybridsusp_mj.atomic_files import save_figure
 
 __all__ = ["BOUND_OF", "answer_table", "best_at_passive", "concept_table", "plot_answer", "same_road_spectrum"]
 

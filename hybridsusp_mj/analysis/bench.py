@@ -549,7 +549,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(prog="hybridsusp bench", description=__doc__.replace("``", ""),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.add_argument("--full", action="store_true", help="longer runs (10 s instead of 2 s) and 9 pairs instead of 5")
+    parser.add_argument("--full", action="store_true",
+                        help="longer runs (10 s instead of 2 s) and 9 pairs instead of 5")
     parser.add_argument("--soak-hours", type=_hours, default=0.0, metavar="H",
                         help=f"also run an ISO E soak this long (0..{MAX_SOAK_HOURS:g} hours)")
     parser.add_argument("--no-render", action="store_true", help="skip the render measurement")

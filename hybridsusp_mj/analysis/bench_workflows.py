@@ -43,7 +43,7 @@ def env_rate(steps: int, configuration: str = "hybrid") -> dict:
     for name, controller in (("python_tick_us", _Idle()), ("compiled_tick_us", None)):
         sim = env.scenario.make_simulator(rig=env.rig, controller=controller)
         sim.run(0.01)
-        out[name], out[name + "_cpu"] = timed(lambda: sim.run(steps * sim.control_period, record=False))
+        out[name], out[name + "_cpu"] = timed(lambda sim=sim: sim.run(steps * sim.control_period, record=False))
     env.close()
     return out
 

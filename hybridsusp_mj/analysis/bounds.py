@@ -58,8 +58,8 @@ from hybridsusp_mj.linear.design import (
     front_point,
     gaussian_exceedance,
 )
-from hybridsusp_mj.versions import stack_versions
 from hybridsusp_mj.linear.plants import QuarterCar, parse_iso_road, quarter_car_plant, road_velocity_intensity
+from hybridsusp_mj.versions import stack_versions
 
 __all__ = ["CONCEPTS", "KINDS", "linear_bounds", "hybrid_bracket", "bounds_table"]
 
@@ -165,7 +165,8 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
             diverged.append({"wheel_load_weight": point["wheel_load_weight"], "travel_weight": point["travel_weight"]})
     # the clipped law's best simulated point at the reference's wheel load and travel or less
     at_reference["hybrid_clipped"] = min(
-        (p for p in fronts["hybrid_clipped"] if p["wheel_load_ratio_rms"] <= wheel_load and p["deflection_rms"] <= travel),
+        (p for p in fronts["hybrid_clipped"]
+         if p["wheel_load_ratio_rms"] <= wheel_load and p["deflection_rms"] <= travel),
         key=lambda p: p["body_acc_wk_rms"], default=None)
 
     def improvement(point: dict | None) -> float | None:

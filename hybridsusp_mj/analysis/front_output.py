@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from hybridsusp_mj.atomic_files import atomic_paths, make_folder, save_figure
-from hybridsusp_mj.versions import stack_versions
 from hybridsusp_mj.figure_style import concept_colour, controller_marker
+from hybridsusp_mj.versions import stack_versions
 
 __all__ = ["write_front", "front_table", "CSV_COLUMNS"]
 
@@ -106,7 +106,8 @@ def front_table(result: dict[str, Any]) -> str:
     and its mean offset, power."""
     lines = [f"road {result['road']}: {result['samples']} samples of {result['duration']:g} s, "
              f"held-out seeds {result['held_out_seeds'][0]}..{result['held_out_seeds'][-1]}",
-             f"{'configuration':<28} {'a_w m/s^2':>17} {'wheel load %':>15} {'travel mm':>10} {'mean mm':>8} {'power W':>9}"]
+             f"{'configuration':<28} {'a_w m/s^2':>17} {'wheel load %':>15} {'travel mm':>10} {'mean mm':>8} "
+             f"{'power W':>9}"]
     for p in result["points"]:
         a_w = f"{_number(p['body_acc_wk_rms'])} ± {_number(p['body_acc_wk_rms_se'])}"
         load = f"{_number(p['wheel_load_ratio_rms'], 100)} ± {_number(p['wheel_load_ratio_rms_se'], 100)}"

@@ -118,7 +118,8 @@ def identify_actuator(record: Record, hydraulics: HydraulicParams = HydraulicPar
     """Fit ``free`` to ``record`` from the start values ``hydraulics`` and ``load`` (module docstring)."""
     unknown = sorted(set(free) - set(ACTUATOR_PARAMETERS))
     if unknown:
-        raise ValueError(f"identify actuator: unknown parameter(s) {unknown}; free can name {list(ACTUATOR_PARAMETERS)}")
+        raise ValueError(f"identify actuator: unknown parameter(s) {unknown}; "
+                         f"free can name {list(ACTUATOR_PARAMETERS)}")
     if not 0.0 <= holdout < 1.0:
         raise ValueError(f"holdout must be a fraction in [0, 1), got {holdout!r}")
     lo, hi = 1e-3, hydraulics.stroke - 1e-3
@@ -134,7 +135,8 @@ def identify_actuator(record: Record, hydraulics: HydraulicParams = HydraulicPar
     n_seg = segments.starts.size
     n_hold = int(round(holdout * n_seg))
     if n_seg - n_hold < 1:
-        raise ValueError(f"the record has {n_seg} segment(s) of {segment:g} s: none is left to fit with holdout {holdout:g}")
+        raise ValueError(f"the record has {n_seg} segment(s) of {segment:g} s: "
+                         f"none is left to fit with holdout {holdout:g}")
     fit_seg = segments.select(np.arange(n_seg - n_hold))
     hold_seg = segments.select(np.arange(n_seg - n_hold, n_seg))
     values0 = {**{n: getattr(hydraulics, n) for n in _HYDRAULIC}, **{n: getattr(load, n) for n in _LOAD}}
@@ -151,13 +153,15 @@ def identify_actuator(record: Record, hydraulics: HydraulicParams = HydraulicPar
             return {c: np.full(int(fit_seg.mask.sum()), np.nan) for c in channels}
         return {c: (sim[c] - record[c])[fit_seg.mask] for c in channels}
 
-    fit = fit_parameters(residuals, parameters, {c: float(np.std(record[c])) for c in channels}, nuisance=n_seg - n_hold)
+    fit = fit_parameters(residuals, parameters, {c: float(np.std(record[c])) for c in channels},
+                         nuisance=n_seg - n_hold)
     par, ld = _split(fit.all_values(), hydraulics, load)
     sim = simulate(fit.all_values(), segments)
     nrms_fit = {c: nrms(sim[c][fit_seg.mask], record[c][fit_seg.mask]) for c in channels}
     nrms_hold = ({c: nrms(sim[c][hold_seg.mask], record[c][hold_seg.mask]) for c in channels} if n_hold else {})
     white = {}
-    notes = [f"{name} not identified, kept at {fit.parameters[name].start:.6g}: {why}" for name, why in fit.refused.items()]
+    notes = [f"{name} not identified, kept at {fit.parameters[name].start:.6g}: {why}"
+             for name, why in fit.refused.items()]
     for c in channels:
         pieces = [(sim[c] - record[c])[a:b][fit_seg.mask[a:b]] for a, b in zip(fit_seg.starts, fit_seg.stops)]
         white[c] = whiteness([p for p in pieces if p.size > 20])

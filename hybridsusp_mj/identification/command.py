@@ -30,7 +30,8 @@ def _read_params(path: Path | None):
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"--params {path} is not valid TOML: {exc}") from None
     rig = data.get("rig", {})
-    groups = {k: v for k, v in rig.items() if k in ("hydraulics", "damper", "damper_dynamics")} if isinstance(rig, dict) else {}
+    groups = ({k: v for k, v in rig.items() if k in ("hydraulics", "damper", "damper_dynamics")}
+              if isinstance(rig, dict) else {})
     params = RigParams(**groups)
     bench = data.get("bench", {})
     known = {f.name for f in fields(BenchLoad)}
@@ -118,7 +119,8 @@ def _damper(args: argparse.Namespace) -> dict:
     text = _header("damper", args.data) + "\n".join(toml_table(k, v) for k, v in
                                                     damper_tables(result.map_params, result.dynamics).items())
     write_results(args.out, summary, text)
-    plot_fit(args.out / "fit.png", record.time, [("damper force F_d (kN)", 1e-3, record["F_d"], result.simulated["F_d"])],
+    plot_fit(args.out / "fit.png", record.time,
+             [("damper force F_d (kN)", 1e-3, record["F_d"], result.simulated["F_d"])],
              result.fit_mask, result.holdout_mask, f"Damper identification: measured and simulated, {args.data.name}")
     plot_confidence(args.out / "confidence.png", result.fit)
     return {"summary": summary, "lines": _report_lines(result, summary)}

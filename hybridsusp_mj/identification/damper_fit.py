@@ -38,7 +38,8 @@ DAMPER_PARAMETERS = tuple(f"{c}.{f}" for c in _CURVES for f in _CURVE_FIELDS) + 
 
 @dataclass
 class DamperIdentification:
-    """A damper fit and its prediction (see :class:`~hybridsusp_mj.identification.actuator_fit.ActuatorIdentification`)."""
+    """A damper fit and its prediction (see
+    :class:`~hybridsusp_mj.identification.actuator_fit.ActuatorIdentification`)."""
 
     fit: FitResult
     map_params: DamperMapParams
@@ -130,7 +131,8 @@ def identify_damper(record: Record, map_params: DamperMapParams = DamperMapParam
     fit = fit_parameters(residuals, parameters, {"F_d": float(np.std(measured))})
     mp, dyn = damper_parameters(fit.all_values(), map_params, dynamics)
     sim = simulate_damper(record, mp, dyn, h)
-    notes = [f"{name} not identified, kept at {fit.parameters[name].start:.6g}: {why}" for name, why in fit.refused.items()]
+    notes = [f"{name} not identified, kept at {fit.parameters[name].start:.6g}: {why}"
+             for name, why in fit.refused.items()]
     white = {"F_d": whiteness([(sim - measured)[fit_mask]])}
     w = white["F_d"]
     if w["max_abs_autocorrelation"] > 3.0 * w["limit_99"]:

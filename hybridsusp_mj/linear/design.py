@@ -32,7 +32,8 @@ from hybridsusp_mj.linear.plants import (
 )
 
 __all__ = ["LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain", "cvd_linearisation",
-           "cvd_equivalent_damping", "front_point", "gaussian_exceedance", "CONTROL_WEIGHT", "CONTROLLER_CONTROL_WEIGHT", "BODY_ACC_WEIGHT", "WHEEL_LOAD_WEIGHTS"]
+           "cvd_equivalent_damping", "front_point", "gaussian_exceedance", "CONTROL_WEIGHT",
+           "CONTROLLER_CONTROL_WEIGHT", "BODY_ACC_WEIGHT", "WHEEL_LOAD_WEIGHTS"]
 
 LOW_FREQUENCY_HZ = 0.5
 """Upper end of the band whose share of the body acceleration variance is reported."""
