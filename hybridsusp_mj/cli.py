@@ -537,6 +537,8 @@ def main(argv: list[str] | None = None) -> int:
         notes = logging.getLogger("hybridsusp_mj")
         if not args.quiet and _NOTES not in notes.handlers:  # the library's notes on stderr
             notes.addHandler(_NOTES)
+        elif args.quiet and not notes.handlers:  # not even through logging's last resort (forked workers inherit it)
+            notes.addHandler(logging.NullHandler())
         with quiet_mujoco_log(), held_warnings():
             return COMMANDS[args.command](args)
     except (KeyboardInterrupt, Terminated) as exc:

@@ -240,8 +240,11 @@ class Suspension:
         from Python at each tick)."""
         self.check_commands(getattr(self.controller, "outputs", ()))
         self.description = self._describe()
-        self.guard = CallGuard(label=controller_label(self.controller))
-        """The wall-clock guard of a Python controller's calls (:mod:`hybridsusp_mj.controller_guard`)."""
+        self.guard = (CallGuard(label=controller_label(self.controller))
+                      if getattr(self.controller, "wall_clock_guard", True) else None)
+        """The wall-clock guard of a Python controller's calls (:mod:`hybridsusp_mj.controller_guard`);
+        None for a controller that declares ``wall_clock_guard = False`` (one whose ``update``
+        hands the tick to other code, as the Gymnasium environment's does)."""
         reset_controller(self.controller, self.description, self.guard)
         self.integrator = LeakyIntegrator(ESTIMATOR_CUTOFF_HZ, control_period)
         self.estimator: KalmanEstimator | None = None

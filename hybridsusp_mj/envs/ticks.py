@@ -26,6 +26,11 @@ __all__ = ["TickController", "TickDriver", "Tick", "EpisodeEnd"]
 class TickController:
     """The controller plug-in of a driven simulator: each ``update`` switches to the caller."""
 
+    wall_clock_guard = False
+    """No controller guard (:mod:`hybridsusp_mj.controller_guard`): between ticks the agent's code
+    runs, for as long as it likes, with the run's ``update`` call suspended in its greenlet; a
+    guard's alarms would fire into the agent's code."""
+
     def __init__(self) -> None:
         self.driver: TickDriver | None = None
 
