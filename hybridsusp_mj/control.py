@@ -262,10 +262,13 @@ def reset_controller(controller, rig: RigDescription, guard: CallGuard | None = 
 def update_controller(controller, t: float, y: Measurements, guard: CallGuard | None = None) -> Commands:
     """``controller.update(t, y)``, checked: whatever it raises, a call past the timeout of
     ``guard`` (whose watch the run holds), or a result that is not :class:`Commands` (None, a
-    dict, a tuple), becomes a one-line :class:`ControllerError`."""
+    dict, a tuple), becomes a one-line :class:`ControllerError`; only a driven controller's
+    (``wall_clock_guard = False``) ``BaseException`` that is no ``Exception`` passes unchanged."""
     try:
         cmd = guard.call("update", controller.update, t, y) if guard is not None else controller.update(t, y)
     except BaseException as exc:  # noqa: BLE001 - a plug-in's code: every failure is its own
+        if not isinstance(exc, Exception) and not getattr(controller, "wall_clock_guard", True):
+            raise  # a driven controller's control flow (the environment's greenlet ending at close)
         raise _failure(controller_label(controller), f"update at t={t:.4f} s", exc,
                        guard.timeout if guard is not None else math.inf) from exc
     if not isinstance(cmd, Commands):

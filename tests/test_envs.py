@@ -197,3 +197,25 @@ def test_rgb_array_render_shows_the_rig():
     env.close()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 5  # an image, not a blank buffer
+
+
+def test_the_agents_time_between_steps_is_not_a_hung_controller(monkeypatch):
+    """Between two steps the agent may think for longer than the controller timeout: the episode's
+    update call is suspended meanwhile, and no guard alarm may fire into the agent's code."""
+    import signal
+    import time
+
+    from hybridsusp_mj.controller_guard import TIMEOUT_VARIABLE
+
+    monkeypatch.setenv(TIMEOUT_VARIABLE, "0.05")
+    env = HybridSuspensionEnv(configuration="hybrid", episode_duration=0.05)
+    env.reset(seed=3)
+    action = 0.5 * (env.action_space.low + env.action_space.high)
+    env.step(action)
+    deadline = time.monotonic() + 0.5  # ten timeouts of Python work in the agent
+    while time.monotonic() < deadline:
+        sum(range(1000))
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+    for _ in range(5):
+        env.step(action)
+    env.close()
