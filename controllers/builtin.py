@@ -25,6 +25,7 @@ from hybridsusp_mj.control import (
     Measurements,
     RigDescription,
     commands_from_record,
+    controller_label,
     fill_measurement_record,
 )
 from hybridsusp_mj.controllers.damper_command import write_damper_law
@@ -49,7 +50,7 @@ from hybridsusp_mj.controllers.skyhook import (
     skyhook_update,
 )
 from hybridsusp_mj.damper.params import DamperDynamicsParams
-from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, LqConcept
+from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, LqConcept, sampled_spectral_radius
 from hybridsusp_mj.linear.plants import (
     QuarterCar,
     add_lagged_force,
@@ -337,6 +338,13 @@ class _LqBuiltin(_Builtin):
         self.design = designs.concepts[self.concept].with_control_weight(_real(self, "control_weight"))
         self.damping = designs.damping
         gains = [self.design.gain(q_t, q_s) for q_t, q_s in self._gain_weights()]
+        for gain in gains:
+            radius = sampled_spectral_radius(self.design.plant, gain, rig.control_period)
+            if not radius < 1.0:
+                raise ValueError(
+                    f"{controller_label(self)}: its LQ law on the {rig.actuator_mode} actuator loop is unstable "
+                    f"sampled at the {1e3 * rig.control_period:g} ms control period (closed-loop eigenvalue "
+                    f"modulus {radius:.3g}); see docs/limitations.md")
         self.gain = gains[0]
         write_design(self.params, self.design.plant, gains, rig.control_period)
         if "actuator_reference" in self.outputs:

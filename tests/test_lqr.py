@@ -68,7 +68,7 @@ def _fully_active_plant(rig, damping, bandwidth_hz):
 
 
 def test_active_gain_solves_the_riccati_equation_of_an_independent_plant():
-    q_t, q_s, r = 1.3, 0.4, 0.01
+    q_t, q_s, r = 1.3, 0.4, 0.05
     ctrl = _reset("active-lqr", wheel_load_weight=q_t, travel_weight=q_s, control_weight=r)
     A, B, road, out = _fully_active_plant(RIG, ctrl.damping, RIG.active_bandwidth_hz)
     passive = A[:12, :12]  # without the force
@@ -238,14 +238,18 @@ def test_closed_loops_are_stable_continuous_and_sampled(name):
 
 def test_the_bounds_control_weight_gives_a_gain_no_1_khz_controller_runs():
     """The bound's near-cheap control (weight 1e-6) closes the force lag far beyond the control
-    rate: sampled at 1 kHz that loop is unstable, which is why the controllers weigh 0.1."""
-    ctrl = _reset("active-lqr", control_weight=1e-6)
+    rate: sampled at 1 kHz that loop is unstable, which is why the controllers weigh 0.1, and the
+    controller refuses it at reset instead of diverging in the run."""
+    ctrl = load_controller("active-lqr", control_weight=1e-6)
+    with pytest.raises(ValueError, match="unstable sampled at the 1 ms control period"):
+        ctrl.reset(RIG)
     plant = ctrl.design.plant
-    assert np.max(np.linalg.eigvals(plant.A - plant.B_control @ ctrl.gain).real) < 0
+    gain = ctrl.design.gain(ctrl.wheel_load_weight, ctrl.travel_weight)
+    assert np.max(np.linalg.eigvals(plant.A - plant.B_control @ gain).real) < 0
     n = plant.A.shape[0]
     Ad, Bd, *_ = cont2discrete((plant.A, plant.B_control, np.eye(n), np.zeros((n, 1))), RIG.control_period,
                                method="zoh")
-    assert np.max(np.abs(np.linalg.eigvals(Ad - Bd @ ctrl.gain))) > 1
+    assert np.max(np.abs(np.linalg.eigvals(Ad - Bd @ gain))) > 1
 
 
 @pytest.mark.parametrize("params, match", [

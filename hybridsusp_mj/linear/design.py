@@ -19,6 +19,7 @@ import control
 import numpy as np
 from scipy.integrate import trapezoid
 from scipy.optimize import brentq
+from scipy.signal import cont2discrete
 from scipy.special import erfc
 
 from hybridsusp_mj.linear.actuator import design_actuator
@@ -32,6 +33,7 @@ from hybridsusp_mj.linear.plants import (
 )
 
 __all__ = ["LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain", "cvd_linearisation",
+           "sampled_spectral_radius",
            "cvd_equivalent_damping", "front_point", "gaussian_exceedance", "CONTROL_WEIGHT",
            "CONTROLLER_CONTROL_WEIGHT", "BODY_ACC_WEIGHT", "WHEEL_LOAD_WEIGHTS"]
 
@@ -307,3 +309,13 @@ def concept_designs(car: QuarterCar, intensity: float, current: float, *, active
         "slow_active": concept(slow, [stroke_limit]),
         "hybrid_bound": concept(hybrid, [stroke_limit, force_scale]),
     })
+
+
+def sampled_spectral_radius(plant: LinearPlant, gain: np.ndarray, period: float) -> float:
+    """Largest eigenvalue modulus of ``u = -K x`` on ``plant`` held over each control ``period``
+    (zero-order hold, the rig's 1 kHz tick): below 1 the sampled law is stable on its design plant.
+    A continuous LQ gain can place poles past the tick's Nyquist rate, where sampling destabilises
+    it while the continuous design looks fine."""
+    n, m = plant.A.shape[0], plant.B_control.shape[1]
+    a_d, b_d, *_ = cont2discrete((plant.A, plant.B_control, np.eye(n), np.zeros((n, m))), period, method="zoh")
+    return float(np.max(np.abs(np.linalg.eigvals(a_d - b_d @ gain))))
