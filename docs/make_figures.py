@@ -36,7 +36,7 @@ from hybridsusp_mj.atomic_files import write_bytes_atomic, write_text_atomic  # 
 DOCS = Path(__file__).resolve().parent
 MANIFEST = DOCS / "figures.json"
 PACKAGES = ("hybridsusp-mj", "mujoco", "numpy", "scipy", "matplotlib", "numba", "control")
-PUBLISHED_FRONTS = {"iso:C:20": "fronts.json", "iso:B:30": "fronts_iso_b30.json", "iso:D:20": "fronts_iso_d20.json"}
+PUBLISHED_FRONTS = {"iso:C:20": "fronts.json"}
 
 
 def quantised(value):
@@ -189,6 +189,38 @@ def _draw_damper(_, out: Path) -> None:
             _copy(Path(tmp) / name, out / name)
 
 
+IDENTIFICATION_FIGURES = {("actuator", "fit.png"): "identification_actuator_fit.png",
+                          ("actuator", "confidence.png"): "identification_actuator_confidence.png",
+                          ("damper", "fit.png"): "identification_damper_fit.png"}
+"""``hybridsusp identify`` of the example records in tests/data: each folder's figure and its name here."""
+
+
+def _identify(tmp: Path) -> dict:
+    from hybridsusp_mj.cli import main
+
+    results = {}
+    for what in ("actuator", "damper"):
+        record = DOCS.parent / "tests" / "data" / f"{what}_record.csv"
+        if main(["identify", what, str(record), "--out", str(tmp / what), "--quiet"]) != 0:
+            raise RuntimeError(f"hybridsusp identify {what} {record} failed")
+        results[what] = json.loads((tmp / what / "identification.json").read_text())
+    return results
+
+
+def _identification_data():
+    with tempfile.TemporaryDirectory() as tmp:
+        results = _identify(Path(tmp))
+    return {what: {name: [p["value"], p.get("standard_error")] for name, p in r["parameters"].items()}
+            for what, r in results.items()}
+
+
+def _draw_identification(_, out: Path) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        _identify(Path(tmp))
+        for (what, name), target in IDENTIFICATION_FIGURES.items():
+            _copy(Path(tmp) / what / name, out / target)
+
+
 def _published(name: str) -> Callable[[], bytes]:
     return lambda: (DOCS / name).read_bytes()
 
@@ -258,6 +290,8 @@ FIGURES: dict[str, Figure] = {
     "kinematics": Figure(("kinematics.png",), _kinematics_data, _draw_kinematics, cheap=True),
     "iso_road_psd": Figure(("iso_road_psd.png",), _psd_data, _draw_psd, cheap=True),
     "damper": Figure(DAMPER_FIGURES, _damper_data, _draw_damper, cheap=True),
+    "identification": Figure(tuple(IDENTIFICATION_FIGURES.values()), _identification_data, _draw_identification,
+                             cheap=True),
     "actuator": Figure(ACTUATOR_FIGURES, _published("validation_actuator.json"), _draw_actuator, cheap=False,
                        source="hybridsusp validate actuator (docs/validation_actuator.json is its validation.json)",
                        computes_data=True),

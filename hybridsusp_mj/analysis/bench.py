@@ -366,9 +366,9 @@ def length_scaling(durations: list[float]) -> dict:
     return {"runs": rows}
 
 
-PUBLISHED_SEARCHES = 8
+PUBLISHED_SEARCHES = 9
 """Controllers the published study (README, ``docs/fronts.json``) searches: the four
-configurations' defaults and the four LQ controllers, beside passive's one evaluation."""
+configurations' defaults and the five LQ controllers, beside passive's one evaluation."""
 PUBLISHED_BUDGET = 48
 """Candidates per controller of the published study."""
 

@@ -166,7 +166,8 @@ class HybridSuspensionEnv(gym.Env):
         rec = end.recording
         n = self.ticks
         self.recording = type(rec)(time=rec.time[:n], signals={k: v[:n] for k, v in rec.signals.items()})
-        return ride_metrics(self.recording, self.rig, self.episode.metrics_discard(), self.description)
+        return ride_metrics(self.recording, self.rig, self.episode.metrics_discard(), self.description,
+                            fully_active=self.configuration == "fully_active")
 
     def _hold(self) -> np.ndarray:
         """An action that changes nothing the last step's row does not already hold."""
