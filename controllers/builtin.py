@@ -151,6 +151,17 @@ def _real(controller, name: str) -> float:
     return float(value)
 
 
+def _check_sampled(controller, gain: np.ndarray, rig: RigDescription) -> None:
+    """ValueError unless the LQ ``gain`` is stable on the controller's design plant sampled at the
+    rig's control period (a continuous design can place poles past the tick's Nyquist rate)."""
+    radius = sampled_spectral_radius(controller.design.plant, gain, rig.control_period)
+    if not radius < 1.0:
+        raise ValueError(
+            f"{controller_label(controller)}: its LQ law on the {rig.actuator_mode} actuator loop is unstable "
+            f"sampled at the {1e3 * rig.control_period:g} ms control period (closed-loop eigenvalue "
+            f"modulus {radius:.3g}); see docs/limitations.md")
+
+
 class _Builtin:
     """Records built at :meth:`reset`, ``update`` through :func:`controller_update`."""
 
@@ -199,13 +210,6 @@ class Passive(_Builtin):
     """No control: damper at its passive current, actuator held at its operating point."""
 
 
-def _passive_share(controller) -> float:
-    value = _real(controller, "passive_share")
-    if not 0.0 <= value <= 1.0:
-        raise ValueError(f"{type(controller).__name__}.passive_share must lie in [0, 1], got {value!r}")
-    return value
-
-
 @dataclass
 class SkyhookDamper(_Builtin):
     """Semi-active skyhook: demand ``c_sky`` times body velocity, through the inverse map, its
@@ -215,7 +219,7 @@ class SkyhookDamper(_Builtin):
     kind = KIND_SKYHOOK
     outputs = ("damper_currents",)
     _fields = ("c_sky", "c_ground")
-    limits = {"c_sky": GAIN, "c_ground": GAIN}
+    limits = {"c_sky": GAIN, "c_ground": GAIN, "passive_share": SHARE}
 
     c_sky: float = 4000.0
     """Skyhook damping at the wheel (N s/m)."""
@@ -225,7 +229,7 @@ class SkyhookDamper(_Builtin):
 
     def _design(self, rig: RigDescription) -> None:
         write_damper_law(self.params)
-        self.params["passive_share"] = _passive_share(self)
+        self.params["passive_share"] = _real(self, "passive_share")
 
 
 @dataclass
@@ -339,12 +343,7 @@ class _LqBuiltin(_Builtin):
         self.damping = designs.damping
         gains = [self.design.gain(q_t, q_s) for q_t, q_s in self._gain_weights()]
         for gain in gains:
-            radius = sampled_spectral_radius(self.design.plant, gain, rig.control_period)
-            if not radius < 1.0:
-                raise ValueError(
-                    f"{controller_label(self)}: its LQ law on the {rig.actuator_mode} actuator loop is unstable "
-                    f"sampled at the {1e3 * rig.control_period:g} ms control period (closed-loop eigenvalue "
-                    f"modulus {radius:.3g}); see docs/limitations.md")
+            _check_sampled(self, gain, rig)
         self.gain = gains[0]
         write_design(self.params, self.design.plant, gains, rig.control_period)
         if "actuator_reference" in self.outputs:
@@ -460,10 +459,11 @@ class SemiActiveLQ(_ObservedDamper, _LqBuiltin):
                                            _real(self, "control_weight"))
         self.damping = designs.damping
         self.gain = self.design.gain(*self._weights())
+        _check_sampled(self, self.gain, rig)
         write_design(self.params, self.design.plant, [self.gain], rig.control_period)
         write_damper_range(self.params, self.damping)
         write_damper_law(self.params)
-        self.params["passive_share"] = _passive_share(self)
+        self.params["passive_share"] = _real(self, "passive_share")
         self._write_observer(self.design.plant)
 
 

@@ -360,7 +360,8 @@ def run_scenario(
             partial.rename(folder)
     except BaseException as exc:
         if folder is not None:
-            _mark_partial(partial, exc)
+            with contextlib.suppress(OSError):  # the run's own error is the one to report
+                _mark_partial(partial, exc)
         raise
     return RunResult(folder=folder, recording=recording, metrics=metrics)
 

@@ -420,7 +420,9 @@ def search(study, settings: FrontSettings, budget: int, executor: Executor, pass
         starts = [first]
         passive_corner = PASSIVE_EQUIVALENT.get(settings.controller)
         if passive_corner is not None and budget > 1:
-            starts.append({k: passive_corner.get(k, first[k]) for k in settings.space})
+            corner = {k: passive_corner.get(k, first[k]) for k in settings.space}
+            if all(lo <= corner[k] <= hi for k, (lo, hi) in settings.space.items()):  # only within the box
+                starts.append(corner)
         trials = study.get_trials(deepcopy=False)
         for start in starts:  # a new study's, or the ones an interruption left unevaluated
             if not any((t.params or t.system_attrs.get("fixed_params")) == start
