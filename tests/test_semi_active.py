@@ -99,15 +99,12 @@ def test_a_front_search_evaluates_the_passive_corner_second(tmp_path, configurat
 
 @pytest.mark.parametrize("name", ["skyhook", "groundhook", "semi-active-lq"])
 def test_passive_share_outside_0_1_is_refused_when_built(name):
-    from hybridsusp_mj.control import load_controller
-
     with pytest.raises(ValueError, match=r"passive_share must lie in \[0, 1\], got 2.0"):
         load_controller(name, passive_share=2.0)
 
 
 def test_semi_active_lq_refuses_a_gain_it_cannot_sample():
     """Near-cheap control closes the loop past the 1 kHz tick's Nyquist rate: refused at reset."""
-    from hybridsusp_mj.control import load_controller
     from tests.test_estimation import RIG
 
     with pytest.raises(ValueError, match="unstable sampled at the 1 ms control period"):
