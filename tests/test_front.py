@@ -339,3 +339,21 @@ def test_two_runs_started_together_on_a_new_storage(tmp_path):
     assert len(trials) == 2
     for result in published:
         assert result["budget"] == result["studies"]["semi_active"]["evaluated"] == 2
+
+
+def test_a_running_trial_no_worker_named_is_reclaimed_and_another_hosts_refused():
+    """A process killed between Optuna's ask and naming itself leaves a RUNNING trial with no
+    worker: failed, not a lock on the study for good; a live worker elsewhere still refuses."""
+    import optuna
+    from optuna.trial import TrialState
+
+    from hybridsusp_mj.analysis.front import reclaim_abandoned
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study()
+    study.ask()
+    assert reclaim_abandoned(study) == 1
+    assert [t.state for t in study.get_trials()] == [TrialState.FAIL]
+    study.ask().set_user_attr("worker", "another-host:1")
+    with pytest.raises(ValueError, match="another-host:1"):
+        reclaim_abandoned(study)

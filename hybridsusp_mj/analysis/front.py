@@ -322,8 +322,9 @@ def _alive(pid: int) -> bool:
 
 def reclaim_abandoned(study) -> int:
     """Fail the trials that a worker of this host left running and that no live process owns
-    (an interrupted or killed search); returns how many. ValueError if another live worker is
-    evaluating candidates of the study (a second run on the same storage)."""
+    (an interrupted or killed search), and those no worker ever named; returns how many.
+    ValueError if another live worker is evaluating candidates of the study (a second run on the
+    same storage)."""
     from optuna.trial import TrialState
 
     host, own = socket.gethostname(), os.getpid()
@@ -331,7 +332,8 @@ def reclaim_abandoned(study) -> int:
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         worker = str(trial.user_attrs.get("worker", ""))
         worker_host, _, pid = worker.rpartition(":")
-        if worker_host == host and pid.isdigit() and (int(pid) == own or not _alive(int(pid))):
+        # no worker named: the process died between Optuna's ask and naming itself
+        if not worker or worker_host == host and pid.isdigit() and (int(pid) == own or not _alive(int(pid))):
             study.tell(trial.number, state=TrialState.FAIL)
             count += 1
         else:
