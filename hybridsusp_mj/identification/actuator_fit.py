@@ -21,7 +21,7 @@ import numpy as np
 from hybridsusp_mj.hydraulics import HydraulicParams
 from hybridsusp_mj.identification.actuator_model import BenchLoad, Segments, segment_record, simulate_segments
 from hybridsusp_mj.identification.data import Record
-from hybridsusp_mj.identification.fit import FitResult, Parameter, fit_parameters
+from hybridsusp_mj.identification.fit import Identification, Parameter, fit_parameters
 from hybridsusp_mj.identification.uncertainty import nrms, whiteness
 
 __all__ = ["ACTUATOR_DEFAULT_FREE", "ACTUATOR_PARAMETERS", "ActuatorIdentification", "identify_actuator"]
@@ -39,21 +39,12 @@ MIN_WHITENESS_RATIO = 3.0
 
 
 @dataclass
-class ActuatorIdentification:
-    """A fit and what it predicts: per channel the simulated signal (offsets taken off), NRMS on
-    the fitted and the held-out segments, residual whiteness, and notes in words."""
+class ActuatorIdentification(Identification):
+    """An actuator fit (:class:`~hybridsusp_mj.identification.fit.Identification`; the simulated
+    signals with the segments' offsets taken off) and the parameters it gives."""
 
-    fit: FitResult
     hydraulics: HydraulicParams
     load: BenchLoad
-    record: Record
-    simulated: dict[str, np.ndarray]
-    fit_mask: np.ndarray
-    holdout_mask: np.ndarray
-    nrms_fit: dict[str, float]
-    nrms_holdout: dict[str, float]
-    whiteness: dict[str, dict]
-    notes: list[str]
 
 
 def _bounds(name: str, start: float) -> tuple[float, float]:

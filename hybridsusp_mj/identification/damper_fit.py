@@ -24,7 +24,7 @@ from hybridsusp_mj.damper import DamperDynamicsParams, DamperMapParams, Parametr
 from hybridsusp_mj.damper import law as kernels
 from hybridsusp_mj.damper.element import ContinuouslyVariableDamper
 from hybridsusp_mj.identification.data import Record
-from hybridsusp_mj.identification.fit import FitResult, Parameter, fit_parameters
+from hybridsusp_mj.identification.fit import Identification, Parameter, fit_parameters
 from hybridsusp_mj.identification.uncertainty import nrms, whiteness
 
 __all__ = ["DAMPER_PARAMETERS", "DamperIdentification", "damper_parameters", "damper_tables", "identify_damper",
@@ -37,21 +37,12 @@ DAMPER_PARAMETERS = tuple(f"{c}.{f}" for c in _CURVES for f in _CURVE_FIELDS) + 
 
 
 @dataclass
-class DamperIdentification:
-    """A damper fit and its prediction (see
-    :class:`~hybridsusp_mj.identification.actuator_fit.ActuatorIdentification`)."""
+class DamperIdentification(Identification):
+    """A damper fit (:class:`~hybridsusp_mj.identification.fit.Identification`) and the map and
+    lags it gives."""
 
-    fit: FitResult
     map_params: DamperMapParams
     dynamics: DamperDynamicsParams
-    record: Record
-    simulated: dict[str, np.ndarray]
-    fit_mask: np.ndarray
-    holdout_mask: np.ndarray
-    nrms_fit: dict[str, float]
-    nrms_holdout: dict[str, float]
-    whiteness: dict[str, dict]
-    notes: list[str]
 
 
 def damper_parameters(values: dict[str, float], base: DamperMapParams,

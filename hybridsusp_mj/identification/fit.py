@@ -19,9 +19,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
+from hybridsusp_mj.identification.data import Record
 from hybridsusp_mj.identification.uncertainty import correlations, covariance, unidentified
 
-__all__ = ["FitResult", "Parameter", "fit_parameters"]
+__all__ = ["FitResult", "Identification", "Parameter", "fit_parameters"]
 
 _FAILED = 1e3
 """Weighted residual put where a simulation was not finite (a wall the trust region backs off)."""
@@ -135,3 +136,20 @@ def fit_parameters(residuals: Callable[[dict[str, float]], dict[str, np.ndarray]
     return FitResult(names=names, values=values, se=np.sqrt(np.diag(cov)), corr=correlations(cov),
                      parameters=by_name, refused=refused, scales=channel_scales, s2=s2, dof=dof,
                      evaluations=evaluations, message=str(res.message))
+
+
+@dataclass
+class Identification:
+    """A fit and what it predicts: per channel the simulated signal, NRMS on the fitted and the
+    held-out samples, residual whiteness, and notes in words (the model's parameters are the
+    subclass's)."""
+
+    fit: FitResult
+    record: Record
+    simulated: dict[str, np.ndarray]
+    fit_mask: np.ndarray
+    holdout_mask: np.ndarray
+    nrms_fit: dict[str, float]
+    nrms_holdout: dict[str, float]
+    whiteness: dict[str, dict]
+    notes: list[str]
