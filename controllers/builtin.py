@@ -50,19 +50,12 @@ from hybridsusp_mj.controllers.skyhook import (
     skyhook_update,
 )
 from hybridsusp_mj.damper.params import DamperDynamicsParams
-from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, LqConcept, sampled_spectral_radius
-from hybridsusp_mj.linear.plants import (
-    QuarterCar,
-    add_lagged_force,
-    parse_iso_road,
-    quarter_car_plant,
-    road_velocity_intensity,
-)
+from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, sampled_spectral_radius
 from hybridsusp_mj.records import new_record
 
 __all__ = [
     "Passive", "SkyhookDamper", "GroundhookDamper", "ActuatorSkyhook", "HybridSkyhook", "ActiveSkyhook",
-    "ActiveLQR", "SemiActiveLQ", "SlowActiveLQ", "HybridLQ", "HybridAdaptive", "DAMPER_TIME_CONSTANT", "BUILTIN_KINDS",
+    "ActiveLQR", "SemiActiveLQ", "SlowActiveLQ", "HybridLQ", "HybridAdaptive", "BUILTIN_KINDS",
     "compiled_kind", "controller_update", "Limits", "check_limits",
 ]
 
@@ -310,25 +303,38 @@ class _LqBuiltin(_Builtin):
     """The LQ law of one concept of the rig's linear model (:mod:`hybridsusp_mj.linear.design`),
     designed at reset on the bound's own plant and normalised cost
     (:mod:`hybridsusp_mj.controllers.lqr`): the weights ``(q_t, q_s)`` of a controller and of a
-    point of the bound's front are the same numbers. After reset: ``design`` (the bound's
-    :class:`~hybridsusp_mj.linear.design.LqConcept` at this control weight), ``damping`` (the
-    CVD's linearised strut damping in it, N s/m) and ``gain`` (``K`` of ``u = -K x``)."""
+    point of the bound's front are the same numbers. The plant's damper-force state (the CVD
+    through its force lag) is read each tick from a damper-force observer
+    (:mod:`hybridsusp_mj.controllers.damper_observer`): the CVD's map at the measured strut
+    velocity and the commanded currents through the current and force lags
+    (``observer_current_lag``, ``observer_force_lag``), its force times ``observer_map_scale``.
+    After reset: ``design`` (the concept's :class:`~hybridsusp_mj.linear.design.LqConcept` at this
+    control weight), ``damping`` (the CVD's linearised strut damping in it, N s/m) and ``gain``
+    (``K`` of ``u = -K x``)."""
 
     concept = ""
-    """The bound's concept whose plant and cost the law is designed on."""
-    limits = {"wheel_load_weight": WEIGHT, "travel_weight": WEIGHT, "control_weight": WEIGHT}
+    """The concept whose plant and cost the law is designed on."""
+    limits = {"wheel_load_weight": WEIGHT, "travel_weight": WEIGHT, "control_weight": WEIGHT,
+              "observer_current_lag": WEIGHT, "observer_force_lag": WEIGHT, "observer_map_scale": WEIGHT}
 
-    wheel_load_weight: float = 0.86
+    wheel_load_weight: float = 1.06
     """``q_t``: weight of the squared dynamic wheel load against a_w's 1, both over the passive
-    reference's RMS on the design road (default: the bound's point at passive's wheel load and
-    travel on class C at 20 m/s)."""
-    travel_weight: float = 0.28
+    reference's RMS on the design road (default: each law's own, a point at or below passive's
+    wheel load and travel on the rig, class C at 20 m/s; for the fully active law also the
+    design plant's point there)."""
+    travel_weight: float = 0.096
     """``q_s``: weight of the squared travel, likewise."""
     control_weight: float = CONTROLLER_CONTROL_WEIGHT
     """Weight of each squared input over its scale (force over the static wheel load, reference
     over the half stroke; :data:`~hybridsusp_mj.linear.design.CONTROLLER_CONTROL_WEIGHT`)."""
     design_road: str = "iso:C:20"
     """ISO 8608 road the CVD is linearised on and the cost normalised by."""
+    observer_current_lag: float = DamperDynamicsParams().T_el
+    """The observer's valve-current lag (s): the element's ``T_el``."""
+    observer_force_lag: float = DamperDynamicsParams().T_mech
+    """The observer's force lag (s): the element's ``T_mech``."""
+    observer_map_scale: float = 1.0
+    """Factor on the observer's static map (1: the rig's map)."""
 
     def _weights(self) -> tuple[float, float]:
         return _real(self, "wheel_load_weight"), _real(self, "travel_weight")
@@ -337,9 +343,13 @@ class _LqBuiltin(_Builtin):
         """The ``(q_t, q_s)`` of each gain set."""
         return [self._weights()]
 
+    def _control_weights(self) -> float | tuple[float, ...]:
+        """The weight on each normalised input (one for all here)."""
+        return _real(self, "control_weight")
+
     def _design(self, rig: RigDescription) -> None:
-        designs = concept_designs_for(rig, self.design_road, self._damper_time_constant())
-        self.design = designs.concepts[self.concept].with_control_weight(_real(self, "control_weight"))
+        designs = concept_designs_for(rig, self.design_road)
+        self.design = designs.concepts[self.concept].with_control_weight(self._control_weights())
         self.damping = designs.damping
         gains = [self.design.gain(q_t, q_s) for q_t, q_s in self._gain_weights()]
         for gain in gains:
@@ -348,11 +358,19 @@ class _LqBuiltin(_Builtin):
         write_design(self.params, self.design.plant, gains, rig.control_period)
         if "actuator_reference" in self.outputs:
             self.params["margin"] = _real(self, "margin")
-        if "damper_force" in self.outputs:
+        if "damper_currents" in self.outputs:
             write_damper_range(self.params, self.damping)
+            self.params["passive_share"] = _real(self, "passive_share")
+        dynamics = DamperDynamicsParams(T_el=_real(self, "observer_current_lag"),
+                                        T_mech=_real(self, "observer_force_lag"))
+        write_damper_observer(self.params, self.design.plant.states.index("damper_force") - len(MEASURED_STATES),
+                              dynamics, _real(self, "observer_map_scale"))
 
-    def _damper_time_constant(self) -> float:
-        return 0.0
+    def reset(self, rig: RigDescription) -> None:
+        super().reset(rig)
+        observer = self.state["damper"]  # the rig's damper starts at its passive current
+        for name in ("current_c", "current_r", "command_c", "command_r"):
+            observer[name] = rig.passive_current
 
     def bound(self) -> dict:
         """This law's figures on its linear design plant (the parallel force unclipped): the
@@ -361,7 +379,7 @@ class _LqBuiltin(_Builtin):
 
     @property
     def model_state(self) -> np.ndarray:
-        """The states the controller runs itself (W_k, then its actuator's; a copy)."""
+        """The states the controller runs itself (W_k, then its actuator's and damper's; a copy)."""
         return self.state["model"][0, : int(self.params["model_order"][0])].copy()
 
 
@@ -378,18 +396,6 @@ class ActiveLQR(_LqBuiltin):
     concept = "active_lag"
 
 
-def _semi_active_concept(rig: RigDescription, design_road: str, designs, damper_time_constant: float,
-                         control_weight: float):
-    """The semi-active LQ concept: the quarter car with the CVD linearised as in the bounds and a
-    parallel force acting through the CVD's lag (the controllable part of its force), on the
-    bounds' normalised cost (their passive reference, force scale and limits)."""
-    iso = parse_iso_road(design_road)
-    plant = quarter_car_plant(QuarterCar.from_description(rig), designs.damping)
-    add_lagged_force(plant, 1.0 / (2 * math.pi * damper_time_constant))
-    return LqConcept(plant, [rig.static_wheel_load], road_velocity_intensity(iso.road_class, iso.speed),
-                     designs.limits, designs.reference, control_weight)
-
-
 @dataclass
 class SlowActiveLQ(_LqBuiltin):
     """Slow active LQ: the bound's ``slow_active`` law, the series actuator's reference through
@@ -401,104 +407,61 @@ class SlowActiveLQ(_LqBuiltin):
     concept = "slow_active"
     limits = {**_LqBuiltin.limits, "margin": GAIN}
 
-    travel_weight: float = 0.028
-    """``q_s``: the slow-active design plant's point at passive's wheel load and travel on class C
-    at 20 m/s (with ``q_t`` 0.86, at the control weight 0.1; the rod and the identified loop in)."""
+    wheel_load_weight: float = 0.6
+    travel_weight: float = 0.05
 
     margin: float = 0.004
     """Distance (m) the actuator reference keeps from the end stops."""
 
 
-DAMPER_TIME_CONSTANT = DamperDynamicsParams().T_el + DamperDynamicsParams().T_mech
-"""The CVD's valve-current and force lags in series (s), as one lag: 20 ms."""
-
-
 @dataclass
-class _ObservedDamper:
-    """The damper-force observer's model of the CVD (:mod:`hybridsusp_mj.controllers.damper_observer`)."""
-
-    observer_current_lag: float = DamperDynamicsParams().T_el
-    """The observer's valve-current lag (s): the element's ``T_el``."""
-    observer_force_lag: float = DamperDynamicsParams().T_mech
-    """The observer's force lag (s): the element's ``T_mech``."""
-    observer_map_scale: float = 1.0
-    """Factor on the observer's static map (1: the rig's map)."""
-
-    OBSERVER_LIMITS: ClassVar[dict[str, Limits]] = {
-        "observer_current_lag": WEIGHT, "observer_force_lag": WEIGHT, "observer_map_scale": WEIGHT}
-
-    def _write_observer(self, plant) -> None:
-        """The observer into the params record, setting the design's lagged-force state."""
-        dynamics = DamperDynamicsParams(T_el=_real(self, "observer_current_lag"),
-                                        T_mech=_real(self, "observer_force_lag"))
-        write_damper_observer(self.params, plant.states.index("force") - len(MEASURED_STATES), dynamics,
-                              _real(self, "observer_map_scale"))
-
-
-@dataclass
-class SemiActiveLQ(_ObservedDamper, _LqBuiltin):
+class SemiActiveLQ(_LqBuiltin):
     """Semi-active clipped-optimal LQ: the LQ parallel force on the quarter car with the CVD
-    linearised at its passive current, acting through the CVD's lag (``damper_time_constant``),
-    realised by the damper: the linearised damper's ``c v`` less it, clipped to the CVD's
-    feasible forces at the measured strut velocity, its lag state from the damper-force observer,
-    and its valve currents ``passive_share`` of the way to the passive setting's (1: passive)."""
+    linearised at its passive current, the force realised by the damper through its current and
+    force lags (the ``semi_active`` design plant): the linearised damper's ``c v`` less it,
+    clipped to the CVD's feasible forces at the measured strut velocity, into valve currents
+    ``passive_share`` of the way to the passive setting's (1: passive)."""
 
     kind = KIND_SEMI_ACTIVE_LQ
     outputs = ("damper_currents",)
-    limits = {**_LqBuiltin.limits, **_ObservedDamper.OBSERVER_LIMITS, "damper_time_constant": WEIGHT,
-              "passive_share": SHARE}
+    concept = "semi_active"
+    limits = {**_LqBuiltin.limits, "passive_share": SHARE}
 
-    damper_time_constant: float = DAMPER_TIME_CONSTANT
-    """Lag (s) of the damper's controllable force in the design (> 0)."""
+    wheel_load_weight: float = 1.5
+    travel_weight: float = 0.1
     passive_share: float = 0.0
     """Share of the way from the law's valve currents to the passive current (0 to 1)."""
 
-    def _design(self, rig: RigDescription) -> None:
-        designs = concept_designs_for(rig, self.design_road)
-        self.design = _semi_active_concept(rig, self.design_road, designs, _real(self, "damper_time_constant"),
-                                           _real(self, "control_weight"))
-        self.damping = designs.damping
-        self.gain = self.design.gain(*self._weights())
-        _check_sampled(self, self.gain, rig)
-        write_design(self.params, self.design.plant, [self.gain], rig.control_period)
-        write_damper_range(self.params, self.damping)
-        write_damper_law(self.params)
-        self.params["passive_share"] = _real(self, "passive_share")
-        self._write_observer(self.design.plant)
-
 
 @dataclass
-class HybridLQ(_ObservedDamper, SlowActiveLQ):
-    """Hybrid clipped-optimal LQ: the ``hybrid_bound`` concept's law for the series actuator
-    (eq. 14 model) and a parallel force acting through the CVD's lag (``damper_time_constant``;
-    0 is the bound's own instant force). The damper's demand is the linearised damper's ``c v``
-    less that force, clipped in the controller to what the CVD can give at the measured strut
-    velocity (the damper map's range); the inverse map turns it into valve currents. The design's
-    damper-lag state is not run on the demands but read from a damper-force observer
-    (:mod:`hybridsusp_mj.controllers.damper_observer`): the CVD's map at the measured strut
-    velocity and the commanded currents through the element's current and force lags
-    (``observer_current_lag``, ``observer_force_lag``), its force times ``observer_map_scale``."""
+class HybridLQ(SlowActiveLQ):
+    """Hybrid clipped-optimal LQ: the ``hybrid`` concept's law, the series actuator through its
+    identified loop and a parallel force realised by the damper through its current and force
+    lags. The damper's demand is the linearised damper's ``c v`` less that force, clipped in the
+    controller to what the CVD can give at the measured strut velocity (the damper map's range);
+    the inverse map turns it into valve currents, ``passive_share`` of the way to the passive
+    setting's, which the damper-force observer runs on. The parallel force has its own weight
+    (``damper_control_weight``): as it grows the law tends to ``slow-active-lq``'s of the same
+    weights, and with ``passive_share`` 1 the damper is the passive one, so the family holds the
+    slow-active law."""
 
     kind = KIND_HYBRID_LQ
-    outputs = ("actuator_reference", "damper_force")
-    concept = "hybrid_bound"
-    limits = {**SlowActiveLQ.limits, **_ObservedDamper.OBSERVER_LIMITS, "damper_time_constant": GAIN}
+    outputs = ("actuator_reference", "damper_currents")
+    concept = "hybrid"
+    limits = {**SlowActiveLQ.limits, "damper_control_weight": WEIGHT, "passive_share": SHARE}
 
-    travel_weight: float = 0.28
-    """``q_s``: the design plant has no point at passive's wheel load and travel to take it from
-    (its lagged free force, with the rod's reaction, passes below passive's wheel load at every
-    weight), so the fully active law's."""
+    wheel_load_weight: float = 1.0
+    """``q_t``, and the three below: a point the rig holds at passive's wheel load (the design
+    plant's own point there asks the clipped damper for forces it cannot give: -65 % a_w
+    unclipped, 4 % more wheel load than passive on the rig)."""
+    travel_weight: float = 0.3
+    damper_control_weight: float = 0.3
+    """Weight of the squared parallel force over the static wheel load."""
+    passive_share: float = 0.5
+    """Share of the way from the law's valve currents to the passive current (0 to 1)."""
 
-    damper_time_constant: float = DAMPER_TIME_CONSTANT
-    """Lag (s) of the damper's controllable force in the design."""
-
-    def _design(self, rig: RigDescription) -> None:
-        super()._design(rig)
-        if "force" in self.design.plant.states:  # with damper_time_constant 0 the force is instant
-            self._write_observer(self.design.plant)
-
-    def _damper_time_constant(self) -> float:
-        return _real(self, "damper_time_constant")  # within its limits (checked at reset)
+    def _control_weights(self) -> tuple[float, float]:
+        return _real(self, "control_weight"), _real(self, "damper_control_weight")
 
 
 @dataclass

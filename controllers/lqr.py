@@ -11,7 +11,7 @@ of the bound's front are one to one.
 
 The plant's state is ``x = [s, v_s, d, v_u, z]``: wheel travel ``s`` (bump positive), body and
 wheel velocity, tire compression ``d = z_r - z_u`` and the states ``z`` no sensor gives (W_k's 8,
-the force actuator's lag, the series actuator's eq. 14 model, the damper's lag). In the rig
+the force actuator's lag, the series actuator's loop, the damper's force and demand). In the rig
 ``s`` is measured, ``v_s`` and ``v_u`` are the estimator's, ``d = (m_s a_s + m_u a_u) / k_t`` is
 the dynamic wheel load from the accelerometers, and the controller runs ``z`` itself: the
 plant's ``z`` rows less the body acceleration they are driven by
@@ -19,7 +19,9 @@ plant's ``z`` rows less the body acceleration they are driven by
 the measured ``a_s`` and the inputs as the rig applies them (the force after the limit, the
 reference after the stroke clip, the damper's force after the clip to its feasible set),
 advanced by its exact zero-order hold over the control period
-(:func:`model_of_unmeasured_states`). Each input is ``-K_j x``.
+(:func:`model_of_unmeasured_states`), except the damper's force, which depends on the measured
+strut velocity and is read from the damper-force observer each tick
+(:mod:`hybridsusp_mj.controllers.damper_observer`). Each input is ``-K_j x``.
 """
 
 from __future__ import annotations
@@ -32,9 +34,10 @@ from scipy.linalg import expm
 
 from hybridsusp_mj.compiled.pyfloat import py_max, py_min
 from hybridsusp_mj.control import RigDescription
-from hybridsusp_mj.controllers.damper_command import blended_currents
+from hybridsusp_mj.controllers.damper_command import PARAMETRIC_TABLE, blended_currents
 from hybridsusp_mj.controllers.damper_observer import hold_observer_currents, observed_damper_force
 from hybridsusp_mj.controllers.records import DAMPER_RANGE_POINTS, MAX_GAIN_SETS, MAX_MODEL_ORDER
+from hybridsusp_mj.damper.law import map_force
 from hybridsusp_mj.linear.design import concept_designs
 from hybridsusp_mj.linear.plants import QuarterCar, parse_iso_road, road_velocity_intensity
 
@@ -57,7 +60,7 @@ MEASURED_STATES = ("travel", "body_vel", "tire_compression", "wheel_vel")
 """The plant's first states, which the kernels take from the measurements and estimates."""
 
 
-def concept_designs_for(rig: RigDescription, design_road: str, damper_time_constant: float = 0.0):
+def concept_designs_for(rig: RigDescription, design_road: str):
     """The bound's LQ concepts (:func:`~hybridsusp_mj.linear.design.concept_designs`) for this
     rig on ``design_road`` (an ISO 8608 spec: the road the CVD is linearised on and whose passive
     RMS values normalise the cost)."""
@@ -66,20 +69,28 @@ def concept_designs_for(rig: RigDescription, design_road: str, damper_time_const
     return concept_designs(QuarterCar.from_description(rig), road_velocity_intensity(iso.road_class, iso.speed),
                            rig.passive_current, active_bandwidth_hz=rig.active_bandwidth_hz,
                            actuator_bandwidth_hz=rig.actuator_bandwidth_hz, force_limit=rig.active_force_limit,
-                           stroke_limit=min(x0, stroke - x0), damper_time_constant=damper_time_constant,
-                           actuator_model=rig.actuator_mode)
+                           stroke_limit=min(x0, stroke - x0), actuator_model=rig.actuator_mode)
+
+
+OBSERVED_STATES = ("damper_force",)
+"""Model states set each tick from the damper-force observer
+(:mod:`hybridsusp_mj.controllers.damper_observer`), not advanced by the model."""
 
 
 def model_of_unmeasured_states(plant, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(Phi, g_acc, G_command)`` of ``z <- Phi z + g_acc a_s + G_command u``: the plant's
     states after :data:`MEASURED_STATES` with the body acceleration as a measured input, exact
-    zero-order hold over ``dt`` (``u``: the inputs as the rig applies them). ValueError if those
-    states depend on the measured ones."""
+    zero-order hold over ``dt`` (``u``: the inputs as the rig applies them); the rows of
+    :data:`OBSERVED_STATES` are zero (the observer sets them). ValueError if the other states
+    depend on the measured ones."""
     n_q = len(MEASURED_STATES)
     if tuple(plant.states[:n_q]) != MEASURED_STATES:
         raise ValueError(f"plant states start {plant.states[:n_q]}, not {MEASURED_STATES}")
     A = plant.A - np.outer(plant.body_acc_input, plant.C["body_acc"])
     B = plant.B_control - np.outer(plant.body_acc_input, plant.D["body_acc"])
+    acc_input = plant.body_acc_input.copy()
+    observed = [plant.states.index(name) for name in OBSERVED_STATES if name in plant.states]
+    A[observed], B[observed], acc_input[observed] = 0.0, 0.0, 0.0
     z = slice(n_q, None)
     if np.abs(A[z, :n_q]).max() > 1e-12 * np.abs(plant.A[z]).max():
         raise ValueError("the unmeasured states depend on the measured ones")
@@ -88,7 +99,7 @@ def model_of_unmeasured_states(plant, dt: float) -> tuple[np.ndarray, np.ndarray
         raise ValueError(f"{n_z} model states and {m} inputs, more than {MAX_MODEL_ORDER} and 2")
     augmented = np.zeros((n_z + 1 + m, n_z + 1 + m))
     augmented[:n_z, :n_z] = A[z, z]
-    augmented[:n_z, n_z] = plant.body_acc_input[z]
+    augmented[:n_z, n_z] = acc_input[z]
     augmented[:n_z, n_z + 1:] = B[z]
     step = expm(augmented * dt)
     return step[:n_z, :n_z], step[:n_z, n_z], step[:n_z, n_z + 1:]
@@ -193,9 +204,19 @@ def feasible_damper_force(params, demand, strut_vel):
 
 
 @numba.njit(cache=True)
+def _observe_damper(params, state, strut_vel):
+    """The model's damper-force state (over the static wheel load) from the observer, committed
+    to now on the measured ``strut_vel``."""
+    p = params[0]
+    if p.damper_observer:
+        state[0].model[p.observer_force_state] = observed_damper_force(params, state, strut_vel) / p.static_wheel_load
+
+
+@numba.njit(cache=True)
 def active_lq_update(params, state, y, commands):
     """Fully active LQ: the parallel force demand within the force limit (its lag in the model)."""
     p = params[0]
+    _observe_damper(params, state, y[0].strut_vel)
     demand = _command(params, state, 0, y, 0.0)
     force = py_min(py_max(demand, -p.active_force_limit), p.active_force_limit)
     _advance_model(params, state, y[0].body_acc, force, 0.0)
@@ -216,6 +237,7 @@ def _actuator_reference(params, state, y, schedule):
 def slow_active_lq_update(params, state, y, commands):
     """Slow active LQ: the series actuator's reference (the CVD at its passive current)."""
     p = params[0]
+    _observe_damper(params, state, y[0].strut_vel)
     reference = _actuator_reference(params, state, y, 0.0)
     _advance_model(params, state, y[0].body_acc, reference - p.actuator_operating_point, 0.0)
     c = commands[0]
@@ -224,48 +246,52 @@ def slow_active_lq_update(params, state, y, commands):
 
 
 @numba.njit(cache=True)
+def _damper_currents(params, state, free, strut_vel):
+    """Valve currents for the parallel force ``free``: the linearised damper's ``c v`` less it,
+    clipped to what the CVD can give at the measured ``strut_vel``, through the inverse map and
+    ``passive_share`` of the way to the passive setting's; held for the observer. Also the
+    parallel force those currents give (the static map at ``strut_vel``), the model's input as
+    applied."""
+    p = params[0]
+    linear = p.damper_slope * strut_vel
+    damper = feasible_damper_force(params, linear - free, strut_vel)
+    i_c, i_r = blended_currents(params, damper, strut_vel)
+    hold_observer_currents(params, state, i_c, i_r)
+    if p.passive_share > 0.0 and math.isfinite(i_c) and math.isfinite(i_r):
+        damper = map_force(params["damper_law"], PARAMETRIC_TABLE, strut_vel, i_c, i_r)
+    return i_c, i_r, linear - damper
+
+
+@numba.njit(cache=True)
 def _hybrid_commands(params, state, y, commands, schedule):
-    """The series actuator's reference and the damper force, the linearised damper's ``c v``
-    less the parallel force, clipped to what the CVD can give at the measured strut velocity;
-    the model advanced on both as applied. With the damper-force observer the model's damper-lag
-    state is ``c v - F_hat`` (:mod:`hybridsusp_mj.controllers.damper_observer`), not its lag run
-    on the demands."""
+    """The series actuator's reference and the damper's valve currents (:func:`_damper_currents`);
+    the model advanced on both as applied, its damper force from the observer."""
     p = params[0]
     m = y[0]
-    if p.damper_observer:
-        observed = observed_damper_force(params, state, m.strut_vel)
-        state[0].model[p.observer_force_state] = p.damper_slope * m.strut_vel - observed
+    _observe_damper(params, state, m.strut_vel)
     reference = _actuator_reference(params, state, y, schedule)
     free = _command(params, state, 1, y, schedule)
-    linear = p.damper_slope * m.strut_vel
-    damper = feasible_damper_force(params, linear - free, m.strut_vel)
-    if p.damper_observer:
-        i_c, i_r = blended_currents(params, damper, m.strut_vel)
-        hold_observer_currents(params, state, i_c, i_r)
-    _advance_model(params, state, m.body_acc, reference - p.actuator_operating_point, linear - damper)
+    i_c, i_r, applied = _damper_currents(params, state, free, m.strut_vel)
+    _advance_model(params, state, m.body_acc, reference - p.actuator_operating_point, applied)
     c = commands[0]
     c.actuator_reference = reference
     c.has_actuator_reference = True
-    c.damper_force = damper
-    c.has_damper_force = True
+    c.damper_current_c = i_c
+    c.damper_current_r = i_r
+    c.has_damper_currents = True
 
 
 @numba.njit(cache=True)
 def semi_active_lq_update(params, state, y, commands):
-    """Semi-active clipped-optimal LQ: the design's free parallel force (its damper-lag state
+    """Semi-active clipped-optimal LQ: the design's free parallel force (its damper-force state
     from the observer) as the linearised damper's ``c v`` less it, clipped to what the CVD can
     give at the measured strut velocity, into valve currents ``passive_share`` of the way to the
     passive setting's (:mod:`hybridsusp_mj.controllers.damper_command`)."""
-    p = params[0]
     m = y[0]
-    state[0].model[p.observer_force_state] = p.damper_slope * m.strut_vel - observed_damper_force(
-        params, state, m.strut_vel)
+    _observe_damper(params, state, m.strut_vel)
     free = _command(params, state, 0, y, 0.0)
-    linear = p.damper_slope * m.strut_vel
-    damper = feasible_damper_force(params, linear - free, m.strut_vel)
-    i_c, i_r = blended_currents(params, damper, m.strut_vel)
-    hold_observer_currents(params, state, i_c, i_r)
-    _advance_model(params, state, m.body_acc, linear - damper, 0.0)
+    i_c, i_r, applied = _damper_currents(params, state, free, m.strut_vel)
+    _advance_model(params, state, m.body_acc, applied, 0.0)
     c = commands[0]
     c.damper_current_c = i_c
     c.damper_current_r = i_r

@@ -87,6 +87,11 @@ class RigDescription:
     actuator_rod_lever: float
     """Downward rod travel per unit actuator extension (``cos`` of the strut's angle to the
     vertical): the rod's inertia reacts on the body with ``mass * lever * x_r''``."""
+    damper_current_lag: float
+    """The CVD's valve-current lag ``T_el`` (s, report eq. 16)."""
+    damper_force_lag: float
+    """The CVD's force lag ``T_mech`` (s, report eq. 17): its force follows the static map at the
+    present strut velocity through it, also at a fixed current."""
 
 
 @dataclass(frozen=True, init=False)

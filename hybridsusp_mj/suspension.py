@@ -307,6 +307,8 @@ class Suspension:
             actuator_mode=self.settings.actuator_mode,
             actuator_rod_mass=design.rod_mass,
             actuator_rod_lever=design.rod_lever,
+            damper_current_lag=rig.params.damper_dynamics.T_el,
+            damper_force_lag=rig.params.damper_dynamics.T_mech,
         )
 
     def compiled_program(self, sim):

@@ -108,7 +108,7 @@ def test_passive_rms_equal_the_closed_form_h2_results(stiff_tire_car, damping):
     the Lyapunov equation by hand: var(s) = W (m_s+m_u) / (2c), var(a_s) = W (c^2 k_t +
     k^2 (m_s+m_u)) / (2 c m_s^2), var(F_t) = W [c^2 k_t M^2 + k^2 M^3 - 2 k k_t m_s m_u M +
     k_t^2 m_s^2 m_u] / (2 c m_s^2) with M = m_s + m_u (Gobbi and Mastinu's results)."""
-    car = stiff_tire_car
+    car = dataclasses.replace(stiff_tire_car, damper_force_lag=0.0)  # the textbook damper, acting at once
     rms = covariance(quarter_car_plant(car, damping), INTENSITY)
     m_s, m_u, k, k_t = car.sprung_mass, car.unsprung_mass, car.wheel_rate, car.tire_stiffness
     c, W, M = damping * car.transmission_ratio**2, INTENSITY, car.sprung_mass + car.unsprung_mass
@@ -120,6 +120,30 @@ def test_passive_rms_equal_the_closed_form_h2_results(stiff_tire_car, damping):
     assert rms["body_acc"] == pytest.approx(body_acc, rel=1e-9)
     assert rms["wheel_load"] * car.static_wheel_load == pytest.approx(tire, rel=1e-9)
     assert rms["strut_vel"] > 0
+
+
+@pytest.mark.parametrize("damping", [1500.0, 7300.0, 20000.0])
+def test_the_lagged_damper_is_the_quarter_car_with_its_impedance(car, damping):
+    """A strut damper through a first-order force lag is the damping impedance ``c / (1 + s T)``:
+    the plant's responses from road velocity to travel, body acceleration and tire force equal
+    the 2-DOF quarter car solved with that impedance at each frequency (``m_s s^2 z_s = (k + s
+    c(s)) (z_u - z_s)``, ``m_u s^2 z_u = k_t (z_r - z_u) + c_t s (z_r - z_u) - (k + s c(s)) (z_u -
+    z_s)``)."""
+    plant = quarter_car_plant(car, damping)
+    assert "damper_force" in plant.states
+    m_s, m_u, k, k_t, c_t = (car.sprung_mass, car.unsprung_mass, car.wheel_rate, car.tire_stiffness,
+                             car.tire_damping)
+    n = plant.A.shape[0]
+    for f in (0.3, 1.2, 4.0, 9.5, 12.0, 25.0, 60.0):
+        s_ = 2j * np.pi * f
+        z = s_ * damping * car.transmission_ratio**2 / (1 + s_ * car.damper_force_lag)
+        link, tire = k + z, k_t + c_t * s_
+        M = np.array([[m_s * s_**2 + link, -link], [-link, m_u * s_**2 + link + tire]])
+        z_s, z_u = np.linalg.solve(M, [0.0, tire]) / s_  # per unit road velocity
+        x = np.linalg.solve(s_ * np.eye(n) - plant.A, plant.B_road)
+        assert plant.C["travel"] @ x == pytest.approx(z_u - z_s, rel=1e-9)
+        assert plant.C["body_acc"] @ x == pytest.approx(s_**2 * z_s, rel=1e-9)
+        assert plant.C["wheel_load"] @ x * car.static_wheel_load == pytest.approx(k_t * (1 / s_ - z_u), rel=1e-9)
 
 
 def test_low_frequency_share_and_parseval(car):
@@ -202,15 +226,14 @@ def test_lyapunov_covariance_equals_a_long_time_simulation(car, concept):
 def test_clipped_simulation_without_limits_is_the_covariance(car):
     """With a feasible set that holds every force the clipped run is the linear closed loop
     (sampled once per step, a tenth of its fastest time constant: within 2 %), for the law the
-    bounds simulate clipped (the hybrid bound's at the controllers' control weight)."""
+    bounds simulate clipped (hybrid-lq's design at the controllers' control weight)."""
     from hybridsusp_mj.linear.design import CONTROLLER_CONTROL_WEIGHT, concept_designs
 
     designs = concept_designs(car, INTENSITY, 0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0,
                               force_limit=4000.0, stroke_limit=0.04295)
-    hybrid = designs.concepts["hybrid_bound"].with_control_weight(CONTROLLER_CONTROL_WEIGHT)
+    hybrid = designs.concepts["hybrid"].with_control_weight(CONTROLLER_CONTROL_WEIGHT)
     plant, gain = hybrid.plant, hybrid.gain(0.86, 0.28)
-    unlimited = simulate_clipped(plant, gain, designs.damping, 1,
-                                 lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
+    unlimited = simulate_clipped(plant, gain, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
                                  INTENSITY, chains=128, duration=30.0)
     expected = covariance(plant, INTENSITY, gain, low_share=False)
     assert unlimited["damper_clipped_share"] == 0.0
@@ -227,17 +250,17 @@ def test_a_clipped_law_that_diverges_says_so(car):
     unstable = np.zeros_like(gain)
     unstable[1] = -1e5 * plant.C["strut_vel"]  # the free force pushing with the strut's motion
     with pytest.raises(ClippedDiverged, match="diverged at t = "):
-        simulate_clipped(plant, unstable, 6000.0, 1, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
+        simulate_clipped(plant, unstable, lambda v: (np.full_like(v, -np.inf), np.full_like(v, np.inf)),
                          INTENSITY, chains=4, duration=5.0, settle=0.0, dt=5e-4)
 
 
 def test_clipped_simulation_of_a_plain_damper_is_the_passive_car(car):
     """Series actuator at rest and a feasible set that allows only the linear damper's force:
-    the passive quarter car."""
+    the passive quarter car (whose force lags the same)."""
     plant, gain = _concept_plant_and_gain(car, "hybrid_bound")
     gain = np.zeros_like(gain)
     only = lambda v: (6000.0 * v, 6000.0 * v)  # noqa: E731
-    run = simulate_clipped(plant, gain, 6000.0, 1, only, INTENSITY, chains=64, duration=20.0)
+    run = simulate_clipped(plant, gain, only, INTENSITY, chains=64, duration=20.0)
     expected = covariance(quarter_car_plant(car, 6000.0), INTENSITY, low_share=False)
     assert run["stroke"] < 1e-12
     for name in ("a_w", "body_acc", "wheel_load", "travel"):
@@ -352,7 +375,8 @@ def test_passive_linear_bound_equals_the_mujoco_rig(rig, car):
         "wheel_load": np.std(rec["tire_force"][keep]) / rig.static.tire_force,
         "travel": np.std(rec["wheel_travel"][keep]),
     }
-    expected = covariance(quarter_car_plant(car, rig.params.strut_damping), INTENSITY, low_share=False)
+    joint_damper = dataclasses.replace(car, damper_force_lag=0.0)  # MuJoCo's joint damping acts at once
+    expected = covariance(quarter_car_plant(joint_damper, rig.params.strut_damping), INTENSITY, low_share=False)
     for name, value in measured.items():
         assert value == pytest.approx(expected[name], rel=0.03), name
 
@@ -421,12 +445,15 @@ def test_bounds_table_and_plot(study, tmp_path):
     assert (tmp_path / "bounds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.mark.parametrize("xtol", [1e-2, 1e-4, 1e-7])
+@pytest.mark.parametrize("xtol", [1e-2, 1e-3, 1e-4])
 def test_front_points_meet_the_travel_constraint_whatever_the_root_tolerance(xtol):
     """The travel root is stepped to its feasible side: every point of a front keeps the
     reference's travel or less and lies within the tolerance's reach of it, so a plot that keeps
     the points within the reference's travel drops none (it dropped some, with kinks, when
-    brentq's answer fell on the far side)."""
+    brentq's answer fell on the far side).
+    Tolerances stop at the default 1e-4: at the bounds' control weight (gains near 1e8,
+    closed-loop poles to 3e5 rad/s) a covariance holds about 1e-7 of its value, which a step of
+    1e-6 in the log weight no longer clears."""
     from hybridsusp_mj.analysis.bounds_plot import within_travel
     from hybridsusp_mj.linear.design import concept_designs
 

@@ -26,6 +26,8 @@ def test_the_observer_is_the_two_lag_model_under_held_currents():
     ctrl = load_controller("hybrid-lq")
     ctrl.reset(RIG)
     dmap = ParametricDamperMap(DamperMapParams())
+    for name in ("current_c", "current_r"):  # from the unpowered element's 0 A
+        ctrl.state["damper"][name] = 0.0
     damper_set_command(ctrl.params["damper_law"], ctrl.state["damper"], 0.6, 0.6)
     h = RIG.control_period
     t = h * np.arange(1, 501)

@@ -52,7 +52,7 @@ RIG = RigDescription(
     damper_current_max=1.6, active_force_limit=4000.0, spring_rate=82_000.0, tire_damping=100.0,
     passive_current=0.6, active_bandwidth_hz=25.0, actuator_bandwidth_hz=5.0, actuator_mode="hydraulic",
     actuator_rod_mass=9.88,
-    actuator_rod_lever=0.956,
+    actuator_rod_lever=0.956, damper_current_lag=0.012, damper_force_lag=0.008,
 )
 
 

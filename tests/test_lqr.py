@@ -12,8 +12,10 @@ import pytest
 from scipy.linalg import expm, solve_continuous_are, solve_continuous_lyapunov, solve_discrete_lyapunov
 from scipy.signal import cont2discrete, lsim
 
+from controllers.records import BUILTIN_STATE
 from hybridsusp_mj.control import Measurements, load_controller
-from hybridsusp_mj.damper import DamperMapParams, ParametricDamperMap
+from hybridsusp_mj.damper import DamperMapParams, DigressiveCurve, ParametricDamperMap
+from hybridsusp_mj.damper.law import STATE
 from hybridsusp_mj.linear.plants import QuarterCar, road_velocity_intensity, wk_state_space
 from hybridsusp_mj.metrics import weighted_acceleration
 from hybridsusp_mj.scenario import Scenario
@@ -42,28 +44,33 @@ def test_the_description_is_the_rigs_quarter_car(rig):
 # --- the gain -----------------------------------------------------------------------------------
 
 def _fully_active_plant(rig, damping, bandwidth_hz):
-    """The quarter car with a strut damper, the force actuator's lag and W_k, written out:
-    x = [s, v_s, d, v_u, W_k (8), F], wheel coordinates (s = z_u - z_s, d = z_r - z_u)."""
+    """The quarter car with a strut damper through its force lag, the force actuator's lag and
+    W_k, written out: x = [s, v_s, d, v_u, W_k (8), F_d / F_stat, F], wheel coordinates
+    (s = z_u - z_s, d = z_r - z_u), F_d the damper's force resisting extension over the static
+    wheel load, F the actuator's pushing apart."""
     m_s, m_u, i = rig.sprung_mass, rig.unsprung_mass, rig.transmission_ratio
-    k, k_t, c_t, c = rig.wheel_rate, rig.tire_stiffness, rig.tire_damping, damping * i**2
+    k, k_t, c_t, lag = rig.wheel_rate, rig.tire_stiffness, rig.tire_damping, rig.damper_force_lag
+    load = rig.static_wheel_load
     omega = 2 * math.pi * bandwidth_hz
     wk = wk_state_space()
-    body = np.array([k, -c, 0.0, c]) / m_s  # a_s = body @ [s, v_s, d, v_u] + i F / m_s
-    A = np.zeros((13, 13))
+    body = np.zeros(14)  # a_s = body @ x
+    body[0], body[12], body[13] = k / m_s, -i * load / m_s, i / m_s
+    A = np.zeros((14, 14))
     A[0, [1, 3]] = -1.0, 1.0
-    A[1, :4], A[1, 12] = body, i / m_s
+    A[1] = body
     A[2, 3] = -1.0
-    A[3, :4], A[3, 12] = [-k / m_u, c / m_u, k_t / m_u, -(c + c_t) / m_u], -i / m_u
+    A[3, [0, 2, 3, 12, 13]] = -k / m_u, k_t / m_u, -c_t / m_u, i * load / m_u, -i / m_u
     A[4:12, 4:12] = wk.A
-    A[4:12, :4] = np.outer(wk.B[:, 0], body)
-    A[4:12, 12] = wk.B[:, 0] * i / m_s
-    A[12, 12] = -omega
-    B = np.zeros((13, 1))
-    B[12, 0] = omega
-    road = np.zeros(13)
+    A[4:12] += np.outer(wk.B[:, 0], body)
+    # the strut's extension velocity is i (v_s - v_u)
+    A[12, [1, 3, 12]] = damping * i / (lag * load), -damping * i / (lag * load), -1.0 / lag
+    A[13, 13] = -omega
+    B = np.zeros((14, 1))
+    B[13, 0] = omega
+    road = np.zeros(14)
     road[2], road[3] = 1.0, c_t / m_u
-    outputs = {"a_w": np.concatenate([np.zeros(4), wk.C[0], [0.0]]), "body_acc": A[1].copy(),
-               "wheel_load": np.eye(13)[2] * k_t / rig.static_wheel_load, "travel": np.eye(13)[0]}
+    outputs = {"a_w": np.concatenate([np.zeros(4), wk.C[0], [0.0, 0.0]]), "body_acc": body,
+               "wheel_load": np.eye(14)[2] * k_t / rig.static_wheel_load, "travel": np.eye(14)[0]}
     return A, B, road, outputs
 
 
@@ -71,9 +78,9 @@ def test_active_gain_solves_the_riccati_equation_of_an_independent_plant():
     q_t, q_s, r = 1.3, 0.4, 0.05
     ctrl = _reset("active-lqr", wheel_load_weight=q_t, travel_weight=q_s, control_weight=r)
     A, B, road, out = _fully_active_plant(RIG, ctrl.damping, RIG.active_bandwidth_hz)
-    passive = A[:12, :12]  # without the force
-    P = solve_continuous_lyapunov(passive, -INTENSITY * np.outer(road[:12], road[:12]))
-    ref = {name: math.sqrt(c[:12] @ P @ c[:12]) for name, c in out.items()}
+    passive = A[:13, :13]  # without the force
+    P = solve_continuous_lyapunov(passive, -INTENSITY * np.outer(road[:13], road[:13]))
+    ref = {name: math.sqrt(c[:13] @ P @ c[:13]) for name, c in out.items()}
     weights = {"a_w": 1.0, "body_acc": 0.1, "wheel_load": q_t, "travel": q_s}
     Q = sum(w / ref[name] ** 2 * np.outer(out[name], out[name]) for name, w in weights.items())
     R = np.array([[r / RIG.static_wheel_load**2]])
@@ -96,7 +103,7 @@ def _design_cost(ctrl):
                "travel": ctrl.travel_weight / ref["travel"] ** 2}
     n, m = plant.A.shape[0], plant.inputs
     Q, N = np.zeros((n, n)), np.zeros((n, m))
-    R = np.diag(ctrl.control_weight / np.asarray(ctrl.design.input_scale) ** 2)
+    R = np.diag(np.broadcast_to(ctrl.design.control_weight, m) / np.asarray(ctrl.design.input_scale) ** 2)
     for name, w in weights.items():
         c, d = plant.C[name], plant.D[name]
         Q, N, R = Q + w * np.outer(c, c), N + w * np.outer(c, d), R + w * np.outer(d, d)
@@ -125,45 +132,63 @@ def test_gain_is_optimal_for_its_cost(name):
 
 # --- the kernel in closed loop with the linear plant -----------------------------------------------
 
+OBSERVER_FORCE = (BUILTIN_STATE.fields["damper"][1] + STATE.fields["force"][1]) // 8
+"""Index of the damper-force observer's force in a built-in's flat state."""
+
+
+def _linear_observer(ctrl):
+    """The controller's damper-force observer on a linear CVD whose hardest curve (0 A, where
+    :func:`_kernel_maps` starts each call) is its design's damping ``c v``: its force is then the
+    force lag's implicit Euler step on ``c v``, a linear filter, and the kernel a linear map."""
+    hard = DigressiveCurve(c_low=ctrl.damping, c_high=ctrl.damping, v_knee=0.1)
+    soft = DigressiveCurve(c_low=0.5 * ctrl.damping, c_high=0.5 * ctrl.damping, v_knee=0.1)
+    linear = DamperMapParams(rebound_hard=hard, rebound_soft=soft, compression_hard=hard, compression_soft=soft)
+    ctrl.params["damper_law"] = ParametricDamperMap(linear).law[0]
+
+
 def _kernel_maps(ctrl, channels):
-    """The controller's kernel as the linear map it is (within its clips): its input and next
-    model state per unit measurement channel and per unit model state."""
+    """The controller's kernel as the linear map it is (within its clips): its input, next
+    model states and next observer force per unit measurement channel, model state and observer
+    force."""
     n_z = ctrl.model_state.size
     rows = []
-    for k in range(len(channels) + n_z):
+    for k in range(len(channels) + n_z + 1):
         state = np.zeros(len(ctrl.get_state()))
-        if k >= len(channels):
-            state[1 + k - len(channels)] = 1e-6  # the state record: safety, then the model
+        if k >= len(channels):  # the state record: safety, the model, the observer
+            state[1 + k - len(channels) if k < len(channels) + n_z else OBSERVER_FORCE] = 1e-6
         ctrl.set_state(state)
         values = {name: (1e-6 if j == k else 0.0) for j, name in enumerate(channels)}
         cmd = ctrl.update(0.0, _measured(**values))
         u = cmd.active_force if cmd.active_force is not None else cmd.actuator_reference - RIG.actuator_operating_point
-        rows.append(np.concatenate([[u], ctrl.model_state]) / 1e-6)
+        rows.append(np.concatenate([[u], ctrl.model_state, [ctrl.get_state()[OBSERVER_FORCE]]]) / 1e-6)
     maps = np.array(rows).T
     return maps[:1, : len(channels)], maps[:1, len(channels):], maps[1:, : len(channels)], maps[1:, len(channels):]
 
 
-SAMPLED_TOLERANCE = {"active-lqr": 0.02, "slow-active-lq": 0.05}
-"""The sampled loop against the continuous design, both at the weights (0.86, 0.28): the
-hydraulic loop the series law is designed on is resonant near 28 Hz, where the 1 kHz hold's
-half-period delay is 5 degrees (its wheel load comes out 4 % above the design's; at
-slow-active-lq's default travel weight 0.028 its travel 7 % above)."""
+SAMPLED_TOLERANCE = {"active-lqr": 0.02, "slow-active-lq": 0.08}
+"""The sampled loop against the continuous design, both at the weights (0.86, 0.28); the
+full-state law sampled at 1 kHz is within 0.05 % of it for both. The slow law's kernel, whose
+hydraulic design loop is resonant near 28 Hz, where the 1 kHz hold's half-period delay is 5
+degrees, gives 6.7 % more wheel load than the design (6.9 % with its observer: the observer's
+implicit Euler step of the 8 ms force lag costs 0.2 %)."""
 
 
 @pytest.mark.parametrize("name", ["active-lqr", "slow-active-lq"])
 def test_the_kernel_on_the_sampled_plant_gives_the_designs_covariance(name):
     """The kernel at 1 kHz, on measurements of the exact zero-order-hold plant (stiff tire, so
-    that ``m_s a_s + m_u a_u`` is the tire's force), gives the continuous design's RMS figures
-    within :data:`SAMPLED_TOLERANCE` (discrete Lyapunov equation, noise by Van Loan's integral)."""
+    that ``m_s a_s + m_u a_u`` is the tire's force), its damper-force observer on a linear CVD
+    (:func:`_linear_observer`), gives the continuous design's RMS figures within
+    :data:`SAMPLED_TOLERANCE` (discrete Lyapunov equation, noise by Van Loan's integral)."""
     rig = dataclasses.replace(RIG, tire_damping=0.0)
     ctrl = _reset(name, rig, wheel_load_weight=0.86, travel_weight=0.28)
+    _linear_observer(ctrl)
     plant = ctrl.design.plant
-    channels = ("wheel_travel", "body_vel", "wheel_vel", "body_acc", "wheel_acc")
+    channels = ("wheel_travel", "body_vel", "wheel_vel", "body_acc", "wheel_acc", "strut_vel")
     index = {"wheel_travel": 0, "body_vel": 1, "wheel_vel": 3}
     n, dt = plant.A.shape[0], rig.control_period
     assert np.all(plant.D["body_acc"] == 0) and np.all(plant.B_control[3] == 0)  # the inputs act through states
-    M = np.array([np.eye(n)[index[c]] if c in index else plant.C["body_acc"] if c == "body_acc" else plant.A[3]
-                  for c in channels])
+    rows = {"body_acc": plant.C["body_acc"], "wheel_acc": plant.A[3], "strut_vel": plant.C["strut_vel"]}
+    M = np.array([np.eye(n)[index[c]] if c in index else rows[c] for c in channels])
     u_y, u_z, z_y, z_z = _kernel_maps(ctrl, channels)
     Ad, Bd, *_ = cont2discrete((plant.A, plant.B_control, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
     n_z = z_z.shape[0]
@@ -197,29 +222,32 @@ def test_the_model_states_are_the_continuous_filters_on_the_samples():
     np.testing.assert_allclose(states[:, :8], x, rtol=0, atol=1e-9 * np.abs(x).max())
     omega = 2 * np.pi * RIG.active_bandwidth_hz
     _, _, lag = lsim(([[-omega]], [[omega]], [[1.0]], [[0.0]]), np.array(forces), t, interp=False)
-    np.testing.assert_allclose(states[:, 8], lag.ravel(), rtol=0, atol=1e-9 * np.abs(lag).max())
+    force = ctrl.design.plant.states.index("force") - 4
+    np.testing.assert_allclose(states[:, force], lag.ravel(), rtol=0, atol=1e-9 * np.abs(lag).max())
 
 
 # --- the clipped damper ---------------------------------------------------------------------------
 
-def test_the_hybrids_damper_force_is_never_active():
-    """Whatever it measures, the hybrid demands a damper force inside the CVD's feasible set at
-    the measured strut velocity (the map's 0 A and i_max curves, to the table's interpolation),
-    so it never asks the damper for power: ``F v >= 0``."""
-    ctrl = _reset("hybrid-lq")
+def test_the_hybrids_damper_demand_is_clipped_to_the_cvds_feasible_set():
+    """Whatever it measures, the hybrid commands valve currents in [0, i_max]; where its demand
+    leaves the CVD's feasible set at the measured strut velocity (the map's 0 A and i_max
+    curves) the currents sit at an end, and it does so sometimes, not always. Any currents give
+    a passive force, ``F v >= 0``: the hybrid never asks the damper for power."""
+    ctrl = _reset("hybrid-lq", passive_share=0.0)
     dmap = ParametricDamperMap(DamperMapParams())
     rng = np.random.default_rng(4)
-    at_edge = 0
+    at_end = 0
     for _ in range(400):
         v = rng.normal(0.0, 0.3)
         y = _measured(body_acc=rng.normal(0, 2), wheel_acc=rng.normal(0, 20), wheel_travel=rng.normal(0, 0.01),
                       strut_vel=v, body_vel=rng.normal(0, 0.1), wheel_vel=rng.normal(0, 0.3))
-        force = ctrl.update(0.0, y).damper_force
-        low, high = (float(f[0]) for f in dmap.force_range(np.array([v])))
+        i_c, i_r = ctrl.update(0.0, y).damper_currents
+        assert 0.0 <= i_c <= dmap.i_max and 0.0 <= i_r <= dmap.i_max
+        force = float(dmap.force(np.array([v]), np.array([i_c]), np.array([i_r]))[0])
         assert force * v >= 0.0
-        assert low - 0.02 * abs(low) - 1.0 <= force <= high + 0.02 * abs(high) + 1.0
-        at_edge += min(abs(force - low), abs(force - high)) <= 0.02 * max(abs(low), abs(high)) + 1.0
-    assert 0 < at_edge < 400  # the demand leaves the feasible set, not always
+        valve = i_r if v > 0 else i_c
+        at_end += min(valve, dmap.i_max - valve) <= 1e-9
+    assert 0 < at_end < 400
 
 
 # --- stability ------------------------------------------------------------------------------------
@@ -263,9 +291,11 @@ def test_design_parameters_are_checked(params, match):
         _reset("active-lqr", **params)
 
 
-def test_the_hybrids_damper_lag_is_checked():
-    with pytest.raises(ValueError, match="damper_time_constant"):
-        _reset("hybrid-lq", damper_time_constant=-0.01)
+@pytest.mark.parametrize("params, match", [({"damper_control_weight": 0.0}, "damper_control_weight"),
+                                           ({"passive_share": 1.5}, "passive_share")])
+def test_the_hybrids_damper_parameters_are_checked(params, match):
+    with pytest.raises(ValueError, match=match):
+        _reset("hybrid-lq", **params)
 
 
 # --- the adaptive hybrid --------------------------------------------------------------------------
@@ -289,7 +319,7 @@ def test_the_adaptive_bank_ends_and_middle_are_the_hybrid_laws_of_their_weights(
         got, want = adaptive.update(0.0, y), fixed.update(0.0, y)
         assert adaptive.safety == pytest.approx(share, abs=1e-12)
         assert got.actuator_reference == pytest.approx(want.actuator_reference, rel=1e-9)
-        assert got.damper_force == pytest.approx(want.damper_force, rel=1e-9)
+        assert got.damper_currents == pytest.approx(want.damper_currents, rel=1e-9)
 
 
 def test_the_adaptive_schedule_rises_at_once_and_falls_with_its_time_constant():

@@ -1,7 +1,7 @@
 """The rig's linear series model against the rig: the rod's transmission zero against its closed
 form and the MuJoCo model's own inertia, and the frequency responses from the actuator reference
 to body acceleration, tire force and extension against the simulated rig (servo and hydraulic
-modes), coherence-gated."""
+modes), coherence-gated, with and without the rod and the damper's force lag."""
 
 from __future__ import annotations
 
@@ -67,10 +67,11 @@ def test_the_rods_transmission_zero_is_where_its_inertia_cancels_the_spring():
 TOP_HZ = 30.0
 COHERENCE = 0.9
 # median / 90th percentile relative complex error |H_rig - H_model| / |H_model| over the coherent
-# lines 0.5-30 Hz; what remains is the CVD's digressive map as one equivalent linear damper
-# (largest near the wheel hop, 10-15 Hz) and the identified loop's fit (hydraulic)
-ERROR = {"body_acc": (0.35, 0.6), "tire_force": (0.45, 0.8), "stroke": {"servo": (0.02, 0.03),
-                                                                         "hydraulic": (0.15, 0.3)}}
+# lines 0.5-30 Hz (measured: body 0.17 / 0.24 servo, 0.16 / 0.31 hydraulic; tire force 0.10 /
+# 0.19, 0.14 / 0.25); what remains is the CVD's digressive map as one equivalent linear damper
+# and a few degrees of phase above 10 Hz, and the identified loop's fit (hydraulic)
+ERROR = {"body_acc": (0.22, 0.4), "tire_force": (0.2, 0.35), "stroke": {"servo": (0.02, 0.03),
+                                                                       "hydraulic": (0.15, 0.3)}}
 
 
 @pytest.fixture(scope="module", params=["servo", "hydraulic"])
@@ -103,6 +104,15 @@ def test_without_the_rod_the_body_response_is_far_off(measured):
     with_rod = _errors(mode, frf, CAR)["body_acc"][0]
     without = _errors(mode, frf, dataclasses.replace(CAR, rod_mass=0.0))["body_acc"][0]
     assert without > 5 * with_rod
+
+
+def test_without_the_dampers_force_lag_the_tire_force_is_far_off(measured):
+    """The CVD's 8 ms force lag (docs/physics.md P52) in the linear model: without it the tire
+    force's median error is more than twice (measured 3.6 and 2.9 times) what it is with it."""
+    mode, frf = measured
+    with_lag = _errors(mode, frf, CAR)["tire_force"][0]
+    without = _errors(mode, frf, dataclasses.replace(CAR, damper_force_lag=0.0))["tire_force"][0]
+    assert without > 2 * with_lag
 
 
 def test_eq14_alone_is_not_the_loaded_hydraulic_loop(measured):

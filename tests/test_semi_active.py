@@ -40,8 +40,9 @@ def test_the_passive_corner_runs_as_passive(controller):
 
 
 def test_the_semi_active_clipped_optimal_law_beats_passive_at_its_wheel_load():
-    """The default weights (the bounds' point at passive's wheel load and travel): less a_w and
-    less dynamic travel than passive at no more than 3 % more wheel load (4 s: -3.7 %, +1.0 %)."""
+    """The default weights (a point at passive's wheel load and travel on the rig): less a_w and
+    less dynamic travel than passive at no more than 3 % more wheel load (4 s: -4.3 % a_w,
+    +1.3 % wheel load, -4.4 % travel)."""
     law, passive = _metrics("semi_active", "semi-active-lq"), _metrics("passive")
     assert law["stop_share"] == 0.0
     assert law["body_acc_wk_rms"] < 0.99 * passive["body_acc_wk_rms"]

@@ -6,10 +6,13 @@ ISO 8608 road velocity. A figure of a linear concept is a steady-state covarianc
 ``A P + P A' + W b b' = 0`` (python-control ``lyap``), so it holds exactly, with no road sample
 and no search noise:
 
-* ``passive``: a linear strut damper swept over its coefficient;
+* ``passive``: a linear strut damper through the CVD's force lag, swept over its coefficient;
 * ``cvd``: the CVD at each fixed current, as the linear damper that dissipates the same mean
   power under Gaussian strut velocity (statistical linearisation: ``c = E[F(v) v] / E[v^2]``,
-  iterated with the strut velocity RMS it gives). Its 0.6 A point is the passive reference.
+  iterated with the strut velocity RMS it gives), its force through the lag ``T_mech`` (report
+  eq. 17: at 8 ms, 27 degrees at the wheel hop; without it the linear model misses the rig's
+  response to the series actuator by a median 26 % instead of 16 %, tests/test_plant_frf.py).
+  Its 0.6 A point is the passive reference.
   Travel figures are the dynamic travel about the mean; the asymmetric CVD also lowers the mean
   by ``i E[F] / K_w`` (``deflection_mean_m``), which a rig's RMS deflection adds in;
 * ``active_ideal``: a strut force acting at once, full-state LQ (python-control ``lqr``);
@@ -24,10 +27,11 @@ and no search noise:
   a free force that cancels the spring leaves the rod's reaction to move the body alone, so this
   bound lies far beyond ``active_ideal``'s (and, at the bounds' tiny control weight, with a
   stroke that drifts past the actuator's ends: a loose bound, marked in the table);
-* ``hybrid_clipped``: the hybrid bound's LQ laws at the controllers' control weight with the
-  parallel force clipped to the CVD's feasible set at the current strut velocity
-  (:mod:`hybridsusp_mj.analysis.clipped`, a simulation of the linear model: figures with standard
-  errors, at their own wheel load and travel; a law that diverges is listed, not drawn).
+* ``hybrid_clipped``: ``hybrid-lq``'s LQ laws (its design plant: the damper's demand through the
+  current and force lags) at the controllers' control weight with the damper's target clipped to
+  the CVD's feasible set at the current strut velocity (:mod:`hybridsusp_mj.analysis.clipped`, a
+  simulation of the linear model: figures with standard errors, at their own wheel load and
+  travel; a law that diverges is listed, not drawn).
 
 Each concept carries its kind (:data:`KINDS`), each LQ figure is given at the bounds' control
 weight and at the controllers' own, and the hybrid's optimum is bracketed
@@ -50,6 +54,7 @@ import numpy as np
 
 from hybridsusp_mj.analysis.clipped import ClippedDiverged, simulate_clipped
 from hybridsusp_mj.linear.design import (
+    BOUND_CONCEPTS,
     CONTROL_WEIGHT,
     CONTROLLER_CONTROL_WEIGHT,
     concept_designs,
@@ -70,7 +75,7 @@ CONCEPTS = {
     "active_lag": "fully active, 25 Hz lag actuator (LQ with the lag state)",
     "slow_active": "slow active, series actuator's identified loop and rod (LQ)",
     "hybrid_bound": "hybrid upper bound: slow active + free parallel force (LQ)",
-    "hybrid_clipped": "hybrid clipped: the bound's laws at the controllers' weight, CVD force clipped (simulated)",
+    "hybrid_clipped": "hybrid clipped: hybrid-lq's laws (damper through its lags), CVD force clipped (simulated)",
 }
 
 KINDS = {"passive": "achieved", "cvd": "achieved", "active_ideal": "bound", "active_lag": "bound",
@@ -88,7 +93,7 @@ STROKE_SHARE_NOTED = 0.01
 """A figure whose Gaussian stroke would pass the actuator's ends more often than this is marked:
 the LQ cost holds the stroke only through the control weight, so such a bound is loose."""
 CLIPPED_FRONT_STRIDE = 3
-"""Every third point of the hybrid bound's front is simulated clipped."""
+"""Every third point of the hybrid design plant's front is simulated clipped."""
 
 
 def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | None = None,
@@ -117,7 +122,7 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
         offset = car.transmission_ratio * mean_force / car.wheel_rate
         return damping, rms, front_point(rms, damping_Ns_per_m=damping, current_A=current, deflection_mean_m=offset)
 
-    c_ref, _, reference = cvd_point(current)
+    _, _, reference = cvd_point(current)
     travel, wheel_load = reference["deflection_rms"], reference["wheel_load_ratio_rms"]
     fronts = {
         "passive": [front_point(covariance(quarter_car_plant(car, c), intensity), damping_Ns_per_m=float(c))
@@ -135,7 +140,8 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
 
     at_reference = {"passive": reference, "cvd": reference}
     at_controller_weight = {}
-    for name, concept in concepts.items():
+    for name in BOUND_CONCEPTS:
+        concept = concepts[name]
         say(name)
         fronts[name] = concept.front(travel)
         at_reference[name] = concept.at_wheel_load(wheel_load, travel)
@@ -145,11 +151,11 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
     say("hybrid_clipped")
     speeds = np.linspace(-CLIP_TABLE_SPEED, CLIP_TABLE_SPEED, 4001)
     lowest, highest = dmap.force_range(speeds)
-    hybrid = concepts["hybrid_bound"].with_control_weight(CONTROLLER_CONTROL_WEIGHT)
+    hybrid = concepts["hybrid"].with_control_weight(CONTROLLER_CONTROL_WEIGHT)
 
     def clipped(point: dict) -> dict:
         q_t, q_s = point["wheel_load_weight"], point["travel_weight"]
-        rms = simulate_clipped(hybrid.plant, hybrid.gain(q_t, q_s), c_ref, 1,
+        rms = simulate_clipped(hybrid.plant, hybrid.gain(q_t, q_s),
                                lambda v: (np.interp(v, speeds, lowest), np.interp(v, speeds, highest)),
                                intensity)
         return front_point(rms, body_acc_wk_rms_se=rms["a_w_se"] * rms["a_w"],
@@ -158,7 +164,7 @@ def linear_bounds(road: str = "iso:C:20", rig=None, passive_current: float | Non
                            travel_weight=q_s)
 
     fronts["hybrid_clipped"], diverged = [], []
-    for point in fronts["hybrid_bound"][::CLIPPED_FRONT_STRIDE]:
+    for point in hybrid.front(travel)[::CLIPPED_FRONT_STRIDE]:
         try:
             fronts["hybrid_clipped"].append(clipped(point))
         except ClippedDiverged:  # a law the CVD cannot follow: no policy, no point

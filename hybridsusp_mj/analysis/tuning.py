@@ -93,17 +93,20 @@ _LQ_WEIGHTS = {"wheel_load_weight": (0.1, 10.0), "travel_weight": (0.01, 3.0)}
 
 _SAFETY_WEIGHTS = {"safety_wheel_load_weight": (0.5, 20.0), "safety_travel_weight": (0.05, 10.0)}
 
+_HYBRID_LQ = {**_LQ_WEIGHTS, "damper_control_weight": (0.03, 30.0), "passive_share": (0.0, 1.0)}
+
 CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "semi-active-lq": {**_LQ_WEIGHTS, "passive_share": (0.0, 1.0)},
     "active-lqr": _LQ_WEIGHTS,
     "slow-active-lq": _LQ_WEIGHTS,
-    "hybrid-lq": _LQ_WEIGHTS,
-    "hybrid-adaptive": {**_LQ_WEIGHTS, **_SAFETY_WEIGHTS, "load_threshold": (0.1, 0.8),
+    "hybrid-lq": _HYBRID_LQ,
+    "hybrid-adaptive": {**_HYBRID_LQ, **_SAFETY_WEIGHTS, "load_threshold": (0.1, 0.8),
                         "travel_threshold": (0.2, 0.9)},
 }
 """Searched parameters of controllers other than a configuration's default (``controller=``).
-The LQ controllers' are the linear bounds' normalised weights ``(q_t, q_s)``, around their point
-at passive's wheel load and travel (0.86, 0.28)."""
+The LQ controllers' are the linear design's normalised weights ``(q_t, q_s)``, around their
+points at passive's wheel load and travel; the hybrid's also its damper's weight and passive
+share, whose corner (large weight, share 1) is the slow-active law."""
 
 PASSIVE_EQUIVALENT: dict[str, dict[str, float]] = {
     "skyhook": {"passive_share": 1.0},
@@ -114,7 +117,7 @@ PASSIVE_EQUIVALENT: dict[str, dict[str, float]] = {
 current; for the slow-active law the actuator held at its operating point): a front search
 evaluates it first, so a family that holds passive reaches at least passive."""
 
-LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS) | frozenset(_SAFETY_WEIGHTS)
+LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS) | frozenset(_SAFETY_WEIGHTS) | {"damper_control_weight"}
 """Parameters whose box spans decades (cost weights): a search samples them log-uniformly."""
 
 OPTIMAL_CONTROLLERS = {

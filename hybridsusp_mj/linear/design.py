@@ -26,14 +26,15 @@ from hybridsusp_mj.linear.actuator import design_actuator
 from hybridsusp_mj.linear.plants import (
     LinearPlant,
     QuarterCar,
+    add_damper_demand,
     add_force,
     add_lagged_force,
     add_series_actuator,
     quarter_car_plant,
 )
 
-__all__ = ["LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain", "cvd_linearisation",
-           "sampled_spectral_radius",
+__all__ = ["BOUND_CONCEPTS", "LqConcept", "ConceptDesigns", "concept_designs", "covariance", "lq_gain",
+           "cvd_linearisation", "sampled_spectral_radius",
            "cvd_equivalent_damping", "front_point", "gaussian_exceedance", "CONTROL_WEIGHT",
            "CONTROLLER_CONTROL_WEIGHT", "BODY_ACC_WEIGHT", "WHEEL_LOAD_WEIGHTS"]
 
@@ -85,13 +86,14 @@ def covariance(plant: LinearPlant, intensity: float, gain: np.ndarray | None = N
 
 
 def lq_gain(plant: LinearPlant, weights: dict[str, float], input_scale: list[float],
-            control_weight: float = CONTROL_WEIGHT) -> np.ndarray:
-    """Full-state LQ gain for the cost ``sum_k weights[k] y_k^2 + control_weight sum (u_j /
-    input_scale_j)^2`` over the named outputs (python-control ``lqr`` with the cross term)."""
+            control_weight: float | tuple[float, ...] = CONTROL_WEIGHT) -> np.ndarray:
+    """Full-state LQ gain for the cost ``sum_k weights[k] y_k^2 + sum_j r_j (u_j /
+    input_scale_j)^2`` over the named outputs (python-control ``lqr`` with the cross term);
+    ``control_weight`` is every ``r_j`` or one per input."""
     # solved in the scaled inputs u / input_scale, whose weights are all of one order
     scale = np.asarray(input_scale, dtype=float)
     n, m = plant.A.shape[0], plant.inputs
-    Q, N, R = np.zeros((n, n)), np.zeros((n, m)), control_weight * np.eye(m)
+    Q, N, R = np.zeros((n, n)), np.zeros((n, m)), np.diag(np.broadcast_to(control_weight, (m,)).astype(float))
     for name, q in weights.items():
         c, d = plant.C[name], plant.D[name] * scale
         Q += q * np.outer(c, c)
@@ -175,12 +177,12 @@ class LqConcept:
 
     def __init__(self, plant: LinearPlant, input_scale: list[float], intensity: float,
                  limits: dict[str, float], reference: dict[str, float],
-                 control_weight: float = CONTROL_WEIGHT) -> None:
+                 control_weight: float | tuple[float, ...] = CONTROL_WEIGHT) -> None:
         self.plant, self.input_scale, self.intensity, self.limits = plant, input_scale, intensity, limits
         self.reference, self.control_weight = reference, control_weight
 
-    def with_control_weight(self, control_weight: float) -> "LqConcept":
-        """The same concept with another weight on its normalised inputs."""
+    def with_control_weight(self, control_weight: float | tuple[float, ...]) -> "LqConcept":
+        """The same concept with another weight on its normalised inputs (one, or one each)."""
         return LqConcept(self.plant, self.input_scale, self.intensity, self.limits, self.reference, control_weight)
 
     def gain(self, q_t: float, q_s: float) -> np.ndarray:
@@ -253,11 +255,15 @@ def _feasible_root(excess: Callable[[float], float], lo: float, hi: float, xtol:
     return x
 
 
+BOUND_CONCEPTS = ("active_ideal", "active_lag", "slow_active", "hybrid_bound")
+"""The concepts whose LQ optimum is a bound on the linear model."""
+
+
 @dataclass
 class ConceptDesigns:
     """The LQ concepts on one road: the passive reference they are normalised by (the CVD at its
-    current as a linear strut damper, which also acts in parallel in every concept but the ideal
-    one) and each concept's :class:`LqConcept`."""
+    current as a linear strut damper through its force lag, which also acts in parallel in every
+    concept but the ideal one) and each concept's :class:`LqConcept`."""
 
     damping: float
     """The reference's linear strut damping (N s/m)."""
@@ -266,22 +272,25 @@ class ConceptDesigns:
     limits: dict[str, float]
     """The force limit (N) and the half stroke (m) the concepts report their shares against."""
     concepts: dict[str, LqConcept]
-    """``active_ideal``, ``active_lag``, ``slow_active``, ``hybrid_bound``."""
+    """The bounds' (:data:`BOUND_CONCEPTS`) and the damper controllers' design plants:
+    ``semi_active`` (the CVD's controllable part, :func:`~hybridsusp_mj.linear.plants.add_damper_demand`)
+    and ``hybrid`` (slow active with it)."""
 
 
 def concept_designs(car: QuarterCar, intensity: float, current: float, *, active_bandwidth_hz: float,
                     actuator_bandwidth_hz: float, force_limit: float, stroke_limit: float,
-                    damper_map=None, damper_time_constant: float = 0.0,
-                    actuator_model: str = "hydraulic") -> ConceptDesigns:
-    """The LQ concepts (``active_ideal``, ``active_lag``, ``slow_active``, ``hybrid_bound``) on
-    ``car`` under road velocity of ``intensity``, the CVD at ``current`` (A) linearised on that road
-    (:func:`cvd_linearisation`): the fully active force through a first-order lag of
-    ``active_bandwidth_hz``, the series actuator through its ``actuator_model``
-    (:func:`~hybridsusp_mj.linear.actuator.design_actuator`) at ``actuator_bandwidth_hz``, its rod
-    reacting on the body. Inputs are scaled by the static wheel load (forces)
-    and ``stroke_limit`` (the series actuator's reference). With ``damper_time_constant`` (s) > 0
-    the hybrid's parallel force acts through a first-order lag of it, as a CVD's valve and force
-    dynamics do: a design plant for a controller of the real damper, no longer the bound."""
+                    damper_map=None, actuator_model: str = "hydraulic") -> ConceptDesigns:
+    """The LQ concepts on ``car`` under road velocity of ``intensity``, the CVD at ``current`` (A)
+    linearised on that road (:func:`cvd_linearisation`) and acting through its force lag: the fully
+    active force through a first-order lag of ``active_bandwidth_hz`` (``active_lag``; without the
+    damper and acting at once, ``active_ideal``), the series actuator through its
+    ``actuator_model`` (:func:`~hybridsusp_mj.linear.actuator.design_actuator`) at
+    ``actuator_bandwidth_hz``, its rod reacting on the body (``slow_active``), plus a free parallel
+    force acting at once (``hybrid_bound``: the hybrid's damper without its passivity constraint
+    or its lags, a bound) or realised by the damper through its current and force lags
+    (``hybrid``; alone, ``semi_active``: the design plants of controllers of the real damper).
+    Inputs are scaled by the static wheel load (forces) and ``stroke_limit`` (the series
+    actuator's reference)."""
     damping, _ = cvd_linearisation(car, intensity, current, damper_map)
     reference = covariance(quarter_car_plant(car, damping), intensity)
     limits = {"force": force_limit, "stroke": stroke_limit}
@@ -297,17 +306,21 @@ def concept_designs(car: QuarterCar, intensity: float, current: float, *, active
     add_lagged_force(lag, active_bandwidth_hz)
     slow = quarter_car_plant(car, damping)
     add_series_actuator(slow, car, *actuator)
+    bound = quarter_car_plant(car, damping)
+    add_series_actuator(bound, car, *actuator)
+    add_force(bound)
+    semi = quarter_car_plant(car, damping)
+    add_damper_demand(semi, car)
     hybrid = quarter_car_plant(car, damping)
     add_series_actuator(hybrid, car, *actuator)
-    if damper_time_constant > 0:
-        add_lagged_force(hybrid, 1.0 / (2 * math.pi * damper_time_constant))
-    else:
-        add_force(hybrid)
+    add_damper_demand(hybrid, car)
     return ConceptDesigns(damping, reference, limits, {
         "active_ideal": concept(ideal, [force_scale]),
         "active_lag": concept(lag, [force_scale]),
         "slow_active": concept(slow, [stroke_limit]),
-        "hybrid_bound": concept(hybrid, [stroke_limit, force_scale]),
+        "hybrid_bound": concept(bound, [stroke_limit, force_scale]),
+        "semi_active": concept(semi, [force_scale]),
+        "hybrid": concept(hybrid, [stroke_limit, force_scale]),
     })
 
 

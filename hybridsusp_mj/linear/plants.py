@@ -26,7 +26,7 @@ from hybridsusp_mj.rig import Rig
 from hybridsusp_mj.roads import ISO8608_N0, ISO8608_WAVINESS, IsoRoad, iso8608_psd, parse_road_spec
 
 __all__ = ["QuarterCar", "LinearPlant", "road_velocity_intensity", "parse_iso_road", "wk_state_space",
-           "quarter_car_plant", "add_force", "add_lagged_force", "add_series_actuator"]
+           "quarter_car_plant", "add_force", "add_lagged_force", "add_damper_demand", "add_series_actuator"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,12 @@ class QuarterCar:
     """The series actuator's moving mass (kg), part of ``sprung_mass``."""
     rod_lever: float
     """Downward rod travel per unit actuator extension, ``cos(theta)`` of the strut axis (-)."""
+    damper_current_lag: float
+    """The CVD's valve-current lag ``T_el`` (s): a change of its command reaches the force through
+    it and then the force lag (report eq. 16)."""
+    damper_force_lag: float
+    """The CVD's force lag ``T_mech`` (s): its force follows the static law at the present
+    velocity through this first-order lag (report eq. 17), also at a fixed current."""
 
     @classmethod
     def from_rig(cls, rig: Rig) -> "QuarterCar":
@@ -67,6 +73,8 @@ class QuarterCar:
             static_wheel_load=rig.static.tire_force,
             rod_mass=design.rod_mass,
             rod_lever=design.rod_lever,
+            damper_current_lag=rig.params.damper_dynamics.T_el,
+            damper_force_lag=rig.params.damper_dynamics.T_mech,
         )
 
     @classmethod
@@ -83,6 +91,8 @@ class QuarterCar:
             static_wheel_load=rig.static_wheel_load,
             rod_mass=rig.actuator_rod_mass,
             rod_lever=rig.actuator_rod_lever,
+            damper_current_lag=rig.damper_current_lag,
+            damper_force_lag=rig.damper_force_lag,
         )
 
     @property
@@ -207,11 +217,17 @@ class LinearPlant:
 
 
 def quarter_car_plant(car: QuarterCar, damping: float) -> LinearPlant:
-    """The quarter car with a linear strut damper ``damping`` (N s/m) and W_k on the body
-    acceleration (4 + 8 states, no control input yet)."""
+    """The quarter car with a linear strut damper ``damping`` (N s/m) through the CVD's force lag
+    (``car.damper_force_lag``: state ``damper_force``, the force resisting extension over the
+    static wheel load, ``F_d' = (c v - F_d) / T_mech`` at strut extension velocity ``v``; output
+    ``damper_force`` in N; a lag of 0 is the textbook damper acting at once) and W_k on the body
+    acceleration (4 + 8 states, one more with a lagged damper; no control input yet).
+    ``damping`` 0 is no damper."""
     m_s, m_u, i = car.sprung_mass, car.unsprung_mass, car.transmission_ratio
-    k, c = car.wheel_rate, damping * i**2
+    k = car.wheel_rate
     k_t, c_t = car.tire_stiffness, car.tire_damping
+    lagged = damping > 0 and car.damper_force_lag > 0
+    c = 0.0 if lagged else damping * i**2
     # x = [s, v_s, d, v_u]: m_s a_s = k s + c s' + i F, m_u a_u = k_t d + c_t (w - v_u) - k s - c s' - i F
     quarter = np.array([
         [0.0, -1.0, 0.0, 1.0],
@@ -245,7 +261,33 @@ def quarter_car_plant(car: QuarterCar, damping: float) -> LinearPlant:
     plant.output("wheel_load", np.eye(n)[2] * k_t / car.static_wheel_load)
     plant.output("travel", np.eye(n)[0])
     plant.output("strut_vel", np.concatenate([-i * quarter[0], np.zeros(n_w)]))
+    if lagged:  # the state in units of the static wheel load, of the order of the others
+        f = plant.add_state("damper_force")
+        scale = car.static_wheel_load
+        plant.A[f] += damping * plant.C["strut_vel"] / (car.damper_force_lag * scale)
+        plant.A[f, f] = -1.0 / car.damper_force_lag
+        plant.strut_force_from_state(f, -scale)
+        plant.output("damper_force", scale * np.eye(len(plant.states))[f])
     return plant
+
+
+def add_damper_demand(plant: LinearPlant, car: QuarterCar) -> int:
+    """The CVD's controllable part: a new input ``u`` (N) that lowers its force's target to
+    ``c v - u`` through the valve-current lag (state ``damper_demand``, ``w' = (u - w) / T_el``,
+    over the static wheel load; output ``force`` in N) and then the force lag of
+    ``damper_force``: a parallel force the damper realises, the design plant of a controller of
+    the real damper. Its column."""
+    if "damper_force" not in plant.states:
+        raise ValueError("the plant has no lagged damper whose force the demand could set")
+    f = plant.states.index("damper_force")
+    w = plant.add_state("damper_demand")  # over the static wheel load, as damper_force
+    j = plant.add_input()
+    scale = car.static_wheel_load
+    plant.A[w, w] = -1.0 / car.damper_current_lag
+    plant.B_control[w, j] = 1.0 / (car.damper_current_lag * scale)
+    plant.A[f, w] = -1.0 / car.damper_force_lag
+    plant.output("force", scale * np.eye(len(plant.states))[w])
+    return j
 
 
 def add_force(plant: LinearPlant) -> int:
