@@ -399,7 +399,7 @@ class ActiveLQR(_LqBuiltin):
 @dataclass
 class SlowActiveLQ(_LqBuiltin):
     """Slow active LQ: the bound's ``slow_active`` law, the series actuator's reference through
-    its eq. 14 closed-loop model (whose two states the controller runs on its own references),
+    its loop identified on the rig (whose states the controller runs on its own references),
     the CVD at its passive current."""
 
     kind = KIND_SLOW_ACTIVE_LQ
@@ -452,8 +452,8 @@ class HybridLQ(SlowActiveLQ):
 
     wheel_load_weight: float = 1.0
     """``q_t``, and the three below: a point the rig holds at passive's wheel load (the design
-    plant's own point there asks the clipped damper for forces it cannot give: -65 % a_w
-    unclipped, 4 % more wheel load than passive on the rig)."""
+    plant's own point there, -65 % a_w with the damper unclipped, asks the damper for forces it
+    cannot give)."""
     travel_weight: float = 0.3
     damper_control_weight: float = 0.3
     """Weight of the squared parallel force over the static wheel load."""

@@ -342,12 +342,12 @@ def test_adaptive_parameters_are_checked(params, match):
 
 # --- the rig --------------------------------------------------------------------------------------
 
-def _rig_run(configuration, controller, road, duration):
+def _rig_run(configuration, controller, road, duration, params=None):
     """a_w from the chassis velocity change over each control period (the period's mean
     acceleration: the recorded accelerometer sample aliases what the series actuator's steps
     at the control rate put into the body), the RMS wheel load ratio and the stop share."""
     scenario = Scenario(scene="hybrid", configuration=configuration, controller=controller, road=road,
-                        duration=duration)
+                        duration=duration, controller_params=params or {})
     sim = scenario.make_simulator()
     heave = sim.model.joint("heave").dofadr[0]
     period = sim.suspension.control_period
@@ -364,16 +364,28 @@ def _rig_run(configuration, controller, road, duration):
 
 
 @pytest.mark.parametrize("configuration, name, gain", [
-    ("fully_active", "active-lqr", 0.10),
-    # the series actuator's concepts stay far from their bounds on the rig (README)
-    ("slow_active", "slow-active-lq", 0.02), ("hybrid", "hybrid-lq", 0.02), ("hybrid", "hybrid-adaptive", 0.02),
+    ("fully_active", "active-lqr", 0.15), ("slow_active", "slow-active-lq", 0.10), ("hybrid", "hybrid-lq", 0.15),
+    ("hybrid", "hybrid-adaptive", 0.12),
 ])
 def test_each_lq_controller_beats_passive_in_the_rig(configuration, name, gain):
-    """The default (matched) design on a class C road, hydraulic actuator: healthy, inside the
-    stops, a_w at least ``gain`` below passive's on the same road at no more than 10 % more
-    wheel load."""
+    """The default design on a class C road, hydraulic actuator: healthy, inside the stops, a_w
+    at least ``gain`` below passive's on the same road at no more wheel load (4 s, measured:
+    -21.4, -13.6, -19.2, -17.5 % a_w at 3.7, 1.5, 3.1, 4.0 % less wheel load)."""
     road = "iso:C:20:seed=5"
     passive, lq = _rig_run("passive", None, road, 4.0), _rig_run(configuration, name, road, 4.0)
     assert lq[2] == 0.0
     assert lq[0] < (1 - gain) * passive[0]
-    assert lq[1] < 1.10 * passive[1]
+    assert lq[1] < passive[1]
+
+
+def test_the_hybrid_family_holds_the_slow_active_law():
+    """``hybrid-lq`` with a damper weight far above its other weights and its currents at
+    passive's (``passive_share`` 1) is ``slow-active-lq`` of the same weights on the rig: the
+    hybrid's front can never lose to slow active's (docs/physics.md section 17)."""
+    weights = {"wheel_load_weight": 0.6, "travel_weight": 0.05}
+    road = "iso:C:20:seed=5"
+    slow = _rig_run("slow_active", "slow-active-lq", road, 4.0)
+    hybrid = _rig_run("hybrid", "hybrid-lq", road, 4.0,
+                      {**weights, "damper_control_weight": 1e4, "passive_share": 1.0})
+    assert hybrid[0] == pytest.approx(slow[0], rel=2e-3)
+    assert hybrid[1] == pytest.approx(slow[1], rel=2e-3)
