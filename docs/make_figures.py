@@ -277,9 +277,11 @@ def _draw_compare(_, out: Path) -> None:
 
 
 def _front_command(road: str, name: str) -> str:
-    controllers = ("semi_active semi_active:semi-active-lq slow_active hybrid fully_active fully_active:active-lqr "
-                   "slow_active:slow-active-lq hybrid:hybrid-lq hybrid:hybrid-adaptive --budget 48") if road == "iso:C:20" else (
-                   "hybrid fully_active:active-lqr slow_active:slow-active-lq hybrid:hybrid-lq --budget 24")
+    if road == "iso:C:20":
+        controllers = ("semi_active semi_active:semi-active-lq slow_active hybrid fully_active fully_active:active-lqr "
+                       "slow_active:slow-active-lq hybrid:hybrid-lq hybrid:hybrid-adaptive --budget 48")
+    else:
+        controllers = "hybrid fully_active:active-lqr slow_active:slow-active-lq hybrid:hybrid-lq --budget 24"
     return f"hybridsusp front {controllers} --road {road} --publish docs/{name}"
 
 
