@@ -39,6 +39,15 @@ def test_the_passive_corner_runs_as_passive(controller):
         assert corner[key] == pytest.approx(passive[key], rel=1e-9), key
 
 
+def test_the_fully_active_skyhooks_corner_runs_as_passive():
+    """With no skyhook or groundhook gain the fully active force is zero and the CVD sits at the
+    passive current: every figure is passive's (the actuator is locked in both)."""
+    corner = _metrics("fully_active", "active-skyhook", **PASSIVE_EQUIVALENT["active-skyhook"])
+    passive = _metrics("passive")
+    for key in FIGURES:
+        assert corner[key] == pytest.approx(passive[key], rel=1e-9), key
+
+
 def test_the_semi_active_clipped_optimal_law_beats_passive_at_its_wheel_load():
     """The default weights (a point at passive's wheel load and travel on the rig): less a_w and
     less dynamic travel than passive at no more than 3 % more wheel load (4 s: -4.3 % a_w,
@@ -84,7 +93,7 @@ class _Canned:
 
 
 @pytest.mark.parametrize("configuration, controller", [("semi_active", None), ("semi_active", "semi-active-lq"),
-                                                       ("slow_active", None)])
+                                                       ("slow_active", None), ("fully_active", None)])
 def test_a_front_search_evaluates_the_passive_corner_second(tmp_path, configuration, controller):
     """After the defaults the search asks the corner of the box where the law is passive (or
     the actuator held), the other parameters at their defaults."""

@@ -112,10 +112,12 @@ PASSIVE_EQUIVALENT: dict[str, dict[str, float]] = {
     "skyhook": {"passive_share": 1.0},
     "semi-active-lq": {"passive_share": 1.0},
     "actuator-skyhook": {"c_sky": 0.0, "k_comp": 0.0},
+    "active-skyhook": {"c_sky": 0.0, "c_ground": 0.0},
 }
 """The corner of a controller's box where it is the passive setting (the CVD at the passive
-current; for the slow-active law the actuator held at its operating point): a front search
-evaluates it first, so a family that holds passive reaches at least passive."""
+current; for the slow-active law the actuator held at its operating point, for the fully active
+one no force): a front search evaluates it first, so a family that holds passive reaches at
+least passive."""
 
 LOG_SCALE_PARAMETERS = frozenset(_LQ_WEIGHTS) | frozenset(_SAFETY_WEIGHTS) | {"damper_control_weight"}
 """Parameters whose box spans decades (cost weights): a search samples them log-uniformly."""
