@@ -36,7 +36,7 @@ from hybridsusp_mj.atomic_files import write_bytes_atomic, write_text_atomic  # 
 DOCS = Path(__file__).resolve().parent
 MANIFEST = DOCS / "figures.json"
 PACKAGES = ("hybridsusp-mj", "mujoco", "numpy", "scipy", "matplotlib", "numba", "control")
-PUBLISHED_FRONTS = {"iso:C:20": "fronts.json"}
+PUBLISHED_FRONTS = {"iso:C:20": "fronts.json", "iso:B:30": "fronts_iso_b30.json", "iso:D:20": "fronts_iso_d20.json"}
 
 
 def quantised(value):

@@ -89,7 +89,7 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
 """Searched parameters of each configuration's default controller and their (low, high) box;
 fields not named (e.g. the actuator's stop ``margin``) keep their defaults."""
 
-_LQ_WEIGHTS = {"wheel_load_weight": (0.1, 10.0), "travel_weight": (0.01, 3.0)}
+_LQ_WEIGHTS = {"wheel_load_weight": (0.1, 10.0), "travel_weight": (0.01, 3.0), "control_weight": (0.03, 30.0)}
 
 _SAFETY_WEIGHTS = {"safety_wheel_load_weight": (0.5, 20.0), "safety_travel_weight": (0.05, 10.0)}
 
@@ -104,9 +104,10 @@ CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
                         "travel_threshold": (0.2, 0.9)},
 }
 """Searched parameters of controllers other than a configuration's default (``controller=``).
-The LQ controllers' are the linear design's normalised weights ``(q_t, q_s)``, around their
-points at passive's wheel load and travel; the hybrid's also its damper's weight and passive
-share, whose corner (large weight, share 1) is the slow-active law."""
+The LQ controllers' are the linear design's normalised weights ``(q_t, q_s)`` around their
+points at passive's wheel load and travel, and the weight on their inputs (which trades actuator
+motion, and so power, for comfort); the hybrid's also its damper's weight and passive share,
+whose corner (large weight, share 1) is the slow-active law."""
 
 PASSIVE_EQUIVALENT: dict[str, dict[str, float]] = {
     "skyhook": {"passive_share": 1.0},
