@@ -1,5 +1,6 @@
-"""Damper-force observer of the clipped-optimal hybrid controllers (``hybrid-lq``,
-``hybrid-adaptive``): the CVD element's own law run on what the controller knows.
+"""Damper-force observer of the LQ controllers (``active-lqr``, ``slow-active-lq``,
+``semi-active-lq``, ``hybrid-lq``, ``hybrid-adaptive``): the CVD element's own law run on what
+the controller knows.
 
 The rig's CVD (:class:`~hybridsusp_mj.damper.ContinuouslyVariableDamper`) is the static map
 ``F_ds(v, i_c, i_r)`` between the valve currents' first-order lag ``T_el`` and the force's
@@ -9,13 +10,15 @@ advanced by the element's kernels (:func:`~hybridsusp_mj.damper.law.damper_set_c
 committed to now on the *measured* strut velocity under the currents commanded a tick ago, which
 gives the damper force now; then the currents the rig commands this tick (the inverse map of
 the damper force demand at the measured strut velocity,
-:func:`~hybridsusp_mj.controllers.damper_command.blended_currents`, the run loop's conversion)
-are held for the next period. No force sensor is read: the estimate is open loop in the force, closed on the measured
+:func:`~hybridsusp_mj.controllers.damper_command.blended_currents`, the run loop's conversion;
+the passive current for a law that does not command the damper) are held for the next period.
+No force sensor is read: the estimate is open loop in the force, closed on the measured
 velocity, so its error is the map's and the lags' model error and the velocity's noise.
 
-The LQ design's damper-lag state (the parallel force ``c v - F_d`` through one first-order lag,
-:mod:`hybridsusp_mj.controllers.lqr`) is set from it each tick, ``c v_meas - F_hat``, in place of
-the lag run open loop on the demanded force. The controller's damper model is the rig's default
+The LQ design's damper-force state (the CVD's force through its lag over the static wheel load,
+:func:`~hybridsusp_mj.linear.plants.quarter_car_plant`, :mod:`hybridsusp_mj.controllers.lqr`)
+is set from it each tick, ``F_hat / F_stat``: the measured strut velocity drives that state, so
+the controller cannot run it as it runs its other model states. The controller's damper model is the rig's default
 map (:class:`~hybridsusp_mj.damper.ParametricDamperMap`), which also gives the commanded
 currents, with the lags ``dynamics``; ``map_scale`` scales the force it reads (a model error
 study: the force lag is linear in ``F_ds``, so this is the observer on a map of forces times
@@ -39,7 +42,7 @@ __all__ = ["hold_observer_currents", "observed_damper_force", "write_damper_obse
 def write_damper_observer(params: np.ndarray, force_state: int, dynamics: DamperDynamicsParams,
                           map_scale: float = 1.0) -> None:
     """The observer's map (the default CVD map), its lags, the scale of the force it reads and
-    the index of the model state it sets (``c v - F_hat``) into a ``BUILTIN_PARAMS`` record."""
+    the index of the model state it sets (``F_hat / F_stat``) into a ``BUILTIN_PARAMS`` record."""
     if not (math.isfinite(map_scale) and map_scale > 0):
         raise ValueError(f"damper observer map scale must be a finite number > 0, got {map_scale!r}")
     p = params[0]
