@@ -25,26 +25,15 @@ CONTROL_WEIGHTS = (0.1, 1.0, 3.0, 10.0, 30.0, 100.0)
 """The series actuator's control weights swept, beside the front point's own."""
 
 
-def _best(front: dict, controller: str) -> dict:
-    """The lowest-a_w held-out point of ``controller`` at passive's wheel load and travel or less."""
-    passive = front["passive"]["held_out"]
-    points = [p for p in front["points"] if p["controller"] == controller
-              and p["wheel_load_ratio_rms"] <= passive["wheel_load_ratio_rms"]
-              and p["deflection_rms"] <= passive["deflection_rms"]]
-    return min(points, key=lambda p: p["body_acc_wk_rms"])
-
-
-def _supply(metrics: dict) -> float:
-    return metrics.get("hydraulic_mean_power") or metrics.get("active_supply_mean_power") or 0.0
-
-
 def main() -> int:
+    from hybridsusp_mj.analysis.answer import best_at_passive
     from hybridsusp_mj.analysis.front import front_settings
     from hybridsusp_mj.analysis.tuning import evaluate
 
     front = json.loads((DOCS / "fronts.json").read_text())
     road, duration = front["road"], front["duration"]
-    hybrid, active = _best(front, "hybrid-lq"), _best(front, "active-lqr")
+    hybrid = best_at_passive(front, "hybrid:hybrid-lq")
+    active = best_at_passive(front, "fully_active:active-lqr")
     cases = [("passive", None, {})]
     own = hybrid["controller_params"].get("control_weight", 0.1)
     cases += [("hybrid", "hybrid-lq", {**hybrid["controller_params"], "control_weight": w})
@@ -73,7 +62,7 @@ def main() -> int:
         print(f"| {controller or 'passive'} | {weight} | {a_w.mean():.3f} | {change.mean():+.1f} ± {se:.1f} % | "
               f"{100 * np.mean([m['wheel_load_ratio_rms'] for m in batch]):.1f} % | "
               f"{1e3 * np.mean([m['deflection_rms'] for m in batch]):.2f} | "
-              f"{np.mean([_supply(m) for m in batch]):.0f} |")
+              f"{np.mean([m.get('supply_mean_power', 0.0) for m in batch]):.0f} |")
     return 0
 
 
