@@ -107,7 +107,7 @@ CONTROLLER_SPACES: dict[str, dict[str, tuple[float, float]]] = {
 The LQ controllers' are the linear design's normalised weights ``(q_t, q_s)`` around their
 points at passive's wheel load and travel, and the weight on their inputs (which trades actuator
 motion, and so power, for comfort); the hybrid's also its damper's weight and passive share,
-whose corner (large weight, share 1) is the slow-active law."""
+whose corner (its largest weight, share 1) comes near the slow-active law."""
 
 PASSIVE_EQUIVALENT: dict[str, dict[str, float]] = {
     "skyhook": {"passive_share": 1.0},
